@@ -1,0 +1,1 @@
+"""Benchmark suites of ``pegexplore bench``: each module has ``run(cfg) -> dict``."""

@@ -1,0 +1,1 @@
+"""The double peg-in-hole simulator (pymunk), registered as gymnasium environments."""

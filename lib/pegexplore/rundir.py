@@ -1,0 +1,68 @@
+"""Run directories: one folder per run, named by its config hash, complete only when marked.
+
+Every run kind (exploration, DDPG, ...) writes into ``ROOT/<kind>-<hash>/``: first
+``config.json`` (the resolved config), then its results, each file atomically, and last the
+completion marker ``complete.json`` (wall time, commit, versions). A directory without the
+marker is an unfinished run: a sweep reruns it from scratch, so a killed run never counts.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+from .config import Config
+from .io import atomic_write_json
+
+__all__ = ["MARKER", "git_commit", "is_complete", "mark_complete", "prepare", "run_dir"]
+
+MARKER = "complete.json"
+
+
+def run_dir(root: str | Path, kind: str, cfg: Config) -> Path:
+    """``root/<kind>-<config hash>`` (deterministic: no timestamps, so caching works)."""
+    return Path(root) / f"{kind}-{cfg.hash()}"
+
+
+def is_complete(path: str | Path) -> bool:
+    """Whether the run in ``path`` finished (its completion marker exists)."""
+    return (Path(path) / MARKER).is_file()
+
+
+def prepare(path: str | Path, cfg: Config) -> Path:
+    """Start a run in ``path``: clear leftovers of an unfinished attempt, write config.json."""
+    p = Path(path)
+    if p.exists() and not is_complete(p):
+        shutil.rmtree(p)
+    p.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(p / "config.json", {"class": type(cfg).__name__, "hash": cfg.hash(),
+                                           "config": cfg.to_dict()})
+    return p
+
+
+def mark_complete(path: str | Path, **meta: Any) -> None:
+    """Write the completion marker with ``meta`` plus commit and versions."""
+    info = {"commit": git_commit(), "python": platform.python_version(), **meta}
+    atomic_write_json(Path(path) / MARKER, info)
+
+
+def read_config(path: str | Path) -> dict[str, Any]:
+    """The resolved config dict stored in a run directory."""
+    return json.loads((Path(path) / "config.json").read_text())["config"]
+
+
+def git_commit() -> str:
+    """The workbook's git commit (``+dirty`` if the tree has changes), or ``unknown``."""
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                             text=True, check=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=here, capture_output=True, text=True, timeout=10).stdout
+        return sha + ("+dirty" if dirty.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
