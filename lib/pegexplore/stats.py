@@ -1,0 +1,334 @@
+"""Statistics for the figures and the replication report (scipy.stats only).
+
+The paper plots means over ten seeds with one standard error shaded (Figs. 3-5) and states its
+claims without tests. The report (REPLICATION_SPEC §6) gives each claim an effect, a bootstrap
+confidence interval and a verdict by one rule, stated here once:
+
+**Verdict rule.** A claim is written as "effect > threshold" (``direction="greater"``) or
+"effect < threshold" (``direction="less"``), where the effect is a statistic of one group of
+seeds or a contrast between groups (e.g. mean of ours minus mean of a baseline) and the
+threshold is fixed before looking at the data (0 for "better than"; a stated margin for "does
+not hurt" / "no improvement" claims, e.g. ``-0.1 * reference mean``). With the two-sided 95%
+bootstrap confidence interval ``[low, high]`` of the effect:
+
+* **supported** if the whole interval lies on the claimed side of the threshold;
+* **not supported** if the whole interval lies on the other side;
+* **inconclusive** otherwise (the interval contains the threshold), or when it cannot be
+  computed (fewer than two seeds in a group).
+
+The rule is symmetric: swapping the claim's direction swaps "supported" and "not supported" and
+leaves "inconclusive". Intervals are BCa (``scipy.stats.bootstrap``), falling back to the
+percentile interval where BCa is undefined (the method used is recorded); groups are
+resampled independently (seeds are independent); every resampling draws from an explicit seed,
+so the same inputs give the same numbers.
+
+rliable (IQM, stratified bootstrap) is the field's reference but is not used (REPLICATION_SPEC
+§5): :func:`iqm` and :func:`bootstrap_ci` give the same estimates with scipy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+from scipy import stats as st
+
+from .seeding import spawn
+
+__all__ = [
+    "CI",
+    "MannWhitney",
+    "Verdict",
+    "bootstrap_ci",
+    "cohens_d",
+    "contrast_ci",
+    "cumulative_successes",
+    "decide",
+    "diff_ci",
+    "iqm",
+    "mann_whitney",
+    "mean_sem",
+    "probability_of_superiority",
+    "verdict",
+    "verdict_table",
+]
+
+Statistic = Callable[..., Any]
+"""A statistic ``f(x, axis=-1)`` (vectorised, like ``np.mean``)."""
+
+VERDICTS = ("supported", "not supported", "inconclusive")
+
+
+def _sample(x: Any, name: str = "x") -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64).ravel()
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} has NaN/inf values")
+    return a
+
+
+def _rng(rng: np.random.Generator | int) -> np.random.Generator:
+    return rng if isinstance(rng, np.random.Generator) else spawn(int(rng), "bootstrap")
+
+
+# ---------------------------------------------------------------------------------------------
+# Curves (Figs. 3-5)
+# ---------------------------------------------------------------------------------------------
+def mean_sem(curves: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over seeds and its standard error, ``std(ddof=1) / sqrt(seeds)``, per time point.
+
+    ``curves`` has shape ``(seeds, T)``; the paper shades "one standard deviation of the mean
+    estimator" (Sec. V-A). With one seed the standard error is ``nan`` (nothing is shaded).
+    """
+    c = np.asarray(curves, dtype=np.float64)
+    if c.ndim != 2 or c.shape[0] == 0:
+        raise ValueError(f"curves must have shape (seeds, T) with seeds >= 1, got {c.shape}")
+    if not np.all(np.isfinite(c)):
+        raise ValueError("curves have NaN/inf values")
+    mean = c.mean(axis=0)
+    if c.shape[0] < 2:
+        return mean, np.full_like(mean, np.nan)
+    return mean, c.std(axis=0, ddof=1) / math.sqrt(c.shape[0])
+
+
+def cumulative_successes(success: Any) -> np.ndarray:
+    """Cumulative count of successful episodes per seed (Fig. 3's y axis), ``(seeds, episodes)``.
+
+    ``success`` is boolean (or 0/1) of shape ``(seeds, episodes)``: episode e of a seed ended in
+    a terminal state (both pegs in).
+    """
+    s = np.asarray(success)
+    if s.ndim != 2:
+        raise ValueError(f"success must have shape (seeds, episodes), got {s.shape}")
+    if s.dtype != bool and not np.isin(s, (0, 1)).all():
+        raise ValueError("success must be boolean or 0/1")
+    return np.cumsum(s.astype(np.int64), axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Estimates and intervals
+# ---------------------------------------------------------------------------------------------
+def iqm(x: Any, axis: int | None = None) -> Any:
+    """Interquartile mean: the mean of the middle 50% (``scipy.stats.trim_mean(x, 0.25)``).
+
+    ``axis=None`` flattens; a given axis makes it usable as a vectorised bootstrap statistic.
+    """
+    a = np.asarray(x, dtype=np.float64)
+    return st.trim_mean(a.ravel() if axis is None else a, 0.25, axis=0 if axis is None else axis)
+
+
+class CI(NamedTuple):
+    """A point estimate with its confidence interval and the method that gave it."""
+
+    estimate: float
+    low: float
+    high: float
+    method: str
+
+
+def contrast_ci(
+    samples: Sequence[Any],
+    weights: Sequence[float],
+    stat: Statistic = np.mean,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    rng: np.random.Generator | int = 0,
+    method: Literal["BCa", "percentile"] = "BCa",
+) -> CI:
+    """Bootstrap CI of ``sum_k weights[k] * stat(samples[k])``, each sample resampled
+    independently (``scipy.stats.bootstrap`` with several samples, ``paired=False``).
+
+    ``stat`` must accept ``axis`` (``np.mean``, ``np.median``, :func:`iqm`). If every sample is
+    constant the interval is the point itself (method ``"degenerate"``); if BCa is undefined
+    the percentile interval is returned (method ``"percentile"``).
+    """
+    xs = [_sample(s, f"samples[{k}]") for k, s in enumerate(samples)]
+    if len(xs) != len(weights) or not xs:
+        raise ValueError(f"{len(xs)} samples but {len(weights)} weights")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    w = np.asarray(weights, dtype=np.float64)
+
+    def contrast(*arrays: np.ndarray, axis: int = -1) -> np.ndarray:
+        return sum(wk * np.asarray(stat(a, axis=axis)) for wk, a in zip(w, arrays, strict=True))
+
+    estimate = float(contrast(*xs))
+    if min(len(x) for x in xs) < 2:
+        return CI(estimate, math.nan, math.nan, "too few")
+    if all(np.ptp(x) == 0 for x in xs):
+        return CI(estimate, estimate, estimate, "degenerate")
+    gen = _rng(rng)
+    for m in ([method, "percentile"] if method == "BCa" else [method]):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", st.DegenerateDataWarning)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = st.bootstrap(tuple(xs), contrast, n_resamples=n_resamples, vectorized=True,
+                               paired=False, confidence_level=confidence, method=m, rng=gen)
+        lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        if math.isfinite(lo) and math.isfinite(hi):
+            return CI(estimate, lo, hi, m)
+    return CI(estimate, math.nan, math.nan, "undefined")
+
+
+def bootstrap_ci(
+    x: Any,
+    stat: Statistic = np.mean,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    rng: np.random.Generator | int = 0,
+    method: Literal["BCa", "percentile"] = "BCa",
+) -> CI:
+    """Bootstrap CI of ``stat(x)`` over one group of seeds (BCa by default, see
+    :func:`contrast_ci`); deterministic given ``rng`` (a Generator or a seed)."""
+    return contrast_ci([x], [1.0], stat, confidence, n_resamples, rng, method)
+
+
+def diff_ci(
+    a: Any,
+    b: Any,
+    stat: Statistic = np.mean,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    rng: np.random.Generator | int = 0,
+    method: Literal["BCa", "percentile"] = "BCa",
+) -> CI:
+    """Bootstrap CI of ``stat(a) - stat(b)`` for two independent groups of seeds."""
+    return contrast_ci([a, b], [1.0, -1.0], stat, confidence, n_resamples, rng, method)
+
+
+# ---------------------------------------------------------------------------------------------
+# Tests and effect sizes
+# ---------------------------------------------------------------------------------------------
+class MannWhitney(NamedTuple):
+    """Mann-Whitney U of ``a`` vs ``b``: U of ``a``, p value, and ``auc = U / (n_a n_b)``."""
+
+    u: float
+    p: float
+    auc: float
+
+
+def mann_whitney(
+    a: Any, b: Any, alternative: Literal["two-sided", "greater", "less"] = "two-sided"
+) -> MannWhitney:
+    """``scipy.stats.mannwhitneyu(a, b)`` (exact for small samples without ties, otherwise the
+    normal approximation with continuity correction), with the probability of superiority."""
+    x, y = _sample(a, "a"), _sample(b, "b")
+    if len(x) == 0 or len(y) == 0:
+        raise ValueError("mann_whitney needs non-empty samples")
+    res = st.mannwhitneyu(x, y, alternative=alternative)
+    return MannWhitney(float(res.statistic), float(res.pvalue),
+                       float(res.statistic) / (len(x) * len(y)))
+
+
+def probability_of_superiority(a: Any, b: Any) -> float:
+    """P(A > B) + P(A = B) / 2 for a random seed of each group (the AUC, equal to U_a /
+    (n_a n_b)); 0.5 means no difference, 1 means every seed of ``a`` beats every seed of ``b``."""
+    x, y = _sample(a, "a"), _sample(b, "b")
+    if len(x) == 0 or len(y) == 0:
+        raise ValueError("probability_of_superiority needs non-empty samples")
+    d = x[:, None] - y[None, :]
+    return float(np.mean(d > 0) + 0.5 * np.mean(d == 0))
+
+
+def cohens_d(a: Any, b: Any) -> float:
+    """(mean a - mean b) / pooled standard deviation (ddof=1); ``nan`` if it is undefined."""
+    x, y = _sample(a, "a"), _sample(b, "b")
+    if len(x) < 2 or len(y) < 2:
+        return math.nan
+    pooled = ((len(x) - 1) * x.var(ddof=1) + (len(y) - 1) * y.var(ddof=1)) / (len(x) + len(y) - 2)
+    diff = x.mean() - y.mean()
+    if pooled == 0:
+        return 0.0 if diff == 0 else math.copysign(math.inf, diff)
+    return float(diff / math.sqrt(pooled))
+
+
+# ---------------------------------------------------------------------------------------------
+# Verdicts
+# ---------------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """One row of the replication report."""
+
+    claim: str
+    verdict: str
+    """``supported``, ``not supported`` or ``inconclusive`` (module docstring)."""
+    effect: float
+    ci_low: float
+    ci_high: float
+    n: tuple[int, ...]
+    """Seeds per group."""
+    detail: str
+
+    def to_row(self) -> dict[str, str]:
+        """Formatted cells for a markdown table."""
+        return {
+            "claim": self.claim, "verdict": self.verdict, "effect": f"{self.effect:.3g}",
+            "95% CI": f"[{self.ci_low:.3g}, {self.ci_high:.3g}]",
+            "n": "/".join(map(str, self.n)), "detail": self.detail,
+        }
+
+
+def decide(low: float, high: float, direction: Literal["greater", "less"],
+           threshold: float = 0.0) -> str:
+    """The verdict rule of the module docstring for an interval ``[low, high]`` (an exactly
+    known value, e.g. C11's steps of one emulated run, is ``low = high = value``)."""
+    if direction not in ("greater", "less"):
+        raise ValueError(f"direction must be 'greater' or 'less', got {direction!r}")
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return "inconclusive"
+    sign = 1.0 if direction == "greater" else -1.0
+    lo, hi = sorted((sign * (low - threshold), sign * (high - threshold)))
+    if lo > 0:
+        return "supported"
+    if hi < 0:
+        return "not supported"
+    return "inconclusive"
+
+
+def verdict(
+    claim: str,
+    *samples: Any,
+    weights: Sequence[float] | None = None,
+    direction: Literal["greater", "less"] = "greater",
+    threshold: float = 0.0,
+    stat: Statistic = np.mean,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    rng: np.random.Generator | int = 0,
+) -> Verdict:
+    """Judge ``claim`` by the rule of the module docstring.
+
+    The effect is ``stat(samples[0])`` for one sample, ``stat(a) - stat(b)`` for two, and the
+    contrast ``sum_k weights[k] stat(samples[k])`` otherwise (e.g. C6, "the improvement is
+    larger on task B": ``weights=(1, -1, -1, 1)`` for fd_B, scratch_B, fd_A, scratch_A). The
+    detail names the CI method and, for two samples, the probability of superiority and the
+    two-sided Mann-Whitney p value.
+    """
+    if not samples:
+        raise ValueError("verdict needs at least one sample")
+    if weights is None:
+        if len(samples) > 2:
+            raise ValueError("more than two samples need weights")
+        weights = (1.0,) if len(samples) == 1 else (1.0, -1.0)
+    ci = contrast_ci(samples, weights, stat, confidence, n_resamples, rng)
+    outcome = decide(ci.low, ci.high, direction, threshold)
+    sizes = tuple(int(np.asarray(s).size) for s in samples)
+    detail = f"effect {'>' if direction == 'greater' else '<'} {threshold:g}; CI {ci.method}"
+    if ci.method == "too few":
+        detail += " (a group has fewer than 2 seeds)"
+    if len(samples) == 2 and min(sizes) > 0:
+        mw = mann_whitney(samples[0], samples[1])
+        detail += f"; P(superiority) {mw.auc:.2f}, Mann-Whitney p {mw.p:.3g}"
+    return Verdict(claim, outcome, ci.estimate, ci.low, ci.high, sizes, detail)
+
+
+def verdict_table(verdicts: Sequence[Verdict]) -> str:
+    """A markdown table of verdicts (one row each, in order)."""
+    rows = [v.to_row() for v in verdicts]
+    head = ["claim", "verdict", "effect", "95% CI", "n", "detail"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r[h].replace("|", "\\|") for h in head) + " |" for r in rows]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,50 @@
+"""Atomic writers and run directories."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pegexplore import rundir
+from pegexplore.config import Config
+from pegexplore.io import atomic_open, atomic_savez, atomic_write_csv, atomic_write_json, load_npz
+
+
+def test_failed_write_leaves_old_file_and_no_temp(tmp_path) -> None:
+    p = tmp_path / "x.json"
+    atomic_write_json(p, {"a": 1})
+    with pytest.raises(RuntimeError), atomic_open(p) as f:
+        f.write('{"half": ')
+        raise RuntimeError("killed")
+    assert p.read_text() == '{\n  "a": 1\n}\n'
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["x.json"]
+
+
+def test_npz_and_csv_round_trip(tmp_path) -> None:
+    atomic_savez(tmp_path / "a.npz", x=np.arange(3), y=np.ones((2, 2), np.float32))
+    d = load_npz(tmp_path / "a.npz")
+    assert d["x"].tolist() == [0, 1, 2] and d["y"].dtype == np.float32
+    atomic_write_csv(tmp_path / "a.csv", [{"a": 1, "b": True, "c": 0.1}, {"a": 2, "b": False}])
+    assert (tmp_path / "a.csv").read_text() == "a,b,c\n1,1,0.1\n2,0,\n"
+
+
+@dataclasses.dataclass(frozen=True)
+class _Cfg(Config):
+    seed: int = 0
+    """Seed."""
+
+
+def test_run_dir_protocol(tmp_path) -> None:
+    cfg = _Cfg(seed=3)
+    d = rundir.run_dir(tmp_path, "toy", cfg)
+    assert d.name == f"toy-{cfg.hash()}"
+    rundir.prepare(d, cfg)
+    (d / "partial.csv").write_text("x")
+    assert not rundir.is_complete(d)
+    rundir.prepare(d, cfg)  # an unfinished attempt is cleared
+    assert not (d / "partial.csv").exists()
+    assert rundir.read_config(d) == {"seed": 3}
+    rundir.mark_complete(d, wall_s=1.0)
+    assert rundir.is_complete(d)
