@@ -1,0 +1,174 @@
+"""Physical parameters of the double peg-in-hole tasks (paper Sec. V "Simulation Tasks", Fig. 1;
+robot scale from Sec. V-C).
+
+Every constant is in SI units (metres, radians, kilograms, seconds, newtons) as its comment
+says; the comment of each UPPERCASE constant is its documentation (:func:`parameter_table` turns
+them into the table of the environment's docstring and of the README). The pymunk space itself is
+simulated in millimetres (:data:`SIM_UNITS_PER_M`) so that Chipmunk's length tolerances are small
+against the 0.25 mm clearance per side; the conversion happens in
+:mod:`pegexplore.envs.double_peg` only.
+
+World frame: origin at the centre of the green object's top face, x to the right, y up,
+angles counter-clockwise. The paper gives no dimensions for the simulated tasks; all three tasks
+use the robot-scale geometry (an object about 4.5 cm wide, a state box 8 cm x 5 cm); the
+simulated tasks differ from the robot mode in the rotation range, the speed and the abort.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+
+# --- green object (static): a block with two rectangular holes, sharp edges -----------------------
+OBJECT_WIDTH = 0.045  # m, width of the green object (paper: "approximately 4.5 cm")
+OBJECT_HEIGHT = 0.020  # m, height of the green object
+HOLE_SPACING = 0.025  # m, distance of the two hole axes (= distance of the peg axes)
+HOLE_WIDTH = 0.0085  # m, width of each hole
+HOLE_DEPTH = 0.012  # m, depth of each hole, mouth (y = 0) to floor
+
+# --- blue object: a bar with two pegs below it ----------------------------------------------------
+BAR_LENGTH = 0.040  # m, length of the bar; the state (x, y) is its centre, theta its angle
+BAR_THICKNESS = 0.006  # m, thickness of the bar
+PEG_WIDTH = 0.008  # m, width of each peg: clearance HOLE_WIDTH - PEG_WIDTH = 0.5 mm
+PEG_LENGTH = 0.016  # m, length of each peg below the bar (longer than the hole depth)
+BAR_MASS = 0.020  # kg, mass of the bar
+PEG_MASS = 0.005  # kg, mass of each peg
+FRICTION = 0.4  # -, Coulomb friction coefficient of every contact (printed PLA on PLA)
+
+# --- task B: dangling pegs on off-axis pivots -----------------------------------------------------
+PEG_PIVOT_X = -PEG_WIDTH / 2  # m, pivot of each peg from its axis: its upper left corner
+PEG_ANGLE_MIN = math.radians(-10.0)  # rad, joint limit (peg angle relative to the bar): hanging
+PEG_ANGLE_MAX = 0.0  # rad, joint limit: upright; free pegs rest at PEG_ANGLE_MIN
+PEG_JOINT_DAMPING = 5e-5  # N m s/rad, viscous friction of each peg pivot
+
+# --- control: force-limited servo from a kinematic control body to the bar ------------------------
+MAX_FORCE = 3.0  # N, force limit of the translational servo (about 10x the blue weight)
+MAX_TORQUE = 0.15  # N m, torque limit of the rotational servo: 2x MAX_FORCE x reach (25 mm)
+MOVE_SUBSTEPS = 40  # -, substeps a full-size action takes in tasks A and B (0.125 m/s)
+ROBOT_MOVE_SUBSTEPS = 100  # -, the same on the robot (4x slower: small impacts before an abort)
+DT = 1e-3  # s, fixed physics substep
+SOLVER_ITERATIONS = 30  # -, Chipmunk solver iterations per substep (jammed pegs need > 20)
+COLLISION_SLOP = 2e-5  # m, allowed resting overlap of shapes (Chipmunk's default: 0.1 unit)
+CORRECTION_PER_SUBSTEP = 0.2  # -, fraction of overlap and joint error removed per substep
+GRAVITY = 9.81  # m/s^2, gravity (along -y)
+ROTATION_COMPLIANCE = math.radians(0.6)  # rad, most that contact turns the task-A bar per action
+
+# --- rest detection (the simulation "waits until ... a stable position", Sec. V) ------------------
+REST_SPEED = 1e-3  # m/s, the bar rests when it moves less than this x the check window
+REST_SPIN = 0.2  # rad/s, ... and the bar and each peg turn less than this x the check window
+CHECK_EVERY = 5  # -, substeps per check window
+QUIET_CHECKS = 2  # -, consecutive quiet windows that end an action
+MAX_SUBSTEPS = 400  # -, substep cap per action (info["settled"] is False when it is hit)
+
+# --- success and invariants -----------------------------------------------------------------------
+INSERT_DEPTH = 0.009  # m, a peg is inserted when both tip corners are this far below the mouth
+INSERT_LATERAL_TOLERANCE = 2e-4  # m, tip corners may be this far outside the walls (overlap)
+PENETRATION_TOLERANCE = 2e-4  # m, largest blue-green overlap allowed after an action
+
+# --- robot mode: force-torque abort (Sec. V-C) ----------------------------------------------------
+FT_FORCE_THRESHOLD = 1.5  # N, contact force that aborts the current action
+FT_TORQUE_THRESHOLD = 0.03  # N m, contact torque (about the bar centre) that aborts the action
+FT_FORCE_MARGIN = 2.0  # N, after an abort the contact force stays below threshold + margin
+RETREAT_SPEED = 0.05  # m/s, upward speed of the retreat after an abort
+RELIEF_SUBSTEPS = 5  # -, substeps below both thresholds that end the retreat
+
+SIM_UNITS_PER_M = 1000.0  # 1/m, pymunk length units per metre (the space is in millimetres)
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec:
+    """One task: its state box, its action size and which mechanics it uses."""
+
+    name: str
+    low: tuple[float, float, float]
+    """Lower corner of the state box (m, m, rad)."""
+    high: tuple[float, float, float]
+    """Upper corner of the state box (m, m, rad)."""
+    max_offset: tuple[float, float, float]
+    """Largest offset of one action per dimension, in scaled units (the box spans 2)."""
+    dangling: bool
+    """Pegs on off-axis pivots (task B) instead of rigidly fixed (task A)."""
+    ft_abort: bool
+    """Force-torque abort of the real robot (Sec. V-C)."""
+    move_substeps: int
+    """Substeps a full-size action takes at the speed limits."""
+
+
+BOX_X = (-0.040, 0.040)  # m, range of the bar centre's x: 8 cm (Sec. V-C), centred on the object
+BOX_Y = (0.005, 0.055)  # m, range of the bar centre's height above the object's top face: 5 cm
+THETA_RANGE = math.pi / 2  # rad, tasks A and B: theta in [-pi/2, pi/2] (Sec. V)
+ROBOT_THETA_RANGE = math.radians(30.0)  # rad, robot: "a rotation of up to 30 deg", read as +-30
+
+TASKS: dict[str, TaskSpec] = {
+    "A": TaskSpec("A", (BOX_X[0], BOX_Y[0], -THETA_RANGE), (BOX_X[1], BOX_Y[1], THETA_RANGE),
+                  (0.125, 0.125, 0.125), dangling=False, ft_abort=False,
+                  move_substeps=MOVE_SUBSTEPS),
+    "B": TaskSpec("B", (BOX_X[0], BOX_Y[0], -THETA_RANGE), (BOX_X[1], BOX_Y[1], THETA_RANGE),
+                  (0.125, 0.125, 0.125), dangling=True, ft_abort=False,
+                  move_substeps=MOVE_SUBSTEPS),
+    # Robot: at most 0.5 cm per action in x (0.125 of 4 cm) and in y (0.2 of 2.5 cm).
+    "robot": TaskSpec("robot", (BOX_X[0], BOX_Y[0], -ROBOT_THETA_RANGE),
+                      (BOX_X[1], BOX_Y[1], ROBOT_THETA_RANGE), (0.125, 0.2, 0.125),
+                      dangling=True, ft_abort=True, move_substeps=ROBOT_MOVE_SUBSTEPS),
+}
+"""Task name -> :class:`TaskSpec`. Crossing the box takes 16 full actions (10 in y on the robot)."""
+
+
+def hole_centres_x() -> tuple[float, float]:
+    """x (m) of the two hole axes, left then right."""
+    return (-HOLE_SPACING / 2, HOLE_SPACING / 2)
+
+
+def peg_offsets_x() -> tuple[float, float]:
+    """x (m) of each peg's axis in the bar's frame, left then right."""
+    return hole_centres_x()
+
+
+def object_blocks() -> list[tuple[float, float, float, float]]:
+    """The green object as convex boxes ``(x0, y0, x1, y1)`` in metres (holes left out)."""
+    (hl, hr), w = hole_centres_x(), HOLE_WIDTH / 2
+    half, floor = OBJECT_WIDTH / 2, -HOLE_DEPTH
+    return [
+        (-half, floor, hl - w, 0.0),
+        (hl + w, floor, hr - w, 0.0),
+        (hr + w, floor, half, 0.0),
+        (-half, -OBJECT_HEIGHT, half, floor),
+    ]
+
+
+def object_outline() -> list[tuple[float, float]]:
+    """Outline polygon (m) of the green object, counter-clockwise, holes included."""
+    (hl, hr), w = hole_centres_x(), HOLE_WIDTH / 2
+    half, floor = OBJECT_WIDTH / 2, -HOLE_DEPTH
+    return [
+        (-half, -OBJECT_HEIGHT), (half, -OBJECT_HEIGHT), (half, 0.0),
+        (hr + w, 0.0), (hr + w, floor), (hr - w, floor), (hr - w, 0.0),
+        (hl + w, 0.0), (hl + w, floor), (hl - w, floor), (hl - w, 0.0), (-half, 0.0),
+    ]
+
+
+def hole_mouths() -> list[tuple[float, float]]:
+    """Raw (x, y) in metres of the centre of each hole's mouth, left then right."""
+    return [(x, 0.0) for x in hole_centres_x()]
+
+
+def goal_raw() -> tuple[float, float, float]:
+    """The raw goal state: bar level above the holes, peg tips on the hole floors."""
+    return (0.0, -HOLE_DEPTH + PEG_LENGTH + BAR_THICKNESS / 2, 0.0)
+
+
+_CONSTANT = re.compile(r"^([A-Z][A-Z0-9_]*) = .*?  # (.*)$")
+
+
+def parameter_table(indent: str = "") -> str:
+    """A markdown table of every documented constant of this module (name, value, comment)."""
+    rows = [f"{indent}| Parameter | Value | Unit, meaning |", f"{indent}|---|---|---|"]
+    for line in Path(__file__).read_text().splitlines():
+        m = _CONSTANT.match(line)
+        if m:
+            value = globals()[m.group(1)]
+            text = f"{value:.6g}" if isinstance(value, float) else repr(value)
+            rows.append(f"{indent}| {m.group(1)} | {text} | {m.group(2)} |")
+    return "\n".join(rows)

@@ -1,0 +1,16 @@
+"""The simulator benchmark (``pegexplore bench --set suite=env``) runs and measures what it says:
+its bare replay performs exactly the substeps of the measured steps. No timing is asserted."""
+
+from __future__ import annotations
+
+from pegexplore.bench import BenchConfig
+from pegexplore.benchmarks import env as env_bench
+
+
+def test_env_benchmark_reports_every_task_and_replays_exactly():
+    out = env_bench.run(BenchConfig(suite="env", quick=True))
+    for task in env_bench.TASKS:
+        assert out[f"{task}.replay_exact"] is True
+        assert out[f"{task}.steps_per_s"] > 0 and out[f"{task}.step_to_space_ratio"] > 0
+        assert out[f"{task}.substeps_per_step"] >= 10  # at least two rest-check windows
+    assert out["A.ratio_method"] == "replay" and out["robot.ratio_method"] == "timed-substeps"
