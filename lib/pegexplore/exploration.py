@@ -1,0 +1,336 @@
+"""The exploration loop of Sec. IV: random episodes, waypoints, steering, greedy UCB.
+
+Each episode of a run is one of:
+
+- a *random episode* (the first ``random_episodes`` of every run, footnote 3; every episode of
+  the ``random`` method): uniform actions in [-1, 1]^3;
+- a *greedy* episode (``ucb-greedy``, ``qnet-greedy``): ``pi(s) = argmax_a UCB_A(s, a)`` over
+  sampled actions at every step;
+- a *planned* episode (``ours``, ``qnet``): at the start, the planner (``planner.py``) picks
+  h waypoints maximising ``sum_i max_a UCB_A(s_i, a)``; then :class:`WaypointFollower`:
+
+  1. steer toward the current waypoint (``steering.py``, perturbed for Fig. 4);
+  2. when it is reached (``||s - w||_2 <= tolerance`` in scaled coordinates) execute
+     ``argmax_a UCB_A(s, a)``, then ``random_steps`` uniform random steps (footnote 3), and go
+     on to the next waypoint from wherever the agent is;
+  3. when the agent gets no closer (the no-progress rule: the distance to the waypoint has not
+     dropped below its best value so far by at least ``progress_min`` for ``patience``
+     consecutive steering steps), drop the waypoint and go on to the next;
+  4. after the last waypoint was reached or dropped, the greedy UCB policy for the rest of the
+     episode.
+
+The methods differ only in the component the ablation (Sec. V-A) swaps: the network (advantage
+ensemble or Q ensemble, :data:`METHODS`) and the strategy (random, greedy, planned). Learning is
+off-policy and happens during exploration: every env step is stored in the learner's replay
+memory and followed by ``learner.update()`` (the ``random`` method never consults a learner, so
+it trains none). Every step records its phase code (:data:`PHASES`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import deque
+from enum import IntEnum
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from .planner import Plan, plan_waypoints, ucb_objective
+from .seeding import spawn
+from .steering import SteeringPerturbation, steer
+
+if TYPE_CHECKING:
+    from .runner import ExplorationConfig
+
+__all__ = [
+    "METHODS",
+    "PHASES",
+    "WAYPOINT_STATUS",
+    "EpisodeLog",
+    "Explorer",
+    "Method",
+    "Phase",
+    "WaypointFollower",
+]
+
+
+class Phase(IntEnum):
+    """What chose a step's action (the ``phase`` column of transitions.npz)."""
+
+    RANDOM_EPISODE = 0
+    """A step of an initial random episode (or of the ``random`` method)."""
+    STEER = 1
+    """The steering function toward the current waypoint."""
+    ARGMAX = 2
+    """``argmax_a UCB_A(s, a)`` right after a waypoint was reached."""
+    RANDOM_STEP = 3
+    """One of the random steps after a reached waypoint."""
+    GREEDY = 4
+    """The greedy UCB policy (after the last waypoint, or every step of the greedy methods)."""
+
+
+PHASES: dict[str, int] = {p.name.lower(): int(p) for p in Phase}
+"""Phase name -> code stored in ``transitions.npz["phase"]``."""
+
+WAYPOINT_STATUS: dict[str, int] = {"open": 0, "reached": 1, "dropped": 2}
+"""Outcome of each planned waypoint (``waypoints.npz["status"]``): ``open`` = the episode ended
+before the waypoint was reached or dropped."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """A method of the ablation: which network it learns and how it explores."""
+
+    network: Literal["advantage", "q"] | None
+    """The learner's network (``None``: no learner)."""
+    strategy: Literal["random", "greedy", "planned"]
+    """How episodes after the initial random ones choose actions."""
+
+
+METHODS: dict[str, Method] = {
+    "random": Method(None, "random"),
+    "ucb-greedy": Method("advantage", "greedy"),
+    "ours": Method("advantage", "planned"),
+    "qnet": Method("q", "planned"),
+    "qnet-greedy": Method("q", "greedy"),
+}
+"""The five methods (Sec. V-A and [21]); they differ only in these two components."""
+
+
+class WaypointFollower:
+    """Sec. IV's rule for following planned waypoints (steps 1-4 in the module docstring).
+
+    Call :meth:`next` with the current scaled state before every step of a planned episode;
+    it returns the phase of that step and the index of the waypoint it concerns (-1 after
+    the last). It never looks at actions, so it can be checked on its own.
+    """
+
+    def __init__(self, waypoints: np.ndarray, tolerance: float, random_steps: int,
+                 progress_min: float, patience: int):
+        self.waypoints = np.asarray(waypoints, dtype=np.float64)
+        self.tolerance, self.random_steps = tolerance, random_steps
+        self.progress_min, self.patience = progress_min, patience
+        self.status = np.zeros(len(self.waypoints), dtype=np.int8)
+        self.current = 0
+        self._queue: deque[tuple[Phase, int]] = deque()
+        self._best = np.inf
+        self._stalls = 0
+
+    def _advance(self, outcome: str) -> None:
+        self.status[self.current] = WAYPOINT_STATUS[outcome]
+        self.current += 1
+        self._best, self._stalls = np.inf, 0
+
+    def next(self, state: np.ndarray) -> tuple[Phase, int]:
+        """The phase of the step taken from ``state`` and its waypoint index."""
+        if self._queue:
+            return self._queue.popleft()
+        s = np.asarray(state, dtype=np.float64)
+        while self.current < len(self.waypoints):
+            k = self.current
+            d = float(np.linalg.norm(s - self.waypoints[k]))
+            if d <= self.tolerance:
+                self._advance("reached")
+                self._queue.extend([(Phase.RANDOM_STEP, k)] * self.random_steps)
+                return Phase.ARGMAX, k
+            if d < self._best - self.progress_min:
+                self._best, self._stalls = d, 0
+            elif np.isfinite(self._best):
+                self._stalls += 1
+                if self._stalls >= self.patience:
+                    self._advance("dropped")
+                    continue
+            return Phase.STEER, k
+        return Phase.GREEDY, -1
+
+
+@dataclasses.dataclass
+class EpisodeLog:
+    """One episode's steps (arrays of length T) and its summary."""
+
+    steps: dict[str, np.ndarray]
+    """Per-step arrays, keys as in transitions.npz."""
+    summary: dict[str, Any]
+    """The episode's row of episodes.csv."""
+    timing: dict[str, float]
+    """Wall seconds spent in simulation, updates, planning and action selection."""
+    plan: Plan | None
+    """The episode's plan (planned episodes only)."""
+    waypoint_status: np.ndarray | None
+    """(h,) :data:`WAYPOINT_STATUS` codes (planned episodes only)."""
+
+
+TIMERS = ("sim_s", "update_s", "plan_s", "act_s")
+"""Wall-time categories of timings.csv."""
+
+
+class Explorer:
+    """Runs the episodes of one exploration run (see the module docstring).
+
+    Random streams, each from :func:`pegexplore.seeding.spawn` with the run's seed: ``env``
+    (the first reset), ``random-actions``, ``planner`` (start points and action samples) and
+    ``steering-noise``; the learner seeds its own.
+    """
+
+    def __init__(self, cfg: ExplorationConfig):
+        from .envs import make_env
+
+        self.cfg = cfg
+        self.method = METHODS[cfg.method]
+        self.env = make_env(cfg.task, max_episode_steps=cfg.episode_steps, **cfg.env_kwargs)
+        base = self.env.unwrapped
+        self.max_offset = np.asarray(base.max_offset, dtype=np.float64)
+        self.goal = np.asarray(base.goal, dtype=np.float64)
+        self.state_dim = int(self.env.observation_space.shape[0])
+        self.action_dim = int(self.env.action_space.shape[0])
+        self.learner: Any = None
+        if self.method.network is not None:
+            from .learner import Learner
+
+            self.learner = Learner(cfg.learner, self.state_dim, self.action_dim, cfg.seed)
+        self.rng_random = spawn(cfg.seed, "random-actions")
+        self.rng_plan = spawn(cfg.seed, "planner")
+        self.perturb = SteeringPerturbation(cfg.steer_noise_std, cfg.steer_rotation_deg,
+                                            cfg.steer_rotation_axes,
+                                            spawn(cfg.seed, "steering-noise"))
+        self.env_seed = int(spawn(cfg.seed, "env").integers(0, 2**31 - 1))
+        self.episode = 0
+        self.total_steps = 0
+
+    # -- the components the methods swap ----------------------------------------------------
+    def is_random_episode(self, index: int) -> bool:
+        """The first ``random_episodes`` episodes, and every episode of ``random``."""
+        return self.method.strategy == "random" or index < self.cfg.random_episodes
+
+    def random_action(self) -> np.ndarray:
+        """Uniform in [-1, 1]^A."""
+        return self.rng_random.uniform(-1.0, 1.0, self.action_dim)
+
+    def ucb_action(self, s: np.ndarray) -> np.ndarray:
+        """``argmax_a UCB_A(s, a)`` over sampled actions (the greedy exploration policy)."""
+        return np.asarray(self.learner.act(s.astype(np.float32), "ucb"), dtype=np.float64)
+
+    def plan(self) -> Plan:
+        """Powell over h waypoints maximising ``sum_i max_a UCB_A(s_i, a)``; the sampled
+        action set is drawn once per plan so the objective is deterministic."""
+        cfg = self.cfg
+        actions = self.rng_plan.uniform(-1.0, 1.0, (cfg.learner.act_samples, self.action_dim))
+        objective = ucb_objective(self.learner, actions)
+        return plan_waypoints(objective, cfg.n_waypoints, self.state_dim, self.rng_plan,
+                              max_evals=cfg.planner_max_evals, xtol=cfg.planner_xtol)
+
+    # -- one episode ------------------------------------------------------------------------
+    def run_episode(self) -> EpisodeLog:
+        """Run the next episode: reset, (plan), act until terminated or truncated, learning
+        after every step."""
+        cfg, learner, index = self.cfg, self.learner, self.episode
+        clock: dict[str, float] = dict.fromkeys(TIMERS, 0.0)
+        t0 = time.perf_counter()
+        obs, _ = self.env.reset(seed=self.env_seed) if index == 0 else self.env.reset()
+        clock["sim_s"] += time.perf_counter() - t0
+        random_episode = self.is_random_episode(index)
+        if learner is not None:
+            learner.begin_episode()
+        plan, follower = None, None
+        if not random_episode and self.method.strategy == "planned":
+            t0 = time.perf_counter()
+            plan = self.plan()
+            clock["plan_s"] += time.perf_counter() - t0
+            follower = WaypointFollower(plan.waypoints, cfg.waypoint_tolerance,
+                                        cfg.random_steps, cfg.progress_min,
+                                        cfg.progress_patience)
+        rows: dict[str, list[Any]] = {k: [] for k in STEP_KEYS}
+        terminated = truncated = False
+        step = 0
+        while not (terminated or truncated):
+            s = np.asarray(obs, dtype=np.float64)
+            # what chooses this step's action (Sec. IV)
+            t0 = time.perf_counter()
+            if random_episode:
+                phase, wp = Phase.RANDOM_EPISODE, -1
+            elif follower is not None:
+                phase, wp = follower.next(s)
+            else:
+                phase, wp = Phase.GREEDY, -1
+            if phase in (Phase.RANDOM_EPISODE, Phase.RANDOM_STEP):
+                a = self.random_action()
+            elif phase == Phase.STEER:
+                assert plan is not None
+                a = self.perturb(steer(s, plan.waypoints[wp], self.max_offset))
+            else:
+                a = self.ucb_action(s)
+            action = np.clip(a, -1.0, 1.0).astype(np.float32)
+            clock["act_s"] += time.perf_counter() - t0
+            # the environment
+            t0 = time.perf_counter()
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            clock["sim_s"] += time.perf_counter() - t0
+            # off-policy learning from every step
+            if learner is not None:
+                t0 = time.perf_counter()
+                learner.observe(s.astype(np.float32), action, float(reward),
+                                np.asarray(obs, dtype=np.float32), bool(terminated))
+                learner.update()
+                clock["update_s"] += time.perf_counter() - t0
+            for key, value in (
+                ("episode", index), ("step", step), ("obs", s), ("action", action),
+                ("reward", reward), ("next_obs", obs), ("terminated", terminated),
+                ("truncated", truncated), ("phase", int(phase)),
+                ("random_episode", random_episode), ("waypoint", wp),
+                ("raw_state", info.get("raw_state", np.full(3, np.nan))),
+                ("contact_force", info.get("contact_force", np.nan)),
+                ("contact_torque", info.get("contact_torque", np.nan)),
+                ("in_contact", info.get("in_contact", False)),
+                ("aborted", info.get("aborted", False)),
+            ):
+                rows[key].append(value)
+            step += 1
+        self.episode += 1
+        self.total_steps += step
+        steps = {k: np.asarray(v, dtype=STEP_KEYS[k]) for k, v in rows.items()}
+        return EpisodeLog(steps=steps, summary=self._summary(index, steps, plan, follower),
+                          timing=clock, plan=plan,
+                          waypoint_status=None if follower is None else follower.status.copy())
+
+    def _summary(self, index: int, steps: dict[str, np.ndarray], plan: Plan | None,
+                 follower: WaypointFollower | None) -> dict[str, Any]:
+        success = bool(steps["terminated"][-1])
+        dist = np.linalg.norm(steps["next_obs"].astype(np.float64) - self.goal, axis=1)
+        row: dict[str, Any] = {
+            "episode": index,
+            "random_episode": bool(steps["random_episode"][0]),
+            "success": success,
+            "return": float(np.sum(steps["reward"], dtype=np.float64)),
+            "length": len(steps["step"]),
+            "total_steps": self.total_steps,
+            "contacts": int(np.sum(steps["in_contact"])),
+            "aborted": int(np.sum(steps["aborted"])),
+            "min_goal_distance": float(dist.min()),
+        }
+        for name, code in PHASES.items():
+            row[f"n_{name}"] = int(np.sum(steps["phase"] == code))
+        status = follower.status if follower is not None else np.zeros(0, np.int8)
+        row["waypoints_reached"] = int(np.sum(status == WAYPOINT_STATUS["reached"]))
+        row["waypoints_dropped"] = int(np.sum(status == WAYPOINT_STATUS["dropped"]))
+        row["plan_objective_start"] = plan.objective_start if plan else None
+        row["plan_objective"] = plan.objective if plan else None
+        row["plan_evals"] = plan.n_evals if plan else 0
+        return row
+
+    def close(self) -> None:
+        """Close the environment."""
+        self.env.close()
+
+
+STEP_KEYS: dict[str, Any] = {
+    "episode": np.int32, "step": np.int32, "obs": np.float32, "action": np.float32,
+    "reward": np.float32, "next_obs": np.float32, "terminated": np.bool_,
+    "truncated": np.bool_, "phase": np.int8, "random_episode": np.bool_,
+    "waypoint": np.int8, "raw_state": np.float64, "contact_force": np.float32,
+    "contact_torque": np.float32, "in_contact": np.bool_, "aborted": np.bool_,
+}
+"""transitions.npz: key -> dtype. The first ten are DESIGN.md's; ``waypoint`` (index of the
+waypoint a step concerns, -1 for none), ``raw_state`` (metres, metres, radians after the step),
+``contact_force`` (N), ``contact_torque`` (N m), ``in_contact`` and ``aborted`` (robot task) come
+from the env's info after the step, for the analyses of the visited states and the robot log."""

@@ -1,0 +1,370 @@
+"""``pegexplore sweep FILE.toml --out DIR``: a grid of runs, resumable, in parallel.
+
+A sweep file names a run kind, the fields shared by every run, a grid and the seeds::
+
+    kind = "explore"            # or "ddpg"; default "explore"
+    seeds = [0, 1, 2]
+    [base]                      # fields of the kind's config (nested tables allowed)
+    task = "A"
+    episodes = 100
+    [grid]                      # lists; every combination is run for every seed
+    method = ["ours", "ucb-greedy"]
+    "learner.kappa" = [1.0, 1.96]   # dotted keys (or nested tables) reach nested configs
+
+It expands into ``len(product(grid)) * len(seeds)`` configs, all validated before anything
+runs. Each run goes to its own directory ``DIR/<kind>-<hash>/`` (:mod:`pegexplore.rundir`);
+runs already complete are skipped, so a killed sweep restarted with the same command finishes
+with the same results (an unfinished run is redone from scratch). The remaining runs go to
+joblib's loky processes (default 2 workers, one torch thread each) or to Ray
+(``--backend ray --address ADDR``; ``local`` starts a private local instance). A run that
+raises is reported with its config, the sweep goes on, and the command exits 1 at the end with
+the failures in ``DIR/sweep-<name>-failures.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import itertools
+import json
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+from .cli import Command, UserError
+from .config import Config, ConfigError, from_mapping, load_toml, merge, require, set_dotted
+from .io import atomic_write_json
+from .rundir import is_complete, read_config, run_dir
+
+__all__ = [
+    "RUN_KINDS",
+    "SweepConfig",
+    "SweepResult",
+    "SweepSpec",
+    "expand",
+    "load_runs",
+    "load_sweep",
+    "run_sweep",
+]
+
+RUN_KINDS: dict[str, tuple[str, str, str]] = {
+    "explore": ("pegexplore.runner", "ExplorationConfig", "run_in"),
+    "ddpg": ("pegexplore.ddpg.train", "DDPGConfig", "run_in"),
+}
+"""Run kind -> (module, config class, ``run_in(root, cfg) -> Path``), imported lazily.
+
+A kind's ``run_in`` writes ``root/<kind>-<config hash>/`` with :mod:`pegexplore.rundir` and
+returns at once when that run is already complete."""
+
+_SWEEP_KEYS = {"kind", "base", "grid", "seeds"}
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig(Config):
+    """How a sweep is executed (none of this changes a run's results)."""
+
+    workers: int = 2
+    """Parallel runs: joblib processes, or Ray CPUs requested for a ``local`` Ray instance."""
+    backend: Literal["joblib", "ray"] = "joblib"
+    """``joblib`` (loky processes on this machine) or ``ray`` (a Ray cluster, see address)."""
+    address: str = "local"
+    """Ray only: cluster address (``auto``, ``HOST:PORT``, ``ray://HOST:PORT``) or ``local``
+    for a private instance started and stopped by the sweep."""
+    torch_threads: int = 1
+    """torch threads in each run's process."""
+    progress: bool = True
+    """Show a tqdm bar over runs (with the time left) on stderr."""
+
+    def check(self) -> None:
+        require(self.workers >= 1, "workers", "an integer >= 1", self.workers)
+        require(self.torch_threads >= 1, "torch_threads", "an integer >= 1", self.torch_threads)
+        require(bool(self.address.strip()), "address", "a Ray address or 'local'", self.address)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """A parsed sweep file."""
+
+    name: str
+    """The sweep's name (the file's stem); names its manifest and failures files."""
+    kind: str
+    """Run kind, a key of :data:`RUN_KINDS`."""
+    base: dict[str, Any]
+    """Fields shared by every run (nested tables for nested configs)."""
+    grid: dict[str, list[Any]]
+    """Dotted field name -> values, in file order."""
+    seeds: list[int]
+    """Seeds, each run for every grid point."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepResult:
+    """What a sweep did."""
+
+    runs: list[Path]
+    """Every run directory of the sweep, in expansion order."""
+    skipped: int
+    """Runs that were already complete."""
+    failures: list[dict[str, Any]]
+    """``{"path", "config", "error", "traceback"}`` per run that raised."""
+    seconds: dict[str, float] = dataclasses.field(default_factory=dict)
+    """Wall seconds of each run executed by this call, by run directory."""
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": [1]}}`` -> ``{"a.b": [1]}`` (non-table values are leaves)."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and check a sweep file (unknown keys, empty lists, a seed in the grid...)."""
+    p = Path(path)
+    data = load_toml(p)
+    return parse_sweep(data, name=p.stem)
+
+
+def parse_sweep(data: Mapping[str, Any], name: str = "sweep") -> SweepSpec:
+    """Check a sweep table (see the module docstring) into a :class:`SweepSpec`."""
+    unknown = sorted(set(data) - _SWEEP_KEYS)
+    if unknown:
+        raise ConfigError(f"sweep {name}: unknown key(s) {', '.join(unknown)}; "
+                          f"valid keys: {', '.join(sorted(_SWEEP_KEYS))}")
+    kind = data.get("kind", "explore")
+    require(kind in RUN_KINDS, "kind", "one of " + ", ".join(map(repr, RUN_KINDS)), kind)
+    base = data.get("base", {})
+    require(isinstance(base, Mapping), "base", "a table of config fields", base)
+    grid = _flatten(data.get("grid", {}))
+    for k, v in grid.items():
+        require(isinstance(v, list) and len(v) > 0, f"grid.{k}", "a non-empty list", v)
+    seeds = data.get("seeds", [0])
+    require(isinstance(seeds, list) and len(seeds) > 0
+            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds),
+            "seeds", "a non-empty list of non-negative integers", seeds)
+    require(len(set(seeds)) == len(seeds), "seeds", "a list without repeats", seeds)
+    for where, keys in (("base", _flatten(base)), ("grid", grid)):
+        require("seed" not in keys, f"{where}.seed", "absent: list seeds in `seeds = [...]`",
+                keys.get("seed"))
+    return SweepSpec(name=name, kind=kind, base=dict(base), grid=grid, seeds=list(seeds))
+
+
+def config_class(kind: str) -> type[Config]:
+    """The config class of a run kind (imports its module)."""
+    module, cls, _ = RUN_KINDS[kind]
+    return getattr(_import_kind(kind, module), cls)
+
+
+def _import_kind(kind: str, module: str) -> Any:
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        if e.name and module.startswith(e.name):
+            raise UserError(f"run kind {kind!r} needs module {module}, which is not "
+                            "part of this build") from None
+        raise
+
+
+def expand(spec: SweepSpec) -> list[Config]:
+    """Every config of the sweep: the grid's product (file order) times the seeds, validated.
+
+    A config listed twice (the same hash) is kept once.
+    """
+    cls = config_class(spec.kind)
+    keys = list(spec.grid)
+    out: dict[str, Config] = {}
+    for values in itertools.product(*(spec.grid[k] for k in keys)):
+        point: dict[str, Any] = {}
+        for k, v in zip(keys, values, strict=True):
+            set_dotted(point, k, v)
+        for seed in spec.seeds:
+            cfg = from_mapping(cls, merge(merge(spec.base, point), {"seed": seed}))
+            out.setdefault(cfg.hash(), cfg)
+    return list(out.values())
+
+
+def _run_one(kind: str, target: tuple[str, str, str], cfg_dict: dict[str, Any], root: str,
+             torch_threads: int) -> dict[str, Any]:
+    """One run in a worker process: build the config, run it, report (never raise)."""
+    module, cls_name, fn_name = target
+    t0 = time.perf_counter()
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(torch_threads)
+    path = ""
+    try:
+        mod = importlib.import_module(module)
+        cfg = from_mapping(getattr(mod, cls_name), cfg_dict)
+        path = str(run_dir(root, kind, cfg))
+        done = getattr(mod, fn_name)(Path(root), cfg)
+        return {"ok": True, "path": str(done), "seconds": time.perf_counter() - t0}
+    except Exception as e:  # a crashing run is reported, the sweep goes on
+        return {"ok": False, "path": path, "config": cfg_dict,
+                "error": "".join(traceback.format_exception_only(e)).strip(),
+                "traceback": traceback.format_exc(), "seconds": time.perf_counter() - t0}
+    finally:
+        torch.set_num_threads(threads)
+
+
+Job = tuple[str, tuple[str, str, str], dict[str, Any], str, int]
+
+
+def _joblib_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
+    if workers == 1:  # in this process: no start-up cost, easy to debug
+        for job in jobs:
+            yield _run_one(*job)
+        return
+    from joblib import Parallel, delayed
+
+    parallel = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered",
+                        pre_dispatch="n_jobs")
+    yield from parallel(delayed(_run_one)(*job) for job in jobs)
+
+
+def _ray_results(jobs: list[Job], workers: int, address: str) -> Iterator[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise UserError("the ray backend needs the optional extra: "
+                        "pip install -e .[ray]") from None
+    started = not ray.is_initialized()
+    if started:
+        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                  "configure_logging": False}
+        if address == "local":  # a private instance; its workers inherit this sys.path
+            saved = os.environ.get("PYTHONPATH")
+            os.environ["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+            try:
+                ray.init(address="local", num_cpus=workers, **kwargs)
+            finally:
+                if saved is None:
+                    del os.environ["PYTHONPATH"]
+                else:
+                    os.environ["PYTHONPATH"] = saved
+        else:
+            ray.init(address=address, **kwargs)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_run_one)
+        pending = [remote.remote(*job) for job in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield from ray.get(done)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_sweep(spec: SweepSpec, root: str | Path, options: SweepConfig | None = None,
+              log: Callable[[str], None] | None = None) -> SweepResult:
+    """Run every incomplete config of ``spec`` into ``root`` (see the module docstring).
+
+    Writes ``root/sweep-<name>.json`` (the kind and every run directory with its config)
+    first and ``root/sweep-<name>-failures.json`` (possibly empty) last.
+    """
+    opts = options or SweepConfig()
+    say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    root = Path(root)
+    configs = expand(spec)
+    paths = [run_dir(root, spec.kind, c) for c in configs]
+    root.mkdir(parents=True, exist_ok=True)
+    for stale in root.glob(f".sweep-{spec.name}*.tmp"):  # left by a sweep killed mid-write
+        stale.unlink(missing_ok=True)
+    atomic_write_json(root / f"sweep-{spec.name}.json", {
+        "kind": spec.kind, "base": spec.base, "grid": spec.grid, "seeds": spec.seeds,
+        "runs": [{"path": p.name, "config": c.to_dict()}
+                 for p, c in zip(paths, configs, strict=True)]})
+    todo = [(c, p) for c, p in zip(configs, paths, strict=True) if not is_complete(p)]
+    skipped = len(configs) - len(todo)
+    say(f"sweep {spec.name}: {len(configs)} runs, {skipped} already complete, "
+        f"{len(todo)} to run ({opts.backend}, {opts.workers} worker(s))")
+    target = RUN_KINDS[spec.kind]
+    jobs: list[Job] = [(spec.kind, target, c.to_dict(), str(root), opts.torch_threads)
+                       for c, _ in todo]
+    failures: list[dict[str, Any]] = []
+    seconds: dict[str, float] = {}
+    results = (_ray_results(jobs, opts.workers, opts.address) if opts.backend == "ray"
+               else _joblib_results(jobs, opts.workers))
+    from tqdm import tqdm
+
+    with tqdm(total=len(jobs), desc=f"sweep {spec.name}", unit="run",
+              disable=not opts.progress or not jobs, file=sys.stderr) as bar:
+        for res in results:
+            seconds[res["path"]] = res["seconds"]
+            if not res["ok"]:
+                failures.append({k: res[k] for k in ("path", "config", "error", "traceback")})
+                bar.write(f"sweep {spec.name}: run failed: {res['error']}\n  config: "
+                          f"{json.dumps(res['config'], sort_keys=True)}", file=sys.stderr)
+            bar.update(1)
+    atomic_write_json(root / f"sweep-{spec.name}-failures.json", failures)
+    if failures:
+        say(f"sweep {spec.name}: {len(failures)} run(s) failed; see "
+            f"{root / f'sweep-{spec.name}-failures.json'}")
+    return SweepResult(runs=paths, skipped=skipped, failures=failures, seconds=seconds)
+
+
+def load_runs(root: str | Path, kind: str = "explore", complete_only: bool = True,
+              sweep: str | None = None) -> Any:
+    """A pandas DataFrame of the run directories under ``root``: one row per run, the
+    flattened config (dotted names for nested fields) plus ``path`` and ``hash``.
+
+    :param kind: the run kind (directory prefix).
+    :param complete_only: leave out unfinished runs.
+    :param sweep: only the runs listed by ``root/sweep-<sweep>.json``.
+    """
+    import pandas as pd
+
+    root = Path(root)
+    if sweep is not None:
+        manifest = json.loads((root / f"sweep-{sweep}.json").read_text())
+        dirs: Iterable[Path] = [root / r["path"] for r in manifest["runs"]]
+    else:
+        dirs = sorted(p for p in root.glob(f"{kind}-*") if p.is_dir())
+    rows = []
+    for d in dirs:
+        if not (d / "config.json").is_file() or (complete_only and not is_complete(d)):
+            continue
+        row = _flatten(read_config(d))
+        row.update(path=str(d), hash=d.name.rsplit("-", 1)[-1], complete=is_complete(d))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sweep_file", metavar="FILE.toml", help="the sweep: kind, [base], [grid], seeds")
+    p.add_argument("--out", required=True, metavar="DIR", help="root folder of the run dirs")
+    p.add_argument("--backend", choices=["joblib", "ray"], help="same as --set backend=...")
+    p.add_argument("--address", metavar="ADDR", help="Ray address (same as --set address=...)")
+    p.add_argument("--workers", type=int, metavar="N", help="same as --set workers=N")
+
+
+def _run(cfg: SweepConfig, args: argparse.Namespace) -> int:
+    given = {k: getattr(args, k) for k in ("backend", "address", "workers")
+             if getattr(args, k) is not None}
+    if args.address is not None and "backend" not in given:
+        given["backend"] = "ray"
+    cfg = cfg.replace(**given)
+    os.environ.setdefault("OMP_NUM_THREADS", str(cfg.torch_threads))
+    result = run_sweep(load_sweep(args.sweep_file), args.out, cfg)
+    return 1 if result.failures else 0
+
+
+COMMAND = Command(
+    name="sweep",
+    help="run a grid of experiments (resumable; joblib processes or Ray)",
+    config_cls=SweepConfig,
+    run=_run,
+    add_arguments=_add_arguments,
+    description="Run a grid of experiments from FILE.toml (kind, [base], [grid], seeds) into "
+                "DIR/<kind>-<hash>/, skipping complete runs; joblib processes or Ray.",
+)
+"""The ``sweep`` subcommand."""
