@@ -53,7 +53,9 @@ SUBCOMMANDS: dict[str, str] = {
     "explore": "pegexplore.runner:COMMAND",
     "sweep": "pegexplore.sweep:COMMAND",
     "ddpg": "pegexplore.ddpg.cli:COMMAND",
+    "bc": "pegexplore.ddpg.cli:BC_COMMAND",
     "robot-log": "pegexplore.robot_log:COMMAND",
+    "notebook": "pegexplore.notebook:COMMAND",
 }
 """Subcommand name -> ``module:attribute`` of its :class:`Command`."""
 

@@ -1,0 +1,234 @@
+"""DDPG noises, networks and optimiser: OU statistics, parameter-noise adaptation and
+perturbation, the baselines network shape, the numpy actor snapshot, flat Adam with L2."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from pegexplore.config import ConfigError
+from pegexplore.ddpg.agent import DDPGAgent
+from pegexplore.ddpg.config import DDPGConfig
+from pegexplore.ddpg.networks import (
+    Actor,
+    ActorSnapshot,
+    Critic,
+    perturb_actor,
+    perturbable_mask,
+)
+from pegexplore.ddpg.noise import (
+    AdaptiveParamNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+    parse_noise,
+)
+from pegexplore.ddpg.optim import FlatAdam, flatten
+from pegexplore.seeding import spawn, torch_generator
+
+
+@pytest.mark.parametrize("text,kind,std", [("normal_0.1", "normal", 0.1), ("ou_0.2", "ou", 0.2),
+                                           ("adaptive-param_0.05", "adaptive-param", 0.05),
+                                           ("ou_1e-1", "ou", 0.1), ("none", "none", 0.0)])
+def test_parse_noise(text, kind, std):
+    spec = parse_noise(text)
+    assert spec.kind == kind and spec.std == pytest.approx(std)
+
+
+@pytest.mark.parametrize("text", ["ou", "ou_", "ou_-0.2", "ou_0", "gauss_0.1", "OU_0.2",
+                                  "normal_0.1,ou_0.2", "adaptive_param_0.2", "ou_11", ""])
+def test_parse_noise_rejects(text):
+    with pytest.raises(ConfigError, match="noise="):
+        parse_noise(text)
+
+
+def test_ou_mean_reverts_and_reaches_stationary_std():
+    """Many independent OU coordinates started at 2: their mean decays as (1 - theta dt)^n,
+    their spread grows to the stationary std; reset puts them back."""
+    ou = OrnsteinUhlenbeckActionNoise(0.3, 4000, spawn(0, "ou-test"), x0=2.0)
+    a = 1.0 - ou.theta * ou.dt
+    for _ in range(300):
+        x = ou()
+    assert x.mean() == pytest.approx(2.0 * a**300, abs=0.02)
+    assert x.mean() < 2.0 * 0.7  # it did revert
+    for _ in range(6000):  # a^(2n) ~ e^-19: stationary
+        x = ou()
+    assert abs(x.mean()) < 0.05
+    assert x.std() == pytest.approx(ou.stationary_std(), rel=0.05)
+    assert ou.stationary_std() == pytest.approx(0.3 / math.sqrt(2 * 0.15), rel=1e-3)
+    ou.reset()
+    assert np.all(ou.x == 2.0)
+
+
+def test_ou_is_a_correlated_process_normal_is_not():
+    ou = OrnsteinUhlenbeckActionNoise(0.2, 1, spawn(1, "a"))
+    normal = NormalActionNoise(0.2, 1, spawn(1, "b"))
+    xo = np.array([ou()[0] for _ in range(3000)])
+    xn = np.array([normal()[0] for _ in range(3000)])
+    assert np.corrcoef(xo[:-1], xo[1:])[0, 1] > 0.9
+    assert abs(np.corrcoef(xn[:-1], xn[1:])[0, 1]) < 0.1
+    assert xn.std() == pytest.approx(0.2, rel=0.1)
+
+
+def test_noise_draws_come_from_the_given_generator():
+    a = OrnsteinUhlenbeckActionNoise(0.2, 3, spawn(5, "x"))
+    b = OrnsteinUhlenbeckActionNoise(0.2, 3, spawn(5, "x"))
+    np.random.seed(1)  # noqa: NPY002 (global state must not matter)
+    xa = [a() for _ in range(5)]
+    np.random.seed(2)  # noqa: NPY002
+    xb = [b() for _ in range(5)]
+    np.testing.assert_array_equal(np.array(xa), np.array(xb))
+
+
+def test_adaptive_param_noise_moves_sigma_the_right_way():
+    spec = AdaptiveParamNoise(0.2, 0.2, 1.01)
+    spec.adapt(0.5)  # too far apart: less noise
+    assert spec.current_std == pytest.approx(0.2 / 1.01)
+    spec.adapt(0.01)  # too close: more noise
+    spec.adapt(0.01)
+    assert spec.current_std == pytest.approx(0.2 * 1.01)
+
+
+def test_param_noise_adaptation_on_the_agent():
+    """A huge perturbation gives a distance above the desired std (sigma shrinks); a tiny one
+    gives a distance below it (sigma grows)."""
+    agent = DDPGAgent(DDPGConfig(noise="adaptive-param_0.2", seed=3), 3, 2)
+    obs = torch.randn(64, 3, generator=torch_generator(0, "obs"))
+    agent.param_noise.current_std = 5.0
+    d = agent.adapt_param_noise(obs)
+    assert d > 0.2 and agent.param_noise.current_std == pytest.approx(5.0 / 1.01)
+    agent.param_noise.current_std = 1e-6
+    d = agent.adapt_param_noise(obs)
+    assert d < 0.2 and agent.param_noise.current_std == pytest.approx(1e-6 * 1.01)
+
+
+def _actor(layer_norm=True, seed=0, obs=3, act=2):
+    return Actor(obs, act, [16, 16], layer_norm, 3e-3, torch_generator(seed, "a"))
+
+
+def test_perturbation_leaves_layer_norm_parameters_alone():
+    actor, other = _actor(), _actor(seed=1)
+    perturb_actor(actor, other, 0.5, torch_generator(0, "p"))
+    mask = perturbable_mask(actor)
+    assert mask.count(False) == 4  # two layer norms, gain and bias each
+    ln = {id(p) for n in actor.norms for p in n.parameters()}
+    for (name, p), q, noisy in zip(actor.named_parameters(), other.parameters(), mask,
+                                   strict=True):
+        assert noisy == (id(p) not in ln), name
+        if noisy:
+            assert not torch.equal(p, q), name
+            assert (q - p).std().item() == pytest.approx(0.5, rel=0.5)
+        else:
+            assert torch.equal(p, q), name
+
+
+def test_network_shapes_and_initialisation():
+    gen = torch_generator(0, "n")
+    actor = Actor(5, 2, [64, 64], True, 3e-3, gen)
+    critic = Critic(5, 2, [64, 64], True, 3e-3, gen)
+    assert critic.linears[0].in_features == 5
+    assert critic.linears[1].in_features == 64 + 2  # the action enters at the second layer
+    for net in (actor, critic):
+        assert net.out.weight.abs().max().item() <= 3e-3
+        assert torch.all(net.out.bias == 0)
+        assert all(torch.all(lin.bias == 0) for lin in net.linears)
+        assert all(isinstance(n, torch.nn.LayerNorm) for n in net.norms)
+    assert all(w is not critic.out.weight for w in critic.l2_weights())
+    assert len(critic.l2_weights()) == 2
+    s, a = torch.randn(7, 5), torch.rand(7, 2)
+    assert actor(s).shape == (7, 2) and actor(s).abs().max() <= 1
+    assert critic(s, a).shape == (7, 1)
+    assert Critic(5, 2, [8, 8], False, 3e-3, gen).norms[0].__class__ is torch.nn.Identity
+
+
+def test_snapshot_matches_the_torch_actor():
+    for ln in (True, False):
+        actor = _actor(layer_norm=ln)
+        with torch.no_grad():  # make the output layer matter
+            actor.out.weight.normal_(0, 1, generator=torch_generator(0, "w"))
+        snap = ActorSnapshot(actor)
+        x = np.random.default_rng(0).normal(size=(10, 3))
+        with torch.no_grad():
+            ref = actor(torch.tensor(x, dtype=torch.float32)).numpy()
+        np.testing.assert_allclose(snap(x), ref, atol=1e-5)
+        np.testing.assert_allclose(snap(x[0]), ref[0], atol=1e-5)
+
+
+def test_flat_parameters_receive_gradients():
+    actor = _actor()
+    flat, grad = flatten(list(actor.parameters()))
+    actor.refresh()
+    loss = actor(torch.randn(4, 3)).sum()
+    loss.backward()
+    assert grad.abs().sum() > 0
+    assert all(p.grad.data_ptr() >= grad.data_ptr() for p in actor.parameters())
+    with torch.no_grad():
+        flat.zero_()
+    assert all(torch.all(p == 0) for p in actor.parameters())
+
+
+def test_flat_adam_is_baselines_mpi_adam_and_l2_is_half_squared_norm():
+    rng = np.random.default_rng(0)
+    w0 = rng.normal(size=5).astype(np.float32)
+    target = rng.normal(size=5).astype(np.float32)
+    lr, l2 = 1e-2, 0.1
+
+    def run(l2_in_optimizer: bool) -> np.ndarray:
+        p = torch.nn.Parameter(torch.tensor(w0))
+        flat, grad = flatten([p])
+        opt = FlatAdam(flat, grad, torch.full((5,), lr),
+                       torch.full((5,), l2 if l2_in_optimizer else 0.0))
+        for _ in range(3):
+            opt.zero_grad()
+            loss = ((p - torch.tensor(target)) ** 2).sum()
+            if not l2_in_optimizer:
+                loss = loss + l2 / 2 * (p**2).sum()
+            loss.backward()
+            opt.step()
+        return p.detach().numpy().copy()
+
+    # MpiAdam by hand
+    w, m, v = w0.astype(np.float64), np.zeros(5), np.zeros(5)
+    for t in range(1, 4):
+        g = 2 * (w - target) + l2 * w
+        a = lr * np.sqrt(1 - 0.999**t) / (1 - 0.9**t)
+        m = 0.9 * m + 0.1 * g
+        v = 0.999 * v + 0.001 * g * g
+        w = w - a * m / (np.sqrt(v) + 1e-8)
+    np.testing.assert_allclose(run(True), w, rtol=1e-5)
+    np.testing.assert_allclose(run(False), w, rtol=1e-5)
+
+
+def test_agent_l2_and_learning_rates_per_parameter():
+    cfg = DDPGConfig(actor_lr=1e-4, critic_lr=1e-3, critic_l2_reg=1e-2, noise="ou_0.2")
+    agent = DDPGAgent(cfg, 3, 1)
+    n_actor = sum(p.numel() for p in agent.actor.parameters())
+    lr, l2 = agent.optimizer.lr, agent.optimizer.l2
+    assert torch.all(lr[:n_actor] == 1e-4) and torch.all(lr[n_actor:] == 1e-3)
+    assert torch.all(l2[:n_actor] == 0)
+    expected = sum(w.numel() for w in agent.critic.l2_weights())
+    assert int((l2 == 1e-2).sum()) == expected
+
+
+@pytest.mark.parametrize("layer_norm", [True, False])
+def test_gradient_step_uses_the_ddpg_gradients_and_soft_updates(layer_norm):
+    """The fused step's flat gradient equals the critic's TD gradient and the actor's
+    deterministic policy gradient (through a fixed critic), computed separately; the targets
+    move by tau towards the updated networks."""
+    agent = DDPGAgent(DDPGConfig(noise="ou_0.2", layer_norm=layer_norm, critic_l2_reg=0.0), 3, 2)
+    g = torch_generator(1, "batch")
+    o0, o1 = torch.randn(32, 3, generator=g), torch.randn(32, 3, generator=g)
+    a, r = torch.rand(32, 2, generator=g) * 2 - 1, torch.randn(32, 1, generator=g)
+    disc = torch.full((32, 1), 0.99)
+    with torch.no_grad():
+        y = r + disc * agent.critic_target(o1, agent.actor_target(o1))
+    critic_params, actor_params = list(agent.critic.parameters()), list(agent.actor.parameters())
+    gc = torch.autograd.grad(((agent.critic(o0, a) - y) ** 2).mean(), critic_params)
+    ga = torch.autograd.grad(-agent.critic(o0, agent.actor(o0)).mean(), actor_params)
+    reference = torch.cat([t.reshape(-1) for t in (*ga, *gc)])
+    target_before = agent._target.clone()
+    agent._gradient_step(o0, a, r, o1, disc, None)
+    torch.testing.assert_close(agent.optimizer.grad, reference)
+    torch.testing.assert_close(agent._target, 0.99 * target_before + 0.01 * agent._online)
