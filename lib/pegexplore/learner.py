@@ -1,0 +1,446 @@
+"""The learner of the paper's Sec. IV: bootstrapped advantage networks trained with separate
+updates of the value and the advantage streams, each head on its own replay memory.
+
+The updates (Sec. IV, the equations after "All networks are trained..."), for a transition
+``(s, a, r, s')`` with ``t = 1`` if ``s'`` is terminal:
+
+- value, from all memories: ``V(s) <- r + (1 - t) * gamma * V(s')``;
+- head ``b``, from memory ``b`` only: ``A_b(s, a) <- Q_b(s, a) - V(s)`` with
+  ``Q_b(s, a) = r + (1 - t) * gamma * Q_bhat(s', pi(s'))``, ``Q_bhat = V + A_bhat``,
+  ``pi(s') = argmax_a mu_A(s', a)`` over ``n_samples`` uniformly sampled actions (``mu_A`` the
+  mean over heads) and ``bhat != b`` drawn uniformly (the double-Q analogue; ``bhat="same"``
+  uses ``bhat = b`` for claim C9).
+
+For the "Q-net" baseline (:class:`~pegexplore.networks.QEnsemble`) the same rule without the
+value stream: ``Q_b(s, a) <- r + (1 - t) * gamma * Q_bhat(s', pi(s'))``, ``pi`` the argmax of
+the mean Q. The two differ only in :func:`compute_targets`.
+
+Choices the paper leaves open (README, "Deviations from the paper"), all config fields: target
+network (Polyak-averaged copy by default), loss (MSE), optimiser (Adam), batch size per head,
+updates per env step, how an episode's memory is chosen (:mod:`pegexplore.replay`). Each
+gradient step draws ``batch_size`` transitions from every memory; the value loss uses all of
+them (``n_heads * batch_size`` transitions, ``batch_size`` from each memory), head ``b``'s loss
+the ones from memory ``b``. The shared state-MLP receives the gradients of both losses. One
+set of ``n_samples`` actions is drawn per gradient step and shared by every state of the batch
+(the argmax is over the same random candidates for all of them; fresh ones every step).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from pathlib import Path
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from .config import Config, require
+from .io import atomic_open
+from .networks import AdvantageEnsemble, BootstrappedEnsemble, QEnsemble, sample_actions
+from .replay import Batch, EnsembleReplay
+from .seeding import spawn, torch_generator
+
+__all__ = [
+    "FlatOptimiser",
+    "Learner",
+    "LearnerConfig",
+    "Targets",
+    "compute_targets",
+    "draw_bhat",
+    "flatten_parameters",
+    "make_network",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnerConfig(Config):
+    """The bootstrapped advantage learner (Sec. IV) and its ablations."""
+
+    network: Literal["advantage", "q"] = "advantage"
+    """``advantage``: the paper's V/A network (Fig. 2); ``q``: the "Q-net" baseline of Fig. 3
+    (bootstrapped Q heads, last MLP widened to the same parameter count)."""
+    n_heads: int = 10
+    """Bootstrap heads B (= replay memories). The paper does not give B; 10 is our choice."""
+    hidden: int = 32
+    """Width of every layer of the four 4-layer MLPs (the paper gives none); 71k parameters
+    at the defaults. The update's cost grows about as hidden^2 (``make bench``: ``nets.``);
+    32 keeps it near 3 ms on one core."""
+    leaky_slope: float = 0.01
+    """Negative slope of the leaky ReLUs (the usual 0.01 of Maas et al., the paper's [26])."""
+    advantage_bias_init: float = 1.0
+    """Initial bias of the advantage-MLP's last layer (before the ReLU and the sign flip): a
+    positive value starts every head at ``A ~ -advantage_bias_init`` with live gradients;
+    with the usual small random bias about half the heads start (and stay) dead at ``A = 0``.
+    Not used by the Q-net (linear output)."""
+    gamma: float = 0.99
+    """Discount factor (the paper does not give it)."""
+    lr: float = 1e-3
+    """Learning rate of the optimiser."""
+    optimiser: Literal["adam", "sgd"] = "adam"
+    """``adam`` (default) or plain ``sgd``; the paper says "stochastic gradient descent"."""
+    loss: Literal["mse", "huber"] = "mse"
+    """Regression loss of both streams toward their targets."""
+    huber_delta: float = 1.0
+    """Threshold of the Huber loss (used when ``loss="huber"``)."""
+    batch_size: int = 2
+    """Transitions drawn from each memory per gradient step: head b's batch; the value
+    stream's batch is the ``n_heads * batch_size`` transitions together (20 at the
+    defaults). With one update per env step each stored transition is replayed about
+    ``n_heads * batch_size`` times (20; DQN's defaults give 8, DDPG's baselines 32). The
+    targets' argmax evaluates ``n_heads^2 * batch_size * n_samples`` rows, the update's hot
+    part: 2 keeps a 100-episode run within its 120 s (4 costs about 1.5 ms more per
+    update)."""
+    updates_per_step: int = 1
+    """Gradient steps per :meth:`Learner.update` call (one call per env step)."""
+    n_samples: int = 100
+    """Sampled actions for the argmax in the targets (the paper: 100; claim C10)."""
+    act_samples: int = 100
+    """Sampled actions for :meth:`Learner.act` and :meth:`Learner.max_ucb`."""
+    bhat: Literal["other", "same"] = "other"
+    """Head evaluating the target action: ``other`` = uniform over the other heads (the
+    paper's double-Q analogue), ``same`` = the head itself (ablation, claim C9)."""
+    kappa: float = 1.96
+    """UCB weight of the spread (footnote 1: 1.96)."""
+    spread: Literal["var", "std"] = "var"
+    """Spread in the UCB: ``var`` = the variance over heads, as the paper writes; ``std`` =
+    the standard deviation."""
+    target_network: Literal["polyak", "none"] = "polyak"
+    """Networks evaluating the targets: ``polyak`` = a slowly tracking copy (tau below),
+    ``none`` = the online networks themselves. The paper does not say."""
+    tau: float = 0.05
+    """Polyak rate: after each gradient step target <- (1 - tau) target + tau online (a
+    time constant of 20 steps, a tenth of an episode; DDPG's 0.01 would be 100)."""
+    capacity: int = 50_000
+    """Transitions per memory (ring buffer); 100 episodes of 200 steps fill about 2000 per
+    memory with 10 heads."""
+    memory_choice: Literal["cycle", "uniform"] = "cycle"
+    """How an episode's memory is chosen: ``cycle`` = every memory once per block of
+    ``n_heads`` episodes in random order, ``uniform`` = independently uniform."""
+
+    def check(self) -> None:
+        require(self.n_heads >= 1, "n_heads", ">= 1", self.n_heads)
+        require(self.bhat == "same" or self.n_heads >= 2, "bhat",
+                "'same' when n_heads == 1 (no other head to draw)", self.bhat)
+        require(1 <= self.hidden <= 4096, "hidden", "in [1, 4096]", self.hidden)
+        require(self.advantage_bias_init >= 0.0, "advantage_bias_init", ">= 0",
+                self.advantage_bias_init)
+        require(0.0 <= self.leaky_slope < 1.0, "leaky_slope", "in [0, 1)", self.leaky_slope)
+        require(0.0 <= self.gamma < 1.0, "gamma", "in [0, 1)", self.gamma)
+        require(0.0 < self.lr <= 1.0, "lr", "in (0, 1]", self.lr)
+        require(self.huber_delta > 0.0, "huber_delta", "> 0", self.huber_delta)
+        require(1 <= self.batch_size <= 65_536, "batch_size", "in [1, 65536]", self.batch_size)
+        require(1 <= self.updates_per_step <= 1000, "updates_per_step", "in [1, 1000]",
+                self.updates_per_step)
+        require(1 <= self.n_samples <= 100_000, "n_samples", "in [1, 100000]", self.n_samples)
+        require(1 <= self.act_samples <= 100_000, "act_samples", "in [1, 100000]",
+                self.act_samples)
+        require(self.kappa >= 0.0, "kappa", ">= 0", self.kappa)
+        require(0.0 < self.tau <= 1.0, "tau", "in (0, 1]", self.tau)
+        require(self.capacity >= self.batch_size, "capacity", f">= batch_size "
+                f"({self.batch_size})", self.capacity)
+
+
+def make_network(
+    cfg: LearnerConfig, state_dim: int, action_dim: int, generator: torch.Generator
+) -> BootstrappedEnsemble:
+    """The network ``cfg.network`` selects, initialised from ``generator``."""
+    if cfg.network == "q":
+        return QEnsemble(state_dim, action_dim, cfg.n_heads, cfg.hidden, cfg.leaky_slope,
+                         generator)
+    return AdvantageEnsemble(state_dim, action_dim, cfg.n_heads, cfg.hidden, cfg.leaky_slope,
+                             generator, cfg.advantage_bias_init)
+
+
+def draw_bhat(rng: np.random.Generator, n_heads: int, batch_size: int, same: bool) -> np.ndarray:
+    """Per-sample target head ``(n_heads, batch_size)``: row ``b`` uniform over the heads other
+    than ``b`` (``b + U{1..H-1} mod H``), or ``b`` itself when ``same``."""
+    heads = np.arange(n_heads)[:, None]
+    if same:
+        return np.broadcast_to(heads, (n_heads, batch_size)).copy()
+    if n_heads < 2:
+        raise ValueError("bhat != b needs at least 2 heads")
+    return (heads + rng.integers(1, n_heads, size=(n_heads, batch_size))) % n_heads
+
+
+def flatten_parameters(module: torch.nn.Module) -> torch.nn.Parameter:
+    """Make every parameter of ``module`` a view of one contiguous vector; return that vector
+    as a Parameter whose ``.grad`` is the matching vector of the parameters' gradients.
+
+    Autograd accumulates each parameter's gradient in place into its ``.grad`` view, so one
+    optimiser step, one zeroing and one Polyak average act on a single tensor instead of one
+    per layer (32 here): the per-tensor overhead of ``torch.optim`` was about a fifth of an
+    update. Call ``flat.grad.zero_()`` (never ``zero_grad(set_to_none=True)`` on the module).
+    """
+    params = list(module.parameters())
+    flat = torch.nn.Parameter(torch.cat([p.detach().reshape(-1) for p in params]))
+    flat.grad = torch.zeros_like(flat)
+    offset = 0
+    for p in params:
+        k = p.numel()
+        p.data = flat.data[offset : offset + k].view_as(p)
+        p.grad = flat.grad[offset : offset + k].view_as(p)
+        offset += k
+    return flat
+
+
+class FlatOptimiser:
+    """Adam (Kingma & Ba 2015, torch's defaults: betas 0.9, 0.999, eps 1e-8, no weight decay)
+    or plain SGD on one flat parameter vector (:func:`flatten_parameters`).
+
+    The arithmetic of ``torch.optim.Adam`` / ``SGD`` (checked in the tests) in a handful of
+    tensor ops into preallocated buffers, without ``torch.optim``'s per-call overhead.
+    """
+
+    betas = (0.9, 0.999)
+    eps = 1e-8
+
+    def __init__(self, param: torch.nn.Parameter, kind: Literal["adam", "sgd"], lr: float):
+        if kind not in ("adam", "sgd"):
+            raise ValueError(f"optimiser={kind!r} is invalid: must be 'adam' or 'sgd'")
+        self.param, self.kind, self.lr = param, kind, lr
+        self.steps = 0
+        self.exp_avg = torch.zeros_like(param)
+        self.exp_avg_sq = torch.zeros_like(param)
+        self._denom = torch.empty_like(param)  # reused: no allocation per step
+
+    def step(self) -> None:
+        """One update of ``param`` from ``param.grad``."""
+        p, g = self.param.data, self.param.grad
+        assert g is not None
+        if self.kind == "sgd":
+            p.add_(g, alpha=-self.lr)
+            return
+        b1, b2 = self.betas
+        self.steps += 1
+        self.exp_avg.lerp_(g, 1.0 - b1)
+        self.exp_avg_sq.mul_(b2).addcmul_(g, g, value=1.0 - b2)
+        bias1, bias2 = 1.0 - b1**self.steps, 1.0 - b2**self.steps
+        # sqrt(v + 1e-30) = sqrt(v) in float32 except at v = 0, where torch's vectorised sqrt
+        # is about 40x slower than elsewhere (measured) and many gradients are exactly 0.
+        denom = torch.add(self.exp_avg_sq, 1e-30, out=self._denom).sqrt_()
+        denom.mul_(bias2**-0.5).add_(self.eps)
+        p.addcdiv_(self.exp_avg, denom, value=-self.lr / bias1)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"steps": self.steps, "exp_avg": self.exp_avg, "exp_avg_sq": self.exp_avg_sq}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.steps = int(state["steps"])
+        self.exp_avg.copy_(state["exp_avg"])
+        self.exp_avg_sq.copy_(state["exp_avg_sq"])
+
+
+class Targets(NamedTuple):
+    """Regression targets of one gradient step, ``(n_heads, batch)`` each."""
+
+    value: Tensor | None
+    """``r + (1 - t) gamma V(s')`` (``None`` for the Q-net)."""
+    heads: Tensor
+    """Head b's target: ``Q_b - V(s)`` (advantage net) or ``Q_b`` (Q-net)."""
+
+
+def compute_targets(
+    net: BootstrappedEnsemble, batch: Batch, bhat: Tensor, actions: Tensor, gamma: float
+) -> Targets:
+    """The targets of Sec. IV for per-head batches (module docstring), without gradients.
+
+    ``batch`` tensors ``(H, N, ...)``, ``bhat (H, N)`` target heads, ``actions (M, A)`` the
+    candidates of ``pi(s') = argmax_a mu(s', a)``. All heads are evaluated at every next state
+    of every head's batch and every candidate in one batched pass (``(H, H N, M)``).
+    """
+    n_heads, n = batch.reward.shape
+    k = n_heads * n
+    split = isinstance(net, AdvantageEnsemble)
+    with torch.inference_mode():
+        s2 = batch.next_obs.reshape(k, -1)
+        states = torch.cat([s2, batch.obs.reshape(k, -1)]) if split else s2
+        fs = net.state_features(states)  # s' (and s: one pass)
+        grid = net.grid_from_features(fs[:k], net.action_features(actions))  # (H, HN, M)
+        pi = grid.mean(0).argmax(1)  # pi(s') = argmax_a mu(s', a)
+        head_next = grid[bhat.reshape(-1), torch.arange(k), pi]  # A_bhat(s', pi(s'))
+        reward = batch.reward.reshape(-1)
+        discount = (1.0 - batch.terminated.reshape(-1)) * gamma
+        if split:
+            v = net.value_from_features(fs)
+            v2, v1 = v[:k], v[k:]
+            value = reward + discount * v2
+            heads = reward + discount * (v2 + head_next) - v1  # Q_b - V(s)
+        else:
+            value, heads = None, reward + discount * head_next  # Q_b
+    # clones leave inference mode: the loss saves its target for the backward pass
+    return Targets(None if value is None else value.view(n_heads, n).clone(),
+                   heads.view(n_heads, n).clone())
+
+
+class Learner:
+    """Bootstrapped advantage learner (or the Q-net baseline) with its replay memories.
+
+    :param cfg: the learner's settings.
+    :param state_dim: state size.
+    :param action_dim: action size; actions live in ``[-1, 1]^action_dim``.
+    :param seed: seed of every random draw (initial weights, batches, target heads, sampled
+        actions, memory choice), each from its own generator (:mod:`pegexplore.seeding`).
+
+    The exploration loop calls :meth:`begin_episode` at each episode start, then per env step
+    :meth:`act` (or the planner's :meth:`max_ucb`), :meth:`observe` and :meth:`update`.
+    """
+
+    def __init__(self, cfg: LearnerConfig, state_dim: int, action_dim: int, seed: int):
+        self.cfg = cfg
+        self.state_dim, self.action_dim, self.seed = state_dim, action_dim, seed
+        self.net = make_network(cfg, state_dim, action_dim, torch_generator(seed, "learner/init"))
+        self._flat = flatten_parameters(self.net)
+        self.target = self.net
+        self._target_flat = self._flat
+        if cfg.target_network == "polyak":
+            self.target = copy.deepcopy(self.net).requires_grad_(False)
+            self._target_flat = flatten_parameters(self.target)
+        self.memory = EnsembleReplay(cfg.n_heads, cfg.capacity, state_dim, action_dim,
+                                     cfg.memory_choice)
+        self.optim = FlatOptimiser(self._flat, cfg.optimiser, cfg.lr)
+        self._batch_rng = spawn(seed, "learner/batches")
+        self._memory_rng = spawn(seed, "learner/memory")
+        self._target_gen = torch_generator(seed, "learner/target-actions")
+        self._act_gen = torch_generator(seed, "learner/act")
+        self._plan_gen = torch_generator(seed, "learner/plan")
+        self.n_updates = 0
+        """Gradient steps taken so far."""
+
+    # -- data ------------------------------------------------------------------------------
+    def begin_episode(self) -> int:
+        """Choose the memory of the episode that starts now; return its index."""
+        return self.memory.start_episode(self._memory_rng)
+
+    def observe(self, s, a, r: float, s2, terminated: bool) -> None:
+        """Store a transition in the current episode's memory (``terminated``: ``s2`` is a
+        terminal state; a time-limit truncation is not)."""
+        self.memory.add(s, a, r, s2, terminated)
+
+    # -- learning --------------------------------------------------------------------------
+    def update(self) -> dict[str, float]:
+        """``cfg.updates_per_step`` gradient steps of every head and of V.
+
+        A no-op returning ``{}`` until every memory holds ``batch_size`` transitions; else the
+        last step's losses and the number of steps so far.
+        """
+        if not self.memory.ready(self.cfg.batch_size):
+            return {}
+        for _ in range(self.cfg.updates_per_step):
+            stats = self.gradient_step(*self.draw())
+        return stats
+
+    def draw(self) -> tuple[Batch, Tensor, Tensor]:
+        """The random inputs of one gradient step: per-head batches, target heads ``bhat``
+        and the candidate actions of the targets' argmax."""
+        cfg = self.cfg
+        idx = self.memory.sample_indices(self._batch_rng, cfg.batch_size)
+        bhat = draw_bhat(self._batch_rng, cfg.n_heads, cfg.batch_size, cfg.bhat == "same")
+        actions = sample_actions(cfg.n_samples, self.action_dim, self._target_gen)
+        return self.memory.gather(idx), torch.from_numpy(bhat), actions
+
+    def gradient_step(self, batch: Batch, bhat: Tensor, actions: Tensor) -> dict[str, float]:
+        """One gradient step of both streams on ``batch`` (see :func:`compute_targets`)."""
+        y = compute_targets(self.target, batch, bhat, actions, self.cfg.gamma)
+        net = self.net
+        fs = net.state_features(batch.obs)  # (H, N, hidden)
+        pred = net.heads_from_features(fs, net.action_features(batch.action))
+        # sum over heads of each head's mean loss (= n_heads x the mean over all)
+        loss_heads = self._loss(pred, y.heads) * self.cfg.n_heads
+        loss = loss_heads
+        stats = {}
+        if y.value is not None:
+            loss_value = self._loss(net.value_from_features(fs), y.value)
+            loss = loss + loss_value
+            stats["loss_value"] = loss_value.detach()
+        self.apply_gradients(loss)
+        stats["loss_heads"] = loss_heads.detach() / self.cfg.n_heads
+        out = {k: float(v) for k, v in stats.items()}
+        out["n_updates"] = float(self.n_updates)
+        return out
+
+    def apply_gradients(self, loss: Tensor) -> None:
+        """Backpropagate ``loss``, take one optimiser step, move the target network."""
+        grad = self._flat.grad
+        assert grad is not None
+        grad.zero_()
+        loss.backward()
+        self.optim.step()
+        self.net.weights_changed()
+        if self.target is not self.net:
+            with torch.no_grad():
+                self._target_flat.lerp_(self._flat, self.cfg.tau)
+            self.target.weights_changed()
+        self.n_updates += 1
+
+    def _loss(self, pred: Tensor, target: Tensor) -> Tensor:
+        """Mean regression loss (``cfg.loss``) of ``pred`` toward ``target``."""
+        if self.cfg.loss == "huber":
+            return F.huber_loss(pred, target, delta=self.cfg.huber_delta)
+        return F.mse_loss(pred, target)
+
+    # -- acting ----------------------------------------------------------------------------
+    def act(self, s, criterion: Literal["ucb", "mean"] = "ucb") -> np.ndarray:
+        """``argmax_a`` of the UCB (greedy exploration, Sec. IV) or of the mean advantage over
+        ``cfg.act_samples`` sampled actions at state ``s (S,)`` -> action ``(A,)`` in [-1, 1]."""
+        st = torch.as_tensor(np.asarray(s, np.float32).reshape(1, self.state_dim))
+        a, _ = self.net.best_action(st, self.cfg.act_samples, criterion, self.cfg.kappa,
+                                    self.cfg.spread, generator=self._act_gen)
+        return a[0].numpy()
+
+    def max_ucb(self, states, actions=None) -> np.ndarray:
+        """``max_a UCB(s_i, a)`` for ``states (N, S)`` -> ``(N,)`` float64: the planner's
+        objective terms (Sec. IV, global exploration). ``actions (M, A)``: a fixed candidate
+        set (deterministic objective); else ``cfg.act_samples`` fresh ones per call."""
+        st = torch.as_tensor(np.asarray(states, np.float32).reshape(-1, self.state_dim))
+        if actions is not None:
+            actions = torch.as_tensor(np.asarray(actions, np.float32))
+        _, score = self.net.best_action(st, self.cfg.act_samples, "ucb", self.cfg.kappa,
+                                        self.cfg.spread, generator=self._plan_gen,
+                                        actions=actions)
+        return score.numpy().astype(np.float64)
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, optimiser and generator states (tensors and plain values only; the replay
+        memories are saved separately, :meth:`EnsembleReplay.save`)."""
+        return {
+            "net": self.net.state_dict(),
+            "target": self.target.state_dict(),
+            "optim": self.optim.state_dict(),
+            "n_updates": self.n_updates,
+            "numpy_rngs": {k: getattr(self, k).bit_generator.state
+                           for k in ("_batch_rng", "_memory_rng")},
+            "torch_rngs": {k: getattr(self, k).get_state()
+                           for k in ("_target_gen", "_act_gen", "_plan_gen")},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        self.net.load_state_dict(state["net"])
+        if self.target is not self.net:
+            self.target.load_state_dict(state["target"])
+        self.optim.load_state_dict(state["optim"])
+        self.n_updates = int(state["n_updates"])
+        for k, v in state["numpy_rngs"].items():
+            getattr(self, k).bit_generator.state = v
+        for k, v in state["torch_rngs"].items():
+            getattr(self, k).set_state(v)
+
+    def __deepcopy__(self, memo: dict) -> Learner:
+        """An independent copy (rebuilt, so its parameters alias its own flat vector)."""
+        new = Learner(self.cfg, self.state_dim, self.action_dim, self.seed)
+        new.load_state_dict(copy.deepcopy(self.state_dict(), memo))
+        new.memory = copy.deepcopy(self.memory, memo)
+        return new
+
+    def save(self, path: str | Path) -> None:
+        """``torch.save`` of :meth:`state_dict` to ``path``, atomically."""
+        with atomic_open(path, "wb") as f:
+            torch.save(self.state_dict(), f)
+
+    def load(self, path: str | Path) -> None:
+        """Restore a file written by :meth:`save` (``torch.load(weights_only=True)``)."""
+        self.load_state_dict(torch.load(path, weights_only=True))

@@ -1,0 +1,417 @@
+"""The learner's updates (paper Sec. IV): targets, per-head memories, determinism, convergence."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from pegexplore.benchmarks.nets import looped_gradient_step
+from pegexplore.config import ConfigError, field_docs
+from pegexplore.learner import Learner, LearnerConfig, compute_targets, draw_bhat
+from pegexplore.networks import sample_actions
+
+S = A = 3
+SMALL = dict(n_heads=4, hidden=16, batch_size=8, n_samples=20, act_samples=20)
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def filled(cfg: LearnerConfig, seed: int = 0, steps: int = 30, data_seed: int = 0,
+           reward_shift: dict[int, float] | None = None) -> Learner:
+    """A learner whose memories each got one episode of random transitions; memory ``b``'s
+    rewards are shifted by ``reward_shift[b]``; every 7th transition is terminal."""
+    learner = Learner(cfg, S, A, seed)
+    rng = np.random.default_rng(data_seed)
+    for _ in range(cfg.n_heads):
+        b = learner.begin_episode()
+        for t in range(steps):
+            s, a, s2 = rng.uniform(-1, 1, S), rng.uniform(-1, 1, A), rng.uniform(-1, 1, S)
+            r = -rng.random() + (reward_shift or {}).get(b, 0.0)
+            learner.observe(s, a, r, s2, t % 7 == 6)
+    return learner
+
+
+def params(learner: Learner) -> dict[str, torch.Tensor]:
+    return {k: v.clone() for k, v in learner.net.state_dict().items()}
+
+
+def head_params(learner: Learner, b: int) -> list[torch.Tensor]:
+    """Head ``b``'s slices of the bootstrapped action- and advantage-MLP."""
+    mlps = (learner.net.action_mlp, learner.net.head_mlp)
+    return [p[b].clone() for m in mlps for p in m.parameters()]
+
+
+# -- config ---------------------------------------------------------------------------------
+def test_every_field_is_documented_and_defaults_are_valid():
+    cfg = LearnerConfig()
+    docs = field_docs(LearnerConfig)
+    assert {f.name for f in dataclasses.fields(cfg)} <= set(docs)
+    assert cfg.n_samples == 100 and cfg.kappa == 1.96 and cfg.spread == "var"
+    assert cfg.bhat == "other" and cfg.network == "advantage"
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("n_heads", 0), ("hidden", 0), ("gamma", 1.0), ("lr", 0.0), ("batch_size", 0),
+     ("updates_per_step", 0), ("n_samples", 0), ("act_samples", 0), ("kappa", -1.0),
+     ("tau", 0.0), ("tau", 1.5), ("leaky_slope", 1.0), ("capacity", 1), ("huber_delta", 0.0),
+     ("network", "dueling"), ("spread", "iqr"), ("bhat", "any")],
+)
+def test_bad_values_are_rejected_naming_the_field(field, value):
+    with pytest.raises(ConfigError, match=field):
+        LearnerConfig(**{field: value})
+
+
+def test_a_single_head_has_no_other_head():
+    with pytest.raises(ConfigError, match="bhat"):
+        LearnerConfig(n_heads=1)
+    LearnerConfig(n_heads=1, bhat="same")
+
+
+# -- bhat -----------------------------------------------------------------------------------
+def test_bhat_is_another_head_uniformly():
+    rng = np.random.default_rng(0)
+    bhat = draw_bhat(rng, 5, 20_000, same=False)
+    heads = np.arange(5)[:, None]
+    assert bhat.shape == (5, 20_000) and (bhat != heads).all()
+    for b in range(5):
+        counts = np.bincount(bhat[b], minlength=5) / 20_000
+        others = np.delete(counts, b)
+        assert np.allclose(others, 0.25, atol=0.02)
+    assert (draw_bhat(rng, 5, 10, same=True) == heads).all()
+    assert (draw_bhat(rng, 2, 100, same=False) == 1 - np.arange(2)[:, None]).all()
+    with pytest.raises(ValueError, match="2 heads"):
+        draw_bhat(rng, 1, 3, same=False)
+
+
+# -- the targets ------------------------------------------------------------------------------
+@pytest.mark.parametrize("network", ["advantage", "q"])
+def test_targets_follow_the_papers_equations(network):
+    cfg = LearnerConfig(network=network, **SMALL)
+    learner = filled(cfg)
+    batch, bhat, cands = learner.draw()
+    y = compute_targets(learner.target, batch, bhat, cands, cfg.gamma)
+    net, m = learner.target, cands.shape[0]
+    assert batch.terminated.sum() > 0
+    with torch.no_grad():
+        for b in range(cfg.n_heads):
+            for n in range(cfg.batch_size):
+                s, s2 = batch.obs[b, n], batch.next_obs[b, n]
+                est = net.advantage(s2.expand(m, S), cands)  # (H, M) every head at s'
+                star = int(est.mean(0).argmax())  # pi(s') = argmax mu(s', a)
+                nxt = est[bhat[b, n], star]
+                r, t = batch.reward[b, n], batch.terminated[b, n]
+                if network == "advantage":
+                    v2, v = net.value(s2[None])[0], net.value(s[None])[0]
+                    want_h = r + (1 - t) * cfg.gamma * (v2 + nxt) - v  # Q_b - V(s)
+                    want_v = r + (1 - t) * cfg.gamma * v2
+                    assert torch.isclose(y.value[b, n], want_v, atol=1e-5)
+                else:
+                    want_h = r + (1 - t) * cfg.gamma * nxt
+                assert torch.isclose(y.heads[b, n], want_h, atol=1e-5)
+    if network == "q":
+        assert y.value is None
+
+
+def test_bhat_same_and_other_give_different_targets():
+    cfg = LearnerConfig(**SMALL)
+    learner = filled(cfg)
+    batch, bhat, cands = learner.draw()
+    same = torch.arange(cfg.n_heads)[:, None].expand_as(bhat)
+    y_other = compute_targets(learner.target, batch, bhat, cands, cfg.gamma)
+    y_same = compute_targets(learner.target, batch, same, cands, cfg.gamma)
+    assert torch.equal(y_other.value, y_same.value)
+    assert not torch.allclose(y_other.heads, y_same.heads)
+
+
+@pytest.mark.parametrize("network", ["advantage", "q"])
+def test_batched_update_equals_a_python_loop_over_heads(network):
+    cfg = LearnerConfig(network=network, optimiser="sgd", lr=0.05, **SMALL)
+    a, b = filled(cfg), filled(cfg)
+    before = params(a)
+    drawn = a.draw()
+    a.gradient_step(*drawn)
+    looped_gradient_step(b, *drawn)
+    for k, v in params(a).items():
+        assert torch.allclose(v, params(b)[k], atol=1e-6), k
+        assert not torch.equal(v, before[k]), k  # every parameter is trained
+    for p, q in zip(a.target.parameters(), b.target.parameters(), strict=True):
+        assert torch.allclose(p, q, atol=1e-6)
+
+
+# -- memories -------------------------------------------------------------------------------
+@pytest.mark.parametrize("network", ["advantage", "q"])
+def test_head_b_learns_only_from_memory_b_and_v_from_all(network):
+    cfg = LearnerConfig(network=network, **SMALL)
+    base = filled(cfg)
+    base.update()
+    for c in range(cfg.n_heads):
+        changed = filled(cfg, reward_shift={c: -5.0})  # memory c's rewards differ
+        changed.update()  # same seed: the same batch indices, bhat and candidates
+        for b in range(cfg.n_heads):
+            same = all(torch.equal(p, q) for p, q in
+                       zip(head_params(base, b), head_params(changed, b), strict=True))
+            assert same == (b != c), (b, c)
+        if network == "advantage":
+            value = zip(base.net.value_mlp.parameters(), changed.net.value_mlp.parameters(),
+                        strict=True)
+            assert not all(torch.equal(p, q) for p, q in value)
+
+
+def test_update_waits_until_every_memory_holds_a_batch():
+    cfg = LearnerConfig(**SMALL)
+    learner = Learner(cfg, S, A, 0)
+    before = params(learner)
+    for _ in range(cfg.n_heads - 1):
+        learner.begin_episode()
+        for _ in range(cfg.batch_size):
+            learner.observe(np.zeros(S), np.zeros(A), -1.0, np.zeros(S), False)
+            assert learner.update() == {}
+    learner.begin_episode()
+    for _ in range(cfg.batch_size - 1):
+        learner.observe(np.zeros(S), np.zeros(A), -1.0, np.zeros(S), False)
+        assert learner.update() == {}
+    learner.observe(np.zeros(S), np.zeros(A), -1.0, np.zeros(S), False)
+    stats = learner.update()
+    assert stats["n_updates"] == 1 and "loss_value" in stats and "loss_heads" in stats
+    assert any(not torch.equal(v, before[k]) for k, v in params(learner).items())
+
+
+def test_updates_per_step_gradient_steps_per_call():
+    learner = filled(LearnerConfig(updates_per_step=3, **SMALL))
+    learner.update()
+    learner.update()
+    assert learner.n_updates == 6
+
+
+def test_heads_trained_on_different_memories_predict_differently():
+    cfg = LearnerConfig(**SMALL)
+    shift = {b: -0.5 * b for b in range(cfg.n_heads)}  # memory b: rewards lower by b/2
+    learner = filled(cfg, reward_shift=shift)
+    s = torch.as_tensor(np.random.default_rng(1).uniform(-1, 1, (64, S)), dtype=torch.float32)
+    a = sample_actions(64, A, torch.Generator().manual_seed(2))
+    spread0 = learner.net.advantage(s, a).std(0).mean()
+    for _ in range(300):
+        learner.update()
+    with torch.no_grad():
+        out = learner.net.advantage(s, a)
+    assert out.std(0).mean() > 3 * spread0
+    for b in range(1, cfg.n_heads):
+        assert not torch.allclose(out[0], out[b], atol=1e-2)
+
+
+# -- determinism, checkpoints -----------------------------------------------------------------
+@pytest.mark.parametrize("network", ["advantage", "q"])
+def test_training_twice_with_one_seed_gives_identical_parameters(network):
+    cfg = LearnerConfig(network=network, **SMALL)
+    runs = []
+    for _ in range(2):
+        learner = filled(cfg, seed=3)
+        for _ in range(20):
+            learner.update()
+        learner.act(np.zeros(S))
+        runs.append(params(learner))
+    for k in runs[0]:
+        assert torch.equal(runs[0][k], runs[1][k]), k
+    other = filled(cfg, seed=4)
+    other.update()
+    assert any(not torch.equal(v, runs[0][k]) for k, v in params(other).items())
+
+
+def test_save_and_load_resume_identically(tmp_path):
+    cfg = LearnerConfig(**SMALL)
+    a = filled(cfg)
+    for _ in range(5):
+        a.update()
+    a.save(tmp_path / "learner.pt")
+    a.memory.save(tmp_path / "memory.npz")
+    b = Learner(cfg, S, A, seed=99)
+    b.load(tmp_path / "learner.pt")
+    b.memory = type(a.memory).load(tmp_path / "memory.npz")
+    for learner in (a, b):
+        for _ in range(5):
+            learner.update()
+    for k, v in params(a).items():
+        assert torch.equal(v, params(b)[k]), k
+    assert np.array_equal(a.act(np.zeros(S)), b.act(np.zeros(S)))
+    c = copy.deepcopy(a)
+    a.update()
+    c.update()
+    for k, v in params(a).items():
+        assert torch.equal(v, params(c)[k]), k
+
+
+# -- acting -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("network", ["advantage", "q"])
+def test_act_and_max_ucb(network):
+    cfg = LearnerConfig(network=network, **SMALL)
+    learner = filled(cfg)
+    for _ in range(20):
+        learner.update()
+    for criterion in ("ucb", "mean"):
+        a = learner.act(np.zeros(S), criterion)
+        assert a.shape == (A,) and (np.abs(a) <= 1).all()
+    states = np.random.default_rng(0).uniform(-1, 1, (5, S))
+    cands = np.random.default_rng(1).uniform(-1, 1, (50, A))
+    v = learner.max_ucb(states, cands)
+    assert v.shape == (5,) and v.dtype == np.float64
+    assert np.array_equal(v, learner.max_ucb(states, cands))  # deterministic with a fixed set
+    st, ct = torch.as_tensor(states, dtype=torch.float32), torch.as_tensor(cands,
+                                                                           dtype=torch.float32)
+    for i in range(5):
+        direct = learner.net.ucb(st[i].expand(50, S), ct, cfg.kappa, cfg.spread).max()
+        assert np.isclose(v[i], float(direct.detach()), atol=1e-5)
+    assert learner.max_ucb(states).shape == (5,)
+    learner.update()  # new weights: nothing cached may survive
+    v2 = learner.max_ucb(states, cands)
+    assert not np.array_equal(v, v2)
+    for i in range(5):
+        direct = learner.net.ucb(st[i].expand(50, S), ct, cfg.kappa, cfg.spread).max()
+        assert np.isclose(v2[i], float(direct.detach()), atol=1e-5)
+
+
+# -- convergence on a problem solved in closed form -------------------------------------------
+K, GAMMA, SIGMA = 6, 0.8, 0.3
+XS = np.linspace(-1.0, 1.0, K)  # a 1-D chain of K states, the goal (terminal) at the right end
+
+
+def chain_step(i: int, a: float) -> tuple[int, float, bool]:
+    """Action > 0 moves right, <= 0 left (the left wall stops); the paper's reward
+    ``exp(-|x' - g| / sigma) - 1`` of the state reached."""
+    j = min(i + 1, K - 1) if a > 0 else max(i - 1, 0)
+    return j, float(np.exp(-abs(XS[j] - XS[-1]) / SIGMA) - 1.0), j == K - 1
+
+
+def chain_solution() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact answers for data with both directions equally often in every state:
+    ``V_mu`` (the value the paper's ``V <- r + gamma V(s')`` converges to: the data's
+    behaviour, here the uniform random walk; a linear solve), the fixed point ``A`` of the
+    advantage update under ``A <= 0`` and the optimal ``Q*`` (value iteration). Columns of
+    ``A`` and ``Q*``: left, right."""
+    p, b = np.zeros((K, K)), np.zeros(K)
+    for i in range(K - 1):
+        for a in (-1, 1):
+            j, r, t = chain_step(i, a)
+            b[i] += 0.5 * r
+            p[i, j] += 0.0 if t else 0.5 * GAMMA
+    v = np.linalg.solve(np.eye(K) - p, b)
+    adv, q = np.zeros((K, 2)), np.zeros((K, 2))
+    for _ in range(200):
+        new_a, new_q = np.zeros((K, 2)), np.zeros((K, 2))
+        for i in range(K - 1):
+            for k, a in enumerate((-1, 1)):
+                j, r, t = chain_step(i, a)
+                new_a[i, k] = min(0.0, r + (0 if t else GAMMA * (v[j] + adv[j].max())) - v[i])
+                new_q[i, k] = r + (0 if t else GAMMA * q[j].max())
+        adv, q = new_a, new_q
+    return v[:-1], adv[:-1], q[:-1]
+
+
+def train_on_chain(network: str, steps: int) -> Learner:
+    cfg = LearnerConfig(network=network, n_heads=3, hidden=32, gamma=GAMMA, batch_size=32,
+                        n_samples=20, act_samples=20)
+    learner = Learner(cfg, 1, 1, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(cfg.n_heads):  # every memory: 40 visits of each (state, direction)
+        learner.begin_episode()
+        for _ in range(40):
+            for i in range(K - 1):
+                for sign in (-1.0, 1.0):
+                    a = sign * rng.uniform(0.05, 1.0)
+                    j, r, t = chain_step(i, a)
+                    learner.observe([XS[i]], [a], r, [XS[j]], t)
+    for _ in range(steps):
+        learner.update()
+    return learner
+
+
+def chain_estimates(learner: Learner) -> tuple[np.ndarray, np.ndarray]:
+    s = torch.as_tensor(XS[:-1, None], dtype=torch.float32)
+    with torch.no_grad():
+        heads = np.stack([learner.net.advantage(s, torch.full((K - 1, 1), a)).numpy()
+                          for a in (-0.6, 0.6)], axis=-1)  # (H, K - 1, [left, right])
+        v = learner.net.value(s).numpy() if learner.cfg.network == "advantage" else None
+    return heads, v
+
+
+def test_advantage_learner_converges_to_the_closed_form_answer():
+    """After 1500 updates: V within 0.3 of V_mu (V_mu spans -4.6..-1.7; measured errors
+    0.11-0.17 over seeds 0-2), every head's advantage within 0.2 of the fixed point (measured
+    0.03-0.08), the optimal action's (right) within 0.05 of 0, and where the true gap is at
+    least 0.2 the other action at least 0.1 below it."""
+    v_mu, adv, _ = chain_solution()
+    heads, v = chain_estimates(train_on_chain("advantage", 1500))
+    assert np.abs(v - v_mu).max() < 0.3
+    assert np.abs(heads - adv).max() < 0.2
+    assert (heads[..., 1] > -0.05).all()
+    gap = adv[:, 0] <= -0.2
+    assert gap.sum() >= 3
+    assert (heads[:, gap, 0] < heads[:, gap, 1] - 0.1).all()
+
+
+def test_q_net_converges_to_the_optimal_q():
+    """The Q-net baseline's heads approach Q* (so max_a Q -> V*) within 0.1 (Q* spans
+    -3.2..0; measured errors 0.02-0.03 over seeds 0-2), the greedy action is the optimal one
+    everywhere."""
+    _, _, q_star = chain_solution()
+    heads, _ = chain_estimates(train_on_chain("q", 1500))
+    assert np.abs(heads - q_star).max() < 0.1
+    assert np.abs(heads.mean(0).max(-1) - q_star.max(-1)).max() < 0.1
+    assert (heads.mean(0).argmax(-1) == 1).all()
+
+
+# -- the flat parameter vector and its optimiser -----------------------------------------------
+def test_parameters_are_views_of_one_flat_vector_and_gradients_accumulate_there():
+    learner = filled(LearnerConfig(**SMALL))
+    flat = learner._flat
+    n = sum(p.numel() for p in learner.net.parameters())
+    assert flat.numel() == n
+    learner.update()
+    joined = torch.cat([p.detach().reshape(-1) for p in learner.net.parameters()])
+    assert torch.equal(joined, flat.detach())
+    grads = torch.cat([p.grad.reshape(-1) for p in learner.net.parameters()])
+    assert torch.equal(grads, flat.grad) and flat.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("kind", ["adam", "sgd"])
+def test_flat_optimiser_matches_torch_optim(kind):
+    from pegexplore.learner import FlatOptimiser
+
+    g = torch.Generator().manual_seed(0)
+    mine = torch.nn.Parameter(torch.randn(500, generator=g))
+    ref = torch.nn.Parameter(mine.detach().clone())
+    opt = FlatOptimiser(mine, kind, 1e-2)
+    ref_opt = (torch.optim.Adam if kind == "adam" else torch.optim.SGD)([ref], lr=1e-2)
+    for _ in range(30):
+        grad = torch.randn(500, generator=g) * (torch.rand(500, generator=g) < 0.5)  # zeros
+        mine.grad, ref.grad = grad.clone(), grad.clone()
+        opt.step()
+        ref_opt.step()
+    assert torch.allclose(mine, ref, rtol=1e-5, atol=1e-7)
+    with pytest.raises(ValueError, match="optimiser"):
+        FlatOptimiser(mine, "rmsprop", 1e-3)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("change", [dict(loss="huber"), dict(optimiser="sgd"),
+                                    dict(target_network="none"), dict(bhat="same"),
+                                    dict(spread="std"), dict(gamma=0.5)])
+def test_every_option_trains_and_changes_the_result(change):
+    base, other = filled(LearnerConfig(**SMALL)), filled(LearnerConfig(**SMALL, **change))
+    for learner in (base, other):
+        for _ in range(5):
+            learner.update()
+    assert other.n_updates == 5
+    if "spread" in change:  # acting only
+        s = np.zeros((3, S))
+        assert not np.allclose(base.max_ucb(s), other.max_ucb(s))
+    else:
+        assert any(not torch.equal(v, params(other)[k]) for k, v in params(base).items())
+    if change.get("target_network") == "none":
+        assert other.target is other.net
