@@ -1,32 +1,35 @@
 # pegexplore workbook. The README's two commands: `make test` and `make figures`.
 # Both create the virtual environment first when it is missing or out of date.
 SHELL := /bin/bash
+.DEFAULT_GOAL := help
 .DELETE_ON_ERROR:
 .SECONDARY:
 
 PYTHON_BOOT ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
+PEGEXPLORE := $(VENV)/bin/pegexplore
 STAMP := $(VENV)/.installed
 KERNEL := pegexplore
 PROFILE ?= default
 export MPLBACKEND := Agg
-# One BLAS/torch thread per process unless asked otherwise; sweeps parallelise over processes.
+# One BLAS/torch thread per process; sweeps parallelise over processes instead.
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: setup test test-all figures lab bench bench-ddpg lint clean help
+.PHONY: help setup test test-all figures lab bench bench-ddpg lint clean
 
 help:
-	@echo "make test      - set up .venv if needed, run the fast tests (incl. the smoke figures)"
-	@echo "make figures   - set up .venv if needed, reproduce every figure (PROFILE=$(PROFILE))"
-	@echo "make test-all  - every test, including the slow ones"
-	@echo "make bench     - simulator / network / exploration benchmarks (JSON in data/bench.json)"
-	@echo "make bench-ddpg- our DDPG vs the reference implementation on a standard task"
-	@echo "make lab       - JupyterLab on the workbook's kernel"
-	@echo "make lint      - ruff"
-	@echo "make clean     - remove build outputs (keeps .venv and committed results)"
+	@echo "make test       set up .venv if needed, run the fast tests and the smoke figures"
+	@echo "make figures    set up .venv if needed, reproduce every figure (PROFILE=default;"
+	@echo "                also smoke, quick, paper; RAY_ADDRESS=... for a Ray cluster)"
+	@echo "make test-all   every test, including the slow ones"
+	@echo "make bench      simulator / network / exploration / sweep benchmarks (data/bench.json)"
+	@echo "make bench-ddpg our DDPG against the reference implementation (minutes)"
+	@echo "make lab        JupyterLab on the workbook's kernel"
+	@echo "make lint       ruff"
+	@echo "make clean      remove build outputs (keeps .venv, data/runs and committed results)"
 
-# The venv is rebuilt only when environment.txt or pyproject.toml change.
+# ---- set-up: the venv is rebuilt only when environment.txt or pyproject.toml change ---------
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON_BOOT)" || { echo "error: python3.11 not found" >&2; exit 1; }
 	$(PYTHON_BOOT) -m venv $(VENV)
@@ -38,25 +41,77 @@ $(STAMP): environment.txt pyproject.toml
 
 setup: $(STAMP)
 
+# ---- tests ----------------------------------------------------------------------------------
 test: $(STAMP)
 	$(PY) -m ruff check lib tests
 	$(PY) -m pytest -m "not slow" -q
+	$(MAKE) --no-print-directory figures PROFILE=smoke
 
 test-all: $(STAMP)
 	$(PY) -m pytest -q
 
+lint: $(STAMP)
+	$(PY) -m ruff check lib tests
+
+# ---- benchmarks -----------------------------------------------------------------------------
 bench: $(STAMP)
-	$(VENV)/bin/pegexplore bench --json-out data/bench.json
+	$(PEGEXPLORE) bench --json-out data/bench.json
 
 bench-ddpg: $(STAMP)
-	$(PY) -m pip install --quiet -e ".[reference]"
-	$(VENV)/bin/pegexplore bench --set suite=ddpg --json-out data/bench_ddpg.json
+	$(PY) -m pip install --quiet --no-build-isolation -e ".[reference]"
+	$(PEGEXPLORE) bench --set suite=ddpg --json-out data/bench_ddpg.json
+
+# ---- figures --------------------------------------------------------------------------------
+# Each notebook runs headless through `pegexplore notebook` (papermill, kernel `pegexplore`,
+# cwd notebooks/, executed copy in build/<profile>/notebooks/). The default profile writes the
+# committed figures/ and data/; the others write build/<profile>/. A notebook reruns only when
+# it, the library, its inputs or environment.txt change; a failed run deletes its outputs.
+PROFILES := smoke quick default paper
+ifeq ($(filter $(PROFILE),$(PROFILES)),)
+$(error unknown PROFILE=$(PROFILE); valid profiles: $(PROFILES))
+endif
+ifeq ($(PROFILE),default)
+FIG := figures
+DAT := data
+else
+FIG := build/$(PROFILE)/figures
+DAT := build/$(PROFILE)/data
+endif
+RAY_ADDRESS ?=
+WORKERS ?= 2
+LIB_SRC := $(shell find lib -name '*.py' -o -name '*.toml' 2>/dev/null)
+DEPS := $(LIB_SRC) environment.txt $(STAMP)
+# $(call notebook,OUTPUTS): run the rule's first prerequisite; on failure remove OUTPUTS.
+notebook = $(PEGEXPLORE) notebook $< --set profile=$(PROFILE) --set workers=$(WORKERS) \
+	--set ray_address='"$(RAY_ADDRESS)"' || { rm -f $(1); exit 1; }
+
+TOUR := $(FIG)/tour_tasks.png $(FIG)/tour_rollout.gif $(FIG)/tour_ucb.png
+FIG3 := $(FIG)/fig3_ablation.png $(FIG)/fig3_ablation.pdf $(DAT)/fig3_runs.csv
+FIG4 := $(FIG)/fig4_steering.png $(FIG)/fig4_steering.pdf $(DAT)/fig4_runs.csv
+FIG5 := $(FIG)/fig5_policy_learning.png $(FIG)/fig5_policy_learning.pdf $(DAT)/fig5_runs.csv
+ROBOT := $(FIG)/robot_log.png $(FIG)/robot_log.pdf $(DAT)/robot_log_emulated.csv \
+	$(DAT)/robot_log_summary.json
+REPORT := $(FIG)/replication_report.md
+
+figures: $(TOUR) $(FIG3) $(FIG4) $(FIG5) $(ROBOT) $(REPORT)
+	@echo "figures ($(PROFILE)) are up to date in $(FIG)/"
+
+$(TOUR) &: notebooks/00_tour.ipynb $(DEPS)
+	$(call notebook,$(TOUR))
+$(FIG3) &: notebooks/01_ablation.ipynb $(DEPS)
+	$(call notebook,$(FIG3))
+$(FIG4) &: notebooks/02_steering_robustness.ipynb $(DAT)/fig3_runs.csv $(DEPS)
+	$(call notebook,$(FIG4))
+$(FIG5) &: notebooks/03_policy_learning.ipynb $(DAT)/fig3_runs.csv $(DEPS)
+	$(call notebook,$(FIG5))
+$(ROBOT) &: notebooks/04_robot_log.ipynb $(DAT)/fig3_runs.csv $(DEPS)
+	$(call notebook,$(ROBOT))
+$(REPORT) &: notebooks/05_replication_report.ipynb $(DAT)/fig3_runs.csv $(DAT)/fig4_runs.csv \
+		$(DAT)/fig5_runs.csv $(DAT)/robot_log_summary.json $(DEPS)
+	$(call notebook,$(REPORT))
 
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab --notebook-dir=notebooks
-
-lint: $(STAMP)
-	$(PY) -m ruff check lib tests
 
 clean:
 	rm -rf build .pytest_cache .ruff_cache

@@ -80,7 +80,7 @@ def test_overrides_dotted_and_toml_values(tmp_path) -> None:
     assert cfg == Outer(episodes=5, hidden=(32,), inner=Inner(width=32, kappa=1.0))
     with pytest.raises(ConfigError, match=r"unknown field\(s\) inner.depth"):
         resolve(Outer, None, ["inner.depth=3"])
-    with pytest.raises(ConfigError, match="inner.width=-1 is invalid"):
+    with pytest.raises(ConfigError, match=r"inner\.width=-1 is invalid"):
         resolve(Outer, None, ["inner.width=-1"])
     with pytest.raises(ConfigError, match="not of the form"):
         parse_overrides(["episodes"])

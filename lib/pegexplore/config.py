@@ -15,6 +15,7 @@ import ast
 import dataclasses
 import hashlib
 import inspect
+import itertools
 import json
 import math
 import textwrap
@@ -77,6 +78,12 @@ def _coerce(name: str, value: Any, tp: Any) -> Any:
             except ConfigError as e:
                 errors.append(str(e))
         raise ConfigError(f"{name}={value!r} has the wrong type: expected {tp}")
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{name}={value!r} has the wrong type: expected a table")
+        args = get_args(tp)
+        val_tp = args[1] if len(args) == 2 else Any
+        return {str(k): _coerce(f"{name}.{k}", v, val_tp) for k, v in value.items()}
     if origin in (list, tuple):
         if not isinstance(value, list | tuple):
             raise ConfigError(f"{name}={value!r} has the wrong type: expected a list")
@@ -84,7 +91,8 @@ def _coerce(name: str, value: Any, tp: Any) -> Any:
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(args) != len(value):
                 raise ConfigError(f"{name}={value!r} must have {len(args)} elements")
-            items = [_coerce(f"{name}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args))]
+            items = [_coerce(f"{name}[{i}]", v, a)
+                     for i, (v, a) in enumerate(zip(value, args, strict=True))]
         else:
             item_tp = args[0] if args else Any
             items = [_coerce(f"{name}[{i}]", v, item_tp) for i, v in enumerate(value)]
@@ -166,7 +174,7 @@ def field_docs(cls: type) -> dict[str, str]:
         except (OSError, TypeError):
             continue
         body = ast.parse(source).body[0].body  # type: ignore[attr-defined]
-        for prev, node in zip(body, body[1:]):
+        for prev, node in itertools.pairwise(body):
             if (
                 isinstance(prev, ast.AnnAssign)
                 and isinstance(prev.target, ast.Name)

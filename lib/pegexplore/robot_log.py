@@ -25,7 +25,7 @@ column         type   meaning                                            valid v
 ``ay``         float  action, y                                          [-1, 1]
 ``atheta``     float  action, theta                                      [-1, 1]
 ``force_n``    float  contact force measured in the step, newtons        >= 0
-``torque_nm``  float  contact torque measured in the step, newton metres >= 0
+``torque_nm``  float  contact torque (signed, about the object), N m     finite
 ``aborted``    bool   the force-torque guard aborted this action         0 or 1
 ``phase``      str    exploration phase that chose the action            :data:`LOG_PHASES`
 ``waypoint``   int    index of the waypoint steered to, -1 when none     >= -1
@@ -122,7 +122,7 @@ COLUMNS: tuple[ColumnSpec, ...] = (
     ColumnSpec("ay", "float", low=-1.0, high=1.0),
     ColumnSpec("atheta", "float", low=-1.0, high=1.0),
     ColumnSpec("force_n", "float", low=0.0),
-    ColumnSpec("torque_nm", "float", low=0.0),
+    ColumnSpec("torque_nm", "float"),
     ColumnSpec("aborted", "bool"),
     ColumnSpec("phase", "str", choices=LOG_PHASES),
     ColumnSpec("waypoint", "int", low=-1),
@@ -615,8 +615,8 @@ def sample_outline(vertices: Any, spacing: float) -> np.ndarray:
 
 
 def episode_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Per episode: steps, aborts, success, peak force (N) and torque (N m)."""
-    g = df.groupby("episode", sort=True)
+    """Per episode: steps, aborts, success, peak force (N) and peak |torque| (N m)."""
+    g = df.assign(torque_nm=df["torque_nm"].abs()).groupby("episode", sort=True)
     return pd.DataFrame({
         "steps": g.size(),
         "aborts": g["aborted"].sum().astype(np.int64),
@@ -643,7 +643,7 @@ def abort_summary(df: pd.DataFrame) -> dict[str, float | int]:
         "episodes": int(per_ep.size),
         "episodes_with_abort": int(per_ep.sum()),
         "max_force_n": float(force.max()) if len(df) else float("nan"),
-        "max_torque_nm": float(df["torque_nm"].max()) if len(df) else float("nan"),
+        "max_torque_nm": float(df["torque_nm"].abs().max()) if len(df) else float("nan"),
         "median_force_at_abort_n": float(np.median(force[aborted])) if aborted.any()
         else float("nan"),
     }

@@ -2,7 +2,7 @@
 
 A sweep file names a run kind, the fields shared by every run, a grid and the seeds::
 
-    kind = "explore"            # or "ddpg"; default "explore"
+    kind = "explore"            # or "ddpg", "bc"; default "explore"
     seeds = [0, 1, 2]
     [base]                      # fields of the kind's config (nested tables allowed)
     task = "A"
@@ -55,6 +55,7 @@ __all__ = [
 RUN_KINDS: dict[str, tuple[str, str, str]] = {
     "explore": ("pegexplore.runner", "ExplorationConfig", "run_in"),
     "ddpg": ("pegexplore.ddpg.train", "DDPGConfig", "run_in"),
+    "bc": ("pegexplore.ddpg.bc", "BCConfig", "run_bc_in"),
 }
 """Run kind -> (module, config class, ``run_in(root, cfg) -> Path``), imported lazily.
 

@@ -1,0 +1,725 @@
+"""The experiments behind Figs. 3-5 and the robot log, as the notebooks call them.
+
+Each figure has three steps, kept apart (showyourwork): the sweeps it needs (built from the
+profile, cached by config hash), a compact per-run table (``data/<name>.csv``) summarising the
+run directories, and a plot drawn only from that table. The tables hold one row per run with
+its per-episode successes as a string of 0/1, so the committed tables redraw every figure
+without any run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .config import set_dotted
+from .envs import geometry as geo
+from .io import load_npz
+from .rundir import is_complete, read_config
+from .sweep import SweepSpec, expand
+from .workbook import Workbook
+
+__all__ = [
+    "HOLE_RADIUS",
+    "best_configs",
+    "design_ablation_table",
+    "exploration_summary",
+    "fig4_summary",
+    "hole_focus",
+    "plot_fig3",
+    "plot_fig4",
+    "run_design_ablations",
+    "run_fig3",
+    "run_fig4",
+]
+
+PAPER_METHODS = ("ours", "qnet", "ucb-greedy")
+"""The methods Fig. 3 compares; the others are extra lines."""
+
+HOLE_RADIUS = 0.005
+"""m: a visited state is 'near the holes' when a peg tip is within this distance of a hole
+mouth (claim C12). 5 mm is about one peg width; the holes are 25 mm apart."""
+
+
+# ---- sweeps ---------------------------------------------------------------------------------
+def _point_label(point: Mapping[str, Any]) -> str:
+    return json.dumps(dict(sorted(point.items())), sort_keys=True) if point else "{}"
+
+
+def exploration_spec(wb: Workbook, name: str, fields: Mapping[str, Any],
+                     grid: Mapping[str, list[Any]] | None = None,
+                     seeds: Sequence[int] | None = None) -> SweepSpec:
+    """A sweep of exploration runs: the profile's shared fields, then ``fields`` (dotted keys
+    allowed), over ``grid`` and the profile's seeds."""
+    base: dict[str, Any] = {}
+    for k, v in {**wb.profile.base, **fields}.items():
+        set_dotted(base, k, v)
+    return SweepSpec(name=name, kind="explore", base=base, grid=dict(grid or {}),
+                     seeds=list(seeds if seeds is not None else wb.profile.seeds))
+
+
+def _labels(specs: Sequence[SweepSpec]) -> dict[str, dict[str, str]]:
+    """config hash -> {sweep, point} for every run of ``specs``."""
+    out: dict[str, dict[str, str]] = {}
+    for spec in specs:
+        keys = list(spec.grid)
+        for cfg in expand(spec):
+            flat = _flatten(cfg.to_dict())
+            out[cfg.hash()] = {"sweep": spec.name,
+                               "point": _point_label({k: flat[k] for k in keys})}
+    return out
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, Mapping) and k != "env_kwargs":
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+# ---- per-run summary ------------------------------------------------------------------------
+def peg_tips(raw_state: np.ndarray) -> np.ndarray:
+    """(T, 2, 2): raw (x, y) of both peg tips for raw states (T, 3) of the bar (rigid pegs;
+    a dangling peg's tip is within a few mm of this)."""
+    x, y, th = raw_state[:, 0], raw_state[:, 1], raw_state[:, 2]
+    c, s = np.cos(th), np.sin(th)
+    down = -(geo.BAR_THICKNESS / 2 + geo.PEG_LENGTH)
+    tips = []
+    for px in geo.peg_offsets_x():
+        tips.append(np.stack([x + c * px - s * down, y + s * px + c * down], axis=-1))
+    return np.stack(tips, axis=1)
+
+
+def hole_focus(raw_state: np.ndarray, radius: float = HOLE_RADIUS) -> float:
+    """Share of visited states with a peg tip within ``radius`` of a hole mouth (claim C12)."""
+    if len(raw_state) == 0:
+        return math.nan
+    tips = peg_tips(np.asarray(raw_state, np.float64))
+    mouths = np.asarray(geo.hole_mouths())
+    d = np.linalg.norm(tips[:, :, None, :] - mouths[None, None, :, :], axis=-1)
+    return float(np.mean(d.min(axis=(1, 2)) <= radius))
+
+
+def exploration_summary(path: Path) -> dict[str, Any]:
+    """One row of a compact table for the exploration run in ``path``."""
+    cfg = read_config(path)
+    ep = pd.read_csv(path / "episodes.csv")
+    tm = pd.read_csv(path / "timings.csv")
+    tr = load_npz(path / "transitions.npz")
+    success = ep["success"].astype(int).to_numpy()
+    first = np.flatnonzero(success)
+    explored = tr["episode"] >= int(cfg["random_episodes"])  # all of them for `random`
+    return {
+        "hash": path.name.rsplit("-", 1)[-1], "task": cfg["task"], "method": cfg["method"],
+        "seed": int(cfg["seed"]), "episodes": len(ep),
+        "random_episodes": int(cfg["random_episodes"]),
+        "successes": int(success.sum()),
+        "first_success_episode": int(first[0]) if first.size else -1,
+        "steps": len(tr["episode"]),
+        "hole_focus": hole_focus(tr["raw_state"][explored]) if explored.any() else math.nan,
+        "contacts": int(ep["contacts"].sum()) if "contacts" in ep else -1,
+        "wall_s": round(float(tm["total_s"].sum()), 2),
+        "sim_s": round(float(tm["sim_s"].sum()), 2),
+        "update_s": round(float(tm["update_s"].sum()), 2),
+        "plan_s": round(float(tm["plan_s"].sum()), 2),
+        "act_s": round(float(tm["act_s"].sum()), 2),
+        "success": "".join(map(str, success)),
+    }
+
+
+def _summarise(specs: Sequence[SweepSpec]):
+    labels = _labels(specs)
+
+    def summarise(paths: list[Path]) -> pd.DataFrame:
+        rows = []
+        for p in paths:
+            if not is_complete(p):
+                raise RuntimeError(f"run {p} is not complete")
+            row = exploration_summary(p)
+            row.update(labels[row["hash"]])
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    return summarise
+
+
+def success_matrix(runs: pd.DataFrame) -> np.ndarray:
+    """(runs, episodes) 0/1 array from the ``success`` strings of a table (equal lengths)."""
+    strings = [str(s) for s in runs["success"]]
+    if len({len(s) for s in strings}) != 1:
+        raise ValueError("runs of different lengths cannot be stacked")
+    return np.array([[c == "1" for c in s] for s in strings], dtype=np.int8)
+
+
+# ---- Fig. 3 ---------------------------------------------------------------------------------
+def fig3_specs(wb: Workbook) -> list[SweepSpec]:
+    """One sweep per (task, method): the method's grid times the profile's seeds."""
+    p = wb.profile
+    return [exploration_spec(wb, f"fig3-{task}-{m}",
+                             {"task": task, "method": m, "episodes": p.episodes[task]},
+                             grid=p.grid.get(m, {}))
+            for task in p.tasks for m in p.methods]
+
+
+def run_fig3(wb: Workbook) -> pd.DataFrame:
+    """Fig. 3's runs (cached) summarised into ``data/fig3_runs.csv``."""
+    specs = fig3_specs(wb)
+    return wb.table("fig3_runs", specs, _summarise(specs))
+
+
+def best_configs(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per (task, method) the grid point with the best mean number of successful episodes
+    over seeds (Sec. V-A: 'only the set with best performance on average'); ties go to the
+    first point in grid order."""
+    g = (runs.groupby(["task", "method", "sweep", "point"], sort=False)
+         .agg(mean_successes=("successes", "mean"), sem=("successes", "sem"),
+              seeds=("seed", "nunique"), hole_focus=("hole_focus", "mean"),
+              wall_s=("wall_s", "mean"))
+         .reset_index())
+    idx = g.groupby(["task", "method"], sort=False)["mean_successes"].idxmax()
+    return g.loc[idx].reset_index(drop=True)
+
+
+def best_runs(runs: pd.DataFrame, task: str, method: str) -> pd.DataFrame:
+    """The runs (one per seed) of the best configuration of ``method`` on ``task``."""
+    best = best_configs(runs)
+    row = best[(best.task == task) & (best.method == method)]
+    if row.empty:
+        raise KeyError(f"no runs of method {method!r} on task {task!r}")
+    sel = (runs.task == task) & (runs.method == method) & (runs.point == row.iloc[0].point)
+    return runs[sel].sort_values("seed")
+
+
+def best_point(runs: pd.DataFrame, task: str, method: str) -> dict[str, Any]:
+    """The grid values (dotted keys) of the best configuration of ``method`` on ``task``."""
+    return json.loads(best_runs(runs, task, method).iloc[0]["point"])
+
+
+def plot_fig3(runs: pd.DataFrame) -> Any:
+    """Fig. 3: mean cumulative successful episodes vs episode, one standard error shaded,
+    for the best configuration of each method, one panel per task."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import plot_mean_sem, rc_context
+
+    tasks = sorted(runs.task.unique())
+    with rc_context():
+        fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
+        for ax, task in zip(axes[0], tasks, strict=True):
+            for method in _method_order(runs[runs.task == task].method.unique()):
+                sel = best_runs(runs, task, method)
+                curves = np.cumsum(success_matrix(sel), axis=1)
+                x = np.arange(1, curves.shape[1] + 1)
+                plot_mean_sem(ax, x, curves, key=method,
+                              label=f"{method} (n={len(sel)})")
+            ax.set_title(f"Task {task}")
+            ax.set_xlabel("episode")
+            ax.set_ylabel("cumulative successful episodes")
+            ax.legend(loc="upper left", fontsize=8)
+        fig.tight_layout()
+    return fig
+
+
+def _method_order(methods: Sequence[str]) -> list[str]:
+    order = ["ours", "qnet", "ucb-greedy", "qnet-greedy", "random"]
+    return [m for m in order if m in set(methods)] + sorted(set(methods) - set(order))
+
+
+# ---- design ablations (C9, C10) -------------------------------------------------------------
+def design_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
+    """C9 (bhat = b) and C10 (more sampled actions) on task A with ours' best point."""
+    p = wb.profile
+    point = best_point(fig3, "A", "ours")
+    fields = {"task": "A", "method": "ours", "episodes": p.episodes["A"], **point}
+    specs = [exploration_spec(wb, "c9-bhat-same", {**fields, "learner.bhat": "same"})]
+    specs += [exploration_spec(wb, f"c10-samples-{n}", {**fields, "learner.n_samples": n})
+              for n in p.n_samples_ablation]
+    return specs
+
+
+def run_design_ablations(wb: Workbook, fig3: pd.DataFrame) -> pd.DataFrame:
+    """C9/C10 runs summarised into ``data/fig3_design.csv`` (empty if the profile skips them)."""
+    if not wb.profile.design_ablations or "A" not in wb.profile.tasks:
+        return pd.DataFrame()
+    specs = design_specs(wb, fig3)
+    return wb.table("fig3_design", specs, _summarise(specs))
+
+
+def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame) -> pd.DataFrame:
+    """Mean +- s.e. of successful episodes: ours' best point on task A vs each variant."""
+    ref = best_runs(fig3, "A", "ours").assign(variant="ours (bhat != b, 100 actions)")
+    parts = [ref] + ([design.assign(variant=design["sweep"])] if len(design) else [])
+    df = pd.concat(parts, ignore_index=True)
+    return (df.groupby("variant", sort=False)["successes"]
+            .agg(["mean", "sem", "count"]).rename(columns={"count": "seeds"}))
+
+
+# ---- Fig. 4 ---------------------------------------------------------------------------------
+def fig4_conditions(wb: Workbook) -> dict[str, dict[str, Any]]:
+    """Condition label -> steering fields: undisturbed, normal-STD, X deg 1D, X deg 3D."""
+    out: dict[str, dict[str, Any]] = {"undisturbed": {}}
+    for std in wb.profile.steering_noise:
+        out[f"normal-{std:g}"] = {"steer_noise_std": std}
+    for axes in ("1d", "3d"):
+        for deg in wb.profile.steering_rotation:
+            out[f"{deg:g} deg {axes.upper()}"] = {"steer_rotation_deg": deg,
+                                                  "steer_rotation_axes": axes}
+    return out
+
+
+def fig4_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
+    """Ours' best task-A configuration under each steering perturbation (the undisturbed
+    condition is the very same runs as Fig. 3's, shared through the cache)."""
+    point = best_point(fig3, "A", "ours")
+    fields = {"task": "A", "method": "ours", "episodes": wb.profile.episodes["A"], **point}
+    return [exploration_spec(wb, f"fig4-{label}", {**fields, **extra})
+            for label, extra in fig4_conditions(wb).items()]
+
+
+def run_fig4(wb: Workbook) -> pd.DataFrame:
+    """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (column ``condition``)."""
+    fig3 = wb.fig3_runs()
+    specs = fig4_specs(wb, fig3)
+    df = wb.table("fig4_runs", specs, _summarise(specs))
+    df["condition"] = df["sweep"].str.removeprefix("fig4-")
+    return df
+
+
+def fig4_summary(runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean +- s.e. of successful episodes per steering condition."""
+    return (runs.groupby("condition", sort=False)["successes"].agg(["mean", "sem", "count"])
+            .rename(columns={"count": "seeds"}))
+
+
+def best_baseline(fig3: pd.DataFrame, task: str = "A") -> str:
+    """The Fig. 3 baseline (qnet or ucb-greedy) with the highest best-configuration mean."""
+    best = best_configs(fig3)
+    b = best[(best.task == task) & best.method.isin(["qnet", "ucb-greedy"])]
+    return str(b.sort_values("mean_successes", ascending=False).iloc[0].method)
+
+
+def plot_fig4(runs: pd.DataFrame, fig3: pd.DataFrame) -> Any:
+    """Fig. 4: cumulative successes per steering condition; grey = undisturbed s.e.;
+    dotted = the best Fig. 3 baseline's mean."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import plot_reference_band, rc_context, sequential_colors
+
+    conds = [c for c in runs["condition"].unique() if c != "undisturbed"]
+    colors = dict(zip(conds, sequential_colors(len(conds)), strict=True))
+    with rc_context():
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        ref = np.cumsum(success_matrix(runs[runs.condition == "undisturbed"]), axis=1)
+        x = np.arange(1, ref.shape[1] + 1)
+        plot_reference_band(ax, x, ref)
+        for c in conds:
+            cur = np.cumsum(success_matrix(runs[runs.condition == c]), axis=1)
+            ls = "--" if "3D" in c else ("-." if c.startswith("normal") else "-")
+            ax.plot(x, cur.mean(axis=0), color=colors[c], linestyle=ls, label=c)
+        base = best_baseline(fig3)
+        bcur = np.cumsum(success_matrix(best_runs(fig3, "A", base)), axis=1)
+        ax.plot(x[: bcur.shape[1]], bcur.mean(axis=0), color="k", linestyle=":",
+                label=f"best baseline ({base})")
+        ax.plot(x, ref.mean(axis=0), color="0.35", label="undisturbed")
+        ax.set_xlabel("episode")
+        ax.set_ylabel("cumulative successful episodes")
+        ax.set_title("Task A: corrupted steering function")
+        ax.legend(fontsize=7, ncol=2, loc="upper left")
+        fig.tight_layout()
+    return fig
+
+
+# ---- Fig. 5 ---------------------------------------------------------------------------------
+ENV_IDS = {"A": "pegexplore/DoublePegA-v0", "B": "pegexplore/DoublePegB-v0",
+           "robot": "pegexplore/DoublePegRobot-v0"}
+"""Task -> gymnasium id."""
+
+
+def fig5_demos(wb: Workbook) -> pd.DataFrame:
+    """Per task, the exploration run used as demonstrations: among the seeds of ours' best
+    configuration, the one closest to average (:func:`pegexplore.ddpg.demos.closest_index`,
+    on the cumulative-success curves of Fig. 3's table)."""
+    from .ddpg.demos import closest_index
+
+    fig3 = wb.fig3_runs()
+    rows = []
+    for task in wb.profile.tasks:
+        runs = best_runs(fig3, task, "ours")
+        curves = np.cumsum(success_matrix(runs), axis=1)
+        i = closest_index(curves)
+        row = runs.iloc[i]
+        n = wb.profile.demo_episodes[task]
+        rows.append({"task": task, "seed": int(row.seed), "hash": row.hash,
+                     "run": f"explore-{row.hash}", "demo_episodes": n,
+                     "random_episodes": int(row.random_episodes),
+                     "successes_in_demo": int(sum(c == "1" for c in row.success[:n])),
+                     "mean_successes_of_config": float(runs.successes.mean()),
+                     "successes": int(row.successes)})
+    return pd.DataFrame(rows)
+
+
+def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str) -> dict[str, dict[str, Any]]:
+    """Variant label -> DDPGConfig fields for ``task``: DDPG from scratch per noise, DDPG from
+    exploration data (``ddpgfd``) and the same with successful episodes removed (C7)."""
+    p = wb.profile
+    d = demos[demos.task == task].iloc[0]
+    common = {"env": ENV_IDS[task], "total_steps": p.ddpg_steps[task],
+              "eval_every": p.ddpg_eval_every, "eval_episodes": p.ddpg_eval_episodes,
+              **p.ddpg_base}
+    out = {f"scratch {n}": {**common, "noise": n} for n in p.ddpg_noises}
+    fd = {**common, "noise": p.ddpgfd_noise, "demos": [str(wb.paths.runs / d.run)],
+          "demo_episodes": int(d.demo_episodes)}
+    out["ddpgfd"] = fd
+    out["ddpgfd no-success"] = {**fd, "demo_drop_success": True}
+    return out
+
+
+def fig5_specs(wb: Workbook, demos: pd.DataFrame) -> list[SweepSpec]:
+    """One DDPG sweep per (task, variant) over the profile's seeds, plus behaviour cloning on
+    the same exploration data (claim C8, kind ``bc``)."""
+    p = wb.profile
+    specs = []
+    for task in p.tasks:
+        for label, fields in fig5_variants(wb, demos, task).items():
+            specs.append(SweepSpec(name=f"fig5-{task}-{label.replace(' ', '-', 1)}", kind="ddpg",
+                                   base=dict(fields), grid={}, seeds=list(p.seeds)))
+        fd = fig5_variants(wb, demos, task)["ddpgfd"]
+        bc = {"env": fd["env"], "demos": fd["demos"], "demo_episodes": fd["demo_episodes"],
+              "gradient_steps": p.bc_steps, "eval_every": max(1, p.bc_steps // 4),
+              "eval_episodes": p.ddpg_eval_episodes}
+        specs.append(SweepSpec(name=f"fig5-{task}-bc", kind="bc", base=bc, grid={},
+                               seeds=list(p.seeds)))
+    return specs
+
+
+def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
+    names = {}
+    for spec in specs:
+        for cfg in expand(spec):
+            names[cfg.hash()] = spec.name
+
+    def summarise(paths: list[Path]) -> pd.DataFrame:
+        rows = []
+        for p in paths:
+            cfg = read_config(p)
+            h = p.name.rsplit("-", 1)[-1]
+            name = names[h]
+            task, variant = name.split("-", 2)[1:]
+            variant = variant.replace("-", " ", 1)  # undo fig5_specs' name encoding
+            ev = pd.read_csv(p / "eval.csv")
+            offset = 0
+            if cfg.get("demos"):
+                offset = int(demos[demos.task == task].iloc[0].demo_episodes)
+            if "gradient_step" in ev:  # behaviour cloning: no training episodes
+                ev = ev.assign(episode=0, env_steps=0)
+            rows.append({"hash": h, "sweep": name, "task": task, "variant": variant,
+                         "seed": int(cfg["seed"]), "noise": cfg.get("noise", ""),
+                         "offset_episodes": offset,
+                         "eval_episode": " ".join(map(str, ev["episode"])),
+                         "eval_success": "".join(str(int(s)) for s in ev["success"]),
+                         "eval_success_rate": " ".join(f"{r:.3g}" for r in ev["success_rate"]),
+                         "final_success_rate": float(ev["success_rate"].iloc[-1]),
+                         "env_steps": int(ev["env_steps"].iloc[-1])})
+        return pd.DataFrame(rows)
+
+    return summarise
+
+
+def run_fig5(wb: Workbook, demos: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 5's DDPG runs summarised into ``data/fig5_runs.csv`` (one row per run with its
+    evaluation curve)."""
+    specs = fig5_specs(wb, demos)
+    return wb.table("fig5_runs", specs, _summarise_ddpg(specs, demos))
+
+
+def success_curve(run: pd.Series) -> tuple[np.ndarray, np.ndarray]:
+    """(x, success) of one DDPG run: x = exploration episodes (DDPGfD's data, Fig. 5's
+    offset) + training episodes at each evaluation; success = the evaluation succeeded."""
+    x = np.array([int(v) for v in str(run.eval_episode).split()]) + int(run.offset_episodes)
+    return x, np.array([c == "1" for c in str(run.eval_success)], dtype=np.float64)
+
+
+def success_auc(run: pd.Series, horizon: int) -> float:
+    """Mean of the 0/1 'policy succeeds' step function over episodes [0, horizon) (0 before
+    the first evaluation, so DDPGfD pays for its exploration episodes): Fig. 5's 'learns
+    faster' as one number per seed."""
+    x, s = success_curve(run)
+    grid = np.arange(horizon)
+    idx = np.searchsorted(x, grid, side="right") - 1
+    val = np.where(idx >= 0, s[np.clip(idx, 0, None)], 0.0)
+    return float(val.mean())
+
+
+def fig5_horizon(runs: pd.DataFrame, task: str) -> int:
+    """The common episode range of every DDPG variant's runs on ``task``."""
+    sel = runs[(runs.task == task) & (runs.variant != "bc")]
+    return int(min(success_curve(r)[0][-1] for _, r in sel.iterrows()))
+
+
+def fig5_summary(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per task and variant: seeds, AUC of success (see :func:`success_auc`), final ratio."""
+    rows = []
+    for task in sorted(runs.task.unique()):
+        h = fig5_horizon(runs, task)
+        for variant, g in runs[runs.task == task].groupby("variant", sort=False):
+            auc = [math.nan if variant == "bc" else success_auc(r, h) for _, r in g.iterrows()]
+            rows.append({"task": task, "variant": variant, "seeds": len(g),
+                         "auc_mean": float(np.mean(auc)), "auc_sem": float(pd.Series(auc).sem()),
+                         "final_success_ratio": float((g.final_success_rate >= 0.5).mean()),
+                         "horizon_episodes": h})
+    return pd.DataFrame(rows)
+
+
+def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
+    """Fig. 5: ratio of seeds whose policy succeeds vs episode; DDPG from scratch dashed,
+    DDPGfD solid and starting after its exploration episodes."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import rc_context, style
+
+    tasks = sorted(runs.task.unique())
+    with rc_context():
+        fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
+        for ax, task in zip(axes[0], tasks, strict=True):
+            for variant, g in runs[runs.task == task].groupby("variant", sort=False):
+                if variant == "bc":
+                    ratio = float((g.final_success_rate >= 0.5).mean())
+                    ax.axhline(ratio, color="0.3", lw=1, ls=(0, (1, 3)),
+                               label=f"behaviour cloning on the data ({ratio:.1f})")
+                    continue
+                curves = [success_curve(r) for _, r in g.iterrows()]
+                n = min(len(c[0]) for c in curves)
+                x = curves[0][0][:n]
+                ratio = np.mean([c[1][:n] for c in curves], axis=0)
+                if variant.startswith("scratch"):
+                    kw = style(variant.split(" ", 1)[1].split("_")[0], from_scratch=True)
+                    kw["label"] = f"DDPG {variant.split(' ', 1)[1]}"
+                else:
+                    kw = style("ours", from_scratch=False)
+                    kw["label"] = "DDPG + our exploration" + (
+                        " (no successes)" if "no-success" in variant else "")
+                    if "no-success" in variant:
+                        kw["linestyle"] = "-."
+                ax.step(x, ratio, where="post", **kw)
+            d = demos[demos.task == task].iloc[0]
+            ax.axvline(int(d.demo_episodes), color="0.6", lw=0.8, ls=":")
+            ax.set_title(f"Task {task}")
+            ax.set_xlabel("episode (exploration + training)")
+            ax.set_ylabel("ratio of successful policies")
+            ax.set_ylim(-0.03, 1.03)
+            ax.legend(fontsize=7, loc="upper left")
+        fig.tight_layout()
+    return fig
+
+
+# ---- the robot experiment (Sec. V-C), emulated ------------------------------------------------
+def robot_spec(wb: Workbook) -> SweepSpec:
+    """The emulated robot run: ours' best task-B configuration on ``DoublePegRobot-v0`` with
+    2 random episodes (Sec. V-C), one seed (the first of the profile)."""
+    fig3 = wb.fig3_runs()
+    task = "B" if "B" in wb.profile.tasks else wb.profile.tasks[0]
+    point = best_point(fig3, task, "ours")
+    fields = {"task": "robot", "method": "ours", "episodes": wb.profile.robot_episodes,
+              "random_episodes": 2, **point}
+    return exploration_spec(wb, "robot-emulated", fields, seeds=[wb.profile.seeds[0]])
+
+
+def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
+    """The log to analyse and its source: a real robot's log at ``log_path`` (validated), or
+    the emulated one, produced (cached) and written to ``data/robot_log_emulated.csv``."""
+    from .robot_log import from_exploration, load_robot_log, write_robot_log
+
+    if log_path:
+        df = load_robot_log(log_path)
+        src = "/".join(sorted(df["source"].unique())) if "source" in df else "robot"
+        return df, src
+    out = wb.paths.data / "robot_log_emulated.csv"
+    spec = robot_spec(wb)
+    (cfg,) = expand(spec)
+    if out.is_file():
+        cached = load_robot_log(out)
+        if "config_hash" in cached and set(cached["config_hash"]) == {cfg.hash()}:
+            return cached, "emulated"
+    (path,) = wb.run([spec])
+    df = from_exploration(path).assign(config_hash=cfg.hash())
+    write_robot_log(df, out)
+    return load_robot_log(out), "emulated"
+
+
+def robot_summary(wb: Workbook, log: pd.DataFrame, source: str) -> dict[str, Any]:
+    """C11 (steps until both pegs are in) and C12 (visits near the holes vs the contour) of a
+    robot log, with the abort statistics; written to ``data/robot_log_summary.json``."""
+    from .io import atomic_write_json
+    from .robot_log import abort_summary, steps_to_success
+
+    raw = log[["x_m", "y_m", "theta_rad"]].to_numpy(np.float64)
+    explored = (log["phase"] != "random").to_numpy()
+    summary = {
+        "source": source, "steps": len(log), "episodes": int(log["episode"].nunique()),
+        "successful_episodes": int(log.groupby("episode")["success"].any().sum()),
+        "steps_to_success": steps_to_success(log),
+        "hole_focus": hole_focus(raw[explored]),
+        "hole_focus_random_episodes": hole_focus(raw[~explored]),
+        "hole_radius_m": HOLE_RADIUS,
+        **{f"abort_{k}": v for k, v in abort_summary(log).items()},
+    }
+    if "config_hash" in log:
+        summary["config_hash"] = str(log["config_hash"].iloc[0])
+    atomic_write_json(wb.paths.data / "robot_log_summary.json", summary)
+    return summary
+
+
+def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
+    """Visitation of the peg tips over the box with the holes marked (C12), contact force over
+    time with the aborts and the threshold, and cumulative successes vs step (C11)."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import heatmap_with_landmarks, rc_context
+    from .robot_log import visitation_histogram
+
+    raw = log[["x_m", "y_m", "theta_rad"]].to_numpy(np.float64)
+    tips = peg_tips(raw).reshape(-1, 2)
+    bounds = ((geo.TASKS["robot"].low[0] - 0.02, geo.TASKS["robot"].high[0] + 0.02),
+              (-geo.HOLE_DEPTH - 0.01, geo.TASKS["robot"].high[1]))
+    hist = visitation_histogram(tips, bounds, bins=(60, 40))
+    label = "EMULATED (simulator at robot scale)" if source == "emulated" else source
+    with rc_context():
+        fig, axes = plt.subplots(1, 3, figsize=(15, 3.9))
+        heatmap_with_landmarks(axes[0], hist, bounds, holes=geo.hole_mouths(),
+                               outline=geo.object_outline(), log=True, label="peg-tip visits")
+        axes[0].set_title(f"Peg-tip visitation — {label}")
+        t = np.arange(1, len(log) + 1)
+        axes[1].plot(t, log["force_n"], lw=0.6, color="#0072B2", label="contact force (N)")
+        ab = log["aborted"].to_numpy(bool)
+        axes[1].scatter(t[ab], log["force_n"].to_numpy()[ab], s=8, color="#D55E00",
+                        label="aborted action", zorder=3)
+        axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
+                        label="abort threshold")
+        axes[1].set_xlabel("step")
+        axes[1].set_ylabel("force (N)")
+        axes[1].set_title(f"Force-torque guard — {label}")
+        axes[1].legend(fontsize=7)
+        succ = log.groupby("episode")["success"].any().cumsum()
+        ends = log.groupby("episode").size().cumsum()
+        axes[2].step(ends.to_numpy(), succ.to_numpy(), where="post", color="#0072B2")
+        axes[2].axvline(1200, color="k", ls=":", lw=0.8, label="1200 steps (paper)")
+        axes[2].set_xlabel("step")
+        axes[2].set_ylabel("successful episodes")
+        axes[2].set_title(f"Successes — {label}")
+        axes[2].legend(fontsize=7)
+        fig.tight_layout()
+    return fig
+
+
+# ---- the tour ---------------------------------------------------------------------------------
+def plot_tasks(wb: Workbook) -> Any:
+    """The three tasks rendered at an informative pose each (Fig. 1's two rows + the robot)."""
+    import matplotlib.pyplot as plt
+
+    from .envs import make_env
+    from .plotting import rc_context
+
+    poses = {"A": [0.0, -0.3, 0.0], "B": [0.0, -0.3, 0.0], "robot": [0.3, 0.2, 0.3]}
+    with rc_context():
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+        for ax, (task, pose) in zip(axes, poses.items(), strict=True):
+            env = make_env(task, render_mode="rgb_array")
+            env.reset(seed=0, options={"state": pose})
+            ax.imshow(env.render())
+            env.close()
+            ax.set_title({"A": "Task A: rigid pegs", "B": "Task B: dangling pegs",
+                          "robot": "Robot scale (emulated)"}[task])
+            ax.axis("off")
+        fig.tight_layout()
+    return fig
+
+
+class Tour:
+    """A short exploration run kept in memory: the learner, the last episode, its frames."""
+
+    def __init__(self, explorer: Any, logs: list[Any], frames: list[np.ndarray]):
+        self.explorer = explorer
+        self.logs = logs
+        self.frames = frames
+
+    @property
+    def summary(self) -> pd.DataFrame:
+        """episodes.csv of the tour's run."""
+        return pd.DataFrame([log.summary for log in self.logs])
+
+
+def tour_run(wb: Workbook, episodes: int = 8, random_episodes: int = 3, seed: int = 0) -> Tour:
+    """Run ``episodes`` episodes of ``ours`` on task A in memory, rendering the last one
+    (gymnasium's RenderCollection records a frame per step)."""
+    from gymnasium.wrappers import RenderCollection
+
+    from .config import from_mapping, merge
+    from .exploration import Explorer
+    from .runner import ExplorationConfig
+
+    base: dict[str, Any] = {}
+    for k, v in wb.profile.base.items():
+        set_dotted(base, k, v)
+    cfg = from_mapping(ExplorationConfig, merge(base, {
+        "task": "A", "method": "ours", "episodes": episodes, "random_episodes": random_episodes,
+        "seed": seed, "env_kwargs": {"render_mode": "rgb_array"}}))
+    explorer = Explorer(cfg)
+    logs = [explorer.run_episode() for _ in range(episodes - 1)]
+    explorer.env = RenderCollection(explorer.env)  # record the last episode only (rendering
+    logs.append(explorer.run_episode())            # does not touch the physics)
+    frames = explorer.env.render()
+    return Tour(explorer, logs, frames[:: max(1, len(frames) // 80)])
+
+
+def plot_ucb_landscape(tour: Tour, n: int = 61) -> Any:
+    """max_a UCB_A(s, a) over scaled (x, y) at theta = 0 after the tour's run, with the
+    waypoints planned for its last planned episode."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import rc_context
+
+    xs = np.linspace(-1, 1, n)
+    X, Y = np.meshgrid(xs, xs, indexing="xy")
+    states = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1).astype(np.float32)
+    ucb = np.asarray(tour.explorer.learner.max_ucb(states)).reshape(n, n)
+    plans = [log.plan for log in tour.logs if log.plan is not None]
+    with rc_context():
+        fig, ax = plt.subplots(figsize=(5.4, 4.4))
+        im = ax.imshow(ucb, origin="lower", extent=(-1, 1, -1, 1), cmap="viridis",
+                       aspect="auto")
+        fig.colorbar(im, ax=ax, label="max_a UCB_A(s, a)")
+        if plans:
+            w = np.asarray(plans[-1].waypoints)
+            ax.plot(w[:, 0], w[:, 1], "w--", lw=1)
+            ax.scatter(w[:, 0], w[:, 1], c="w", edgecolors="k", zorder=3,
+                       label="planned waypoints")
+            for i, (x, y) in enumerate(w[:, :2]):
+                ax.annotate(str(i), (x, y), color="w", xytext=(4, 4),
+                            textcoords="offset points")
+        g = tour.explorer.goal
+        ax.scatter([g[0]], [g[1]], marker="*", s=120, c="r", label="goal")
+        ax.set_xlabel("x (scaled)")
+        ax.set_ylabel("y (scaled)")
+        ax.set_title("UCB landscape at theta = 0 and the last plan")
+        ax.legend(fontsize=7, loc="upper right")
+        fig.tight_layout()
+    return fig
+
+
+def grid_table(wb: Workbook) -> pd.DataFrame:
+    """The grid searched per method (Fig. 3) and the fields every exploration run shares."""
+    rows = [{"method": m, "field": k, "values": v} for m in wb.profile.methods
+            for k, v in wb.profile.grid.get(m, {}).items()]
+    rows += [{"method": "(all)", "field": k, "values": v} for k, v in wb.profile.base.items()]
+    rows.append({"method": "(all)", "field": "seeds", "values": wb.profile.seeds})
+    rows.append({"method": "(all)", "field": "episodes", "values": wb.profile.episodes})
+    return pd.DataFrame(rows)

@@ -1,0 +1,47 @@
+"""Where the workbook reads and writes, in one place (showyourwork's convention).
+
+The default profile writes the committed outputs: ``figures/`` and the compact result tables in
+``data/``. Other profiles write to ``build/<profile>/`` (not committed), so a smoke or quick run
+never overwrites the committed results. Runs are cached by config hash in ``data/runs/``
+(not committed: the transitions are bulky), shared by every profile and notebook.
+Set ``PEGEXPLORE_ROOT`` to use another root folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+ROOT = Path(os.environ.get("PEGEXPLORE_ROOT", Path(__file__).resolve().parents[2]))
+"""The workbook's top folder (the git checkout)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Paths:
+    """The folders one profile uses."""
+
+    figures: Path
+    """Figures, the report and manifest.json."""
+    data: Path
+    """Compact result tables (CSV/JSON) that the figures are drawn from."""
+    runs: Path
+    """Run directories cached by config hash."""
+    build: Path
+    """Executed notebooks and other scratch output."""
+
+    def ensure(self) -> Paths:
+        """Create the folders; return self."""
+        for p in (self.figures, self.data, self.runs, self.build):
+            p.mkdir(parents=True, exist_ok=True)
+        return self
+
+
+def for_profile(profile: str, root: Path | None = None) -> Paths:
+    """The folders of ``profile`` (see the module docstring)."""
+    root = Path(root) if root is not None else ROOT
+    if profile == "default":
+        return Paths(root / "figures", root / "data", root / "data" / "runs",
+                     root / "build" / profile)
+    b = root / "build" / profile
+    return Paths(b / "figures", b / "data", root / "data" / "runs", b)

@@ -1,0 +1,103 @@
+"""Experiment profiles: how big each figure's experiments are (``make figures PROFILE=...``).
+
+A profile is a TOML file beside this module, validated into :class:`Profile`:
+
+- ``smoke``: the whole pipeline on tiny but real runs (part of ``make test``; minutes);
+- ``quick``: 3 seeds, a small grid (about 20 minutes here);
+- ``default``: the paper's protocol shape (ten seeds, every condition) on a reduced grid;
+- ``paper``: the full grid, for a Ray cluster (``make figures PROFILE=paper RAY_ADDRESS=...``).
+
+Every reduction relative to the paper is listed in the README's deviations table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from ..config import Config, ConfigError, from_mapping, load_toml, require
+
+PROFILE_DIR = Path(__file__).resolve().parent
+PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
+"""The profiles that exist (one TOML file each)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Profile(Config):
+    """The scale of every experiment of the workbook."""
+
+    name: str = "default"
+    """Profile name (the TOML file's stem)."""
+    seeds: list[int] = dataclasses.field(default_factory=lambda: list(range(10)))
+    """Seeds per configuration (the paper: ten)."""
+    tasks: list[str] = dataclasses.field(default_factory=lambda: ["A", "B"])
+    """Tasks of Figs. 3 and 5."""
+    episodes: dict[str, int] = dataclasses.field(default_factory=lambda: {"A": 100, "B": 200})
+    """Exploration episodes per run, per task (Fig. 5 needs >= 80 on A and 160 on B)."""
+    base: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """ExplorationConfig fields shared by every exploration run (dotted keys for nested)."""
+    grid: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """Per method, a table of field -> list of values searched (Fig. 3's grid search)."""
+    methods: list[str] = dataclasses.field(
+        default_factory=lambda: ["ours", "qnet", "ucb-greedy", "qnet-greedy", "random"])
+    """Methods of Fig. 3 (the first three are the paper's; the others extra lines)."""
+    steering_noise: list[float] = dataclasses.field(default_factory=lambda: [0.1, 0.3, 0.5])
+    """Fig. 4: std of the additive Gaussian noise on the steering action ('normal-STD')."""
+    steering_rotation: list[float] = dataclasses.field(default_factory=lambda: [5.0, 10.0, 30.0])
+    """Fig. 4: rotation angles in degrees, each around one axis (1D) and all three (3D)."""
+    design_ablations: bool = True
+    """Also run claims C9 (bhat = b) and C10 (more sampled actions) on task A."""
+    n_samples_ablation: list[int] = dataclasses.field(default_factory=lambda: [400])
+    """C10: sampled-action counts compared with the default 100."""
+    demo_episodes: dict[str, int] = dataclasses.field(default_factory=lambda: {"A": 80, "B": 160})
+    """Fig. 5: exploration episodes given to DDPGfD, per task (the paper: 80 and 160)."""
+    ddpg_noises: list[str] = dataclasses.field(
+        default_factory=lambda: ["normal_0.2", "ou_0.2", "adaptive-param_0.2"])
+    """Fig. 5: DDPG-from-scratch noise settings (the grid over noise parameters)."""
+    ddpgfd_noise: str = "normal_0.2"
+    """Fig. 5: the exploration noise of DDPG from exploration data ("the same setup")."""
+    ddpg_steps: dict[str, int] = dataclasses.field(
+        default_factory=lambda: {"A": 60_000, "B": 80_000})
+    """Fig. 5: DDPG training env steps per task (200 per episode at most)."""
+    bc_steps: int = 20_000
+    """Claim C8: gradient steps of behaviour cloning on the exploration data."""
+    ddpg_eval_every: int = 10
+    """Fig. 5: evaluate the deterministic policy every k training episodes."""
+    ddpg_eval_episodes: int = 5
+    """Fig. 5: evaluation episodes per evaluation."""
+    ddpg_base: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """DDPGConfig fields shared by every Fig. 5 run."""
+    robot_episodes: int = 30
+    """Robot-scale emulation: exploration episodes (2 random ones first, as on the robot)."""
+
+    def check(self) -> None:
+        require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), "seeds",
+                "a non-empty list of distinct integers", self.seeds)
+        require(all(s >= 0 for s in self.seeds), "seeds", "non-negative", self.seeds)
+        require(set(self.tasks) <= {"A", "B"} and self.tasks, "tasks", "a subset of A, B",
+                self.tasks)
+        for key in ("episodes", "demo_episodes", "ddpg_steps"):
+            d = getattr(self, key)
+            require(isinstance(d, dict) and all(t in d and isinstance(d[t], int) and d[t] > 0
+                                                for t in self.tasks),
+                    key, "a table with a positive integer per task", d)
+        require(all(self.demo_episodes[t] <= self.episodes[t] for t in self.tasks),
+                "demo_episodes", "at most the exploration episodes of each task",
+                self.demo_episodes)
+        require(self.ddpg_eval_every >= 1, "ddpg_eval_every", "an integer >= 1",
+                self.ddpg_eval_every)
+        require(self.ddpg_eval_episodes >= 1, "ddpg_eval_episodes", "an integer >= 1",
+                self.ddpg_eval_episodes)
+        require(self.bc_steps >= 1, "bc_steps", "an integer >= 1", self.bc_steps)
+        require(self.robot_episodes >= 3, "robot_episodes", "an integer >= 3",
+                self.robot_episodes)
+
+
+def load_profile(name: str) -> Profile:
+    """The profile called ``name``; an unknown name lists the valid ones."""
+    if name not in PROFILE_NAMES:
+        raise ConfigError(f"unknown profile {name!r}; valid profiles: {', '.join(PROFILE_NAMES)}")
+    values = load_toml(PROFILE_DIR / f"{name}.toml")
+    values.setdefault("name", name)
+    return from_mapping(Profile, values)

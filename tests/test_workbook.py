@@ -1,0 +1,167 @@
+"""The notebook runner, profiles, cached tables and the experiment summaries."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import nbformat
+import numpy as np
+import pandas as pd
+import pytest
+
+from pegexplore import experiments as ex
+from pegexplore.cli import UserError, main
+from pegexplore.config import ConfigError
+from pegexplore.notebook import NotebookConfig, execute, strip_outputs
+from pegexplore.profiles import PROFILE_NAMES, load_profile
+from pegexplore.workbook import Workbook
+
+
+def test_every_profile_loads_and_unknown_lists_valid() -> None:
+    assert set(PROFILE_NAMES) == {"smoke", "quick", "default", "paper"}
+    for name in PROFILE_NAMES:
+        assert load_profile(name).name == name
+    with pytest.raises(ConfigError, match="valid profiles: default, paper, quick, smoke"):
+        load_profile("huge")
+    default = load_profile("default")
+    assert len(default.seeds) == 10  # the paper's protocol: ten seeds per configuration
+    assert default.demo_episodes == {"A": 80, "B": 160}
+
+
+def test_bad_parameters_fail_before_any_cell(tmp_path, capsys) -> None:
+    with pytest.raises(ConfigError, match="profile"):
+        NotebookConfig(profile="nope")
+    with pytest.raises(ConfigError, match="workers"):
+        Workbook.open("smoke", workers=0, root=tmp_path)
+    with pytest.raises(ConfigError, match="wrong type"):
+        Workbook.open(3, root=tmp_path)  # type: ignore[arg-type]
+    assert main(["notebook", "x.ipynb", "--set", "workers=two"]) == 2
+    assert "workers" in capsys.readouterr().err
+
+
+def _notebook(path, *sources: str) -> None:
+    nb = nbformat.v4.new_notebook()
+    params = nbformat.v4.new_code_cell('profile = "smoke"\nworkers = 1\nray_address = ""')
+    params.metadata["tags"] = ["parameters"]
+    nb.cells = [params] + [nbformat.v4.new_code_cell(s) for s in sources]
+    nb.metadata["kernelspec"] = {"name": "pegexplore", "display_name": "pegexplore",
+                                 "language": "python"}
+    nbformat.write(nb, path)
+
+
+def test_failing_cell_is_named(tmp_path) -> None:
+    nb = tmp_path / "nb" / "broken.ipynb"
+    nb.parent.mkdir()
+    _notebook(nb, "x = 1", "raise ValueError('the planner exploded')")
+    with pytest.raises(UserError) as e:
+        execute(nb, NotebookConfig(profile="smoke", out=str(tmp_path / "out.ipynb")))
+    msg = str(e.value)
+    assert "broken.ipynb failed in cell" in msg and "the planner exploded" in msg
+    assert "\n" not in msg
+
+
+def test_cell_timeout_is_reported(tmp_path) -> None:
+    nb = tmp_path / "slow.ipynb"
+    _notebook(nb, "import time\ntime.sleep(30)")
+    with pytest.raises(UserError, match="exceeded timeout_s=2"):
+        execute(nb, NotebookConfig(profile="smoke", timeout_s=2,
+                                   out=str(tmp_path / "out.ipynb")))
+
+
+def test_strip_outputs(tmp_path) -> None:
+    nb = tmp_path / "a.ipynb"
+    _notebook(nb, "1 + 1")
+    data = json.loads(nb.read_text())
+    data["cells"][1]["outputs"] = [{"output_type": "stream", "name": "stdout", "text": "2"}]
+    data["cells"][1]["execution_count"] = 3
+    data["metadata"]["papermill"] = {"duration": 1.0}
+    nb.write_text(json.dumps(data))
+    assert strip_outputs(nb)
+    clean = json.loads(nb.read_text())
+    assert all(c.get("outputs", []) == [] for c in clean["cells"])
+    assert "papermill" not in clean["metadata"]
+    assert not strip_outputs(nb)
+
+
+def test_committed_notebooks_are_stripped_and_parameterised() -> None:
+    from pegexplore.paths import ROOT
+
+    names = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+    assert names == ["00_tour", "01_ablation", "02_steering_robustness", "03_policy_learning",
+                     "04_robot_log", "05_replication_report"]
+    for name in names:
+        nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+        tagged = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+        assert len(tagged) == 1, name
+        assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), name
+
+
+def test_hole_focus_known_answers() -> None:
+    from pegexplore.envs import geometry as geo
+
+    gx, gy, _ = geo.goal_raw()
+    inserted = np.array([[gx, gy + geo.HOLE_DEPTH, 0.0]])  # tips exactly at the mouths
+    far = np.array([[0.0, 0.05, 0.0]])
+    assert ex.hole_focus(inserted) == 1.0
+    assert ex.hole_focus(far) == 0.0
+    assert ex.hole_focus(np.concatenate([inserted, far, far, far])) == 0.25
+    assert math.isnan(ex.hole_focus(np.zeros((0, 3))))
+
+
+def _table(rows):
+    return pd.DataFrame(rows)
+
+
+def test_best_configs_picks_best_mean_first_on_ties() -> None:
+    runs = _table([
+        {"task": "A", "method": "ours", "sweep": "s", "point": p, "seed": s, "successes": v,
+         "hole_focus": 0.0, "wall_s": 1.0, "hash": f"{p}{s}", "success": "0"}
+        for p, vals in (('{"lr": 1}', [1, 3]), ('{"lr": 2}', [4, 4]), ('{"lr": 3}', [4, 4]))
+        for s, v in enumerate(vals)])
+    best = ex.best_configs(runs)
+    assert best.iloc[0].point == '{"lr": 2}' and best.iloc[0].mean_successes == 4
+    assert list(ex.best_runs(runs, "A", "ours").seed) == [0, 1]
+    assert ex.best_point(runs, "A", "ours") == {"lr": 2}
+
+
+def test_success_auc_charges_the_exploration_offset() -> None:
+    scratch = pd.Series({"eval_episode": "0 10 20", "eval_success": "001", "offset_episodes": 0})
+    fd = pd.Series({"eval_episode": "0 10", "eval_success": "11", "offset_episodes": 10})
+    assert ex.success_auc(scratch, 30) == pytest.approx(10 / 30)
+    assert ex.success_auc(fd, 30) == pytest.approx(20 / 30)  # nothing before its 10 episodes
+    assert ex.success_matrix(pd.DataFrame({"success": ["010", "111"]})).sum() == 4
+
+
+def test_table_is_reused_only_for_the_same_runs(tmp_path) -> None:
+    import shutil
+
+    from pegexplore.sweep import SweepSpec
+
+    wb = Workbook.open("smoke", workers=1, root=tmp_path)
+    wb.progress = False
+    spec = SweepSpec("toy", "explore", {"task": "A", "method": "random", "episodes": 2,
+                                        "random_episodes": 1}, {}, [0])
+    calls = []
+
+    def summarise(paths):
+        calls.append(len(paths))
+        return pd.DataFrame({"hash": [p.name.rsplit("-", 1)[-1] for p in paths]})
+
+    first = wb.table("toy", [spec], summarise)
+    assert calls == [1]
+    wb.table("toy", [spec], summarise)  # runs are here: summarised anew, not rerun
+    assert calls == [1, 1]
+    shutil.rmtree(wb.paths.runs)  # a fresh clone: only the committed table
+    again = wb.table("toy", [spec], summarise)
+    assert calls == [1, 1] and list(first.hash) == list(again.hash)
+    other = SweepSpec("toy", "explore", {**spec.base, "episodes": 3}, {}, [0])
+    wb.table("toy", [other], summarise)  # another config: it must run
+    assert calls == [1, 1, 1] and (wb.paths.runs / f"explore-{expand_hash(other)}").is_dir()
+
+
+def expand_hash(spec) -> str:
+    from pegexplore.sweep import expand
+
+    (cfg,) = expand(spec)
+    return cfg.hash()
