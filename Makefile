@@ -63,19 +63,23 @@ bench-ddpg: $(STAMP)
 
 # ---- figures --------------------------------------------------------------------------------
 # Each notebook runs headless through `pegexplore notebook` (papermill, kernel `pegexplore`,
-# cwd notebooks/, executed copy in build/<profile>/notebooks/). The default profile writes the
-# committed figures/ and data/; the others write build/<profile>/. A notebook reruns only when
+# cwd notebooks/, executed copy in build/<profile>/notebooks/). A notebook reruns only when
 # it, the library, its inputs or environment.txt change; a failed run deletes its outputs.
 PROFILES := smoke quick default paper
 ifeq ($(filter $(PROFILE),$(PROFILES)),)
 $(error unknown PROFILE=$(PROFILE); valid profiles: $(PROFILES))
 endif
+# Where each profile writes (as lib/pegexplore/paths.py): default -> figures/ and data/,
+# quick and paper -> figures/<profile>/ and data/<profile>/, smoke -> build/smoke/.
 ifeq ($(PROFILE),default)
 FIG := figures
 DAT := data
+else ifeq ($(PROFILE),smoke)
+FIG := build/smoke/figures
+DAT := build/smoke/data
 else
-FIG := build/$(PROFILE)/figures
-DAT := build/$(PROFILE)/data
+FIG := figures/$(PROFILE)
+DAT := data/$(PROFILE)
 endif
 RAY_ADDRESS ?=
 WORKERS ?= 2

@@ -165,3 +165,29 @@ def expand_hash(spec) -> str:
 
     (cfg,) = expand(spec)
     return cfg.hash()
+
+
+def _committed_profiles():
+    from pegexplore.paths import ROOT, for_profile
+
+    out = []
+    for name in PROFILE_NAMES:
+        paths = for_profile(name, ROOT)
+        if name != "smoke" and (paths.figures / "manifest.json").is_file() and \
+                (paths.data / "fig5_demos.csv").is_file():
+            out.append(name)
+    return out
+
+
+@pytest.mark.parametrize("profile", _committed_profiles())
+def test_committed_figures_regenerate_from_committed_tables(profile, tmp_path) -> None:
+    """Each committed table-backed figure, drawn again from the committed tables only, gives
+    the committed PNG byte for byte (savefig_atomic strips timestamps)."""
+    from pegexplore.plotting import savefig_atomic
+
+    wb = Workbook.open(profile)
+    for stem, fig in ex.redraw(wb).items():
+        out = savefig_atomic(fig, tmp_path / stem, formats=("png",))
+        committed = wb.paths.figures / f"{stem}.png"
+        assert committed.is_file(), stem
+        assert out[0].read_bytes() == committed.read_bytes(), f"{stem} differs from its tables"

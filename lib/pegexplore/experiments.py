@@ -289,9 +289,16 @@ def run_fig4(wb: Workbook) -> pd.DataFrame:
     """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (column ``condition``)."""
     fig3 = wb.fig3_runs()
     specs = fig4_specs(wb, fig3)
-    df = wb.table("fig4_runs", specs, _summarise(specs))
-    df["condition"] = df["sweep"].str.removeprefix("fig4-")
-    return df
+    return _with_condition(wb.table("fig4_runs", specs, _summarise(specs)))
+
+
+def read_fig4(wb: Workbook) -> pd.DataFrame:
+    """Fig. 4's table (written by 02_steering_robustness) with its ``condition`` column."""
+    return _with_condition(wb.read_table("fig4_runs"))
+
+
+def _with_condition(df: pd.DataFrame) -> pd.DataFrame:
+    return df.assign(condition=df["sweep"].str.removeprefix("fig4-"))
 
 
 def fig4_summary(runs: pd.DataFrame) -> pd.DataFrame:
@@ -364,7 +371,9 @@ def fig5_demos(wb: Workbook) -> pd.DataFrame:
                      "successes_in_demo": int(sum(c == "1" for c in row.success[:n])),
                      "mean_successes_of_config": float(runs.successes.mean()),
                      "successes": int(row.successes)})
-    return pd.DataFrame(rows)
+    df = pd.DataFrame(rows)
+    wb.write_table("fig5_demos", df)
+    return df
 
 
 def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str) -> dict[str, dict[str, Any]]:
@@ -723,3 +732,18 @@ def grid_table(wb: Workbook) -> pd.DataFrame:
     rows.append({"method": "(all)", "field": "seeds", "values": wb.profile.seeds})
     rows.append({"method": "(all)", "field": "episodes", "values": wb.profile.episodes})
     return pd.DataFrame(rows)
+
+
+# ---- redrawing from the committed tables --------------------------------------------------------
+def redraw(wb: Workbook) -> dict[str, Any]:
+    """Every table-backed figure of ``wb``'s profile drawn again from its tables only (no run):
+    what CI compares with the committed figures. The tour is not table-backed."""
+    from .robot_log import load_robot_log
+
+    fig3 = wb.fig3_runs()
+    fig4 = read_fig4(wb)
+    log = load_robot_log(wb.paths.data / "robot_log_emulated.csv")
+    return {"fig3_ablation": plot_fig3(fig3), "fig4_steering": plot_fig4(fig4, fig3),
+            "fig5_policy_learning": plot_fig5(wb.read_table("fig5_runs"),
+                                              wb.read_table("fig5_demos")),
+            "robot_log": plot_robot_log(wb, log, "emulated")}

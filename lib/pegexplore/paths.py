@@ -1,8 +1,9 @@
 """Where the workbook reads and writes, in one place (showyourwork's convention).
 
 The default profile writes the committed outputs: ``figures/`` and the compact result tables in
-``data/``. Other profiles write to ``build/<profile>/`` (not committed), so a smoke or quick run
-never overwrites the committed results. Runs are cached by config hash in ``data/runs/``
+``data/``. The quick and paper profiles write ``figures/<profile>/`` and ``data/<profile>/`` (so
+their results can be committed beside the default ones without overwriting them); the smoke
+profile, which only checks the pipeline, writes ``build/smoke/`` (never committed). Runs are cached by config hash in ``data/runs/``
 (not committed: the transitions are bulky), shared by every profile and notebook.
 Set ``PEGEXPLORE_ROOT`` to use another root folder.
 """
@@ -40,8 +41,10 @@ class Paths:
 def for_profile(profile: str, root: Path | None = None) -> Paths:
     """The folders of ``profile`` (see the module docstring)."""
     root = Path(root) if root is not None else ROOT
-    if profile == "default":
-        return Paths(root / "figures", root / "data", root / "data" / "runs",
-                     root / "build" / profile)
     b = root / "build" / profile
-    return Paths(b / "figures", b / "data", root / "data" / "runs", b)
+    runs = root / "data" / "runs"
+    if profile == "default":
+        return Paths(root / "figures", root / "data", runs, b)
+    if profile == "smoke":
+        return Paths(b / "figures", b / "data", runs, b)
+    return Paths(root / "figures" / profile, root / "data" / profile, runs, b)

@@ -164,9 +164,7 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     design_path = wb.paths.data / "fig3_design.csv"
     if design_path.is_file():
         verdicts += _design_claims(fig3, wb.read_table("fig3_design"))
-    fig4 = wb.read_table("fig4_runs")
-    fig4["condition"] = fig4["sweep"].str.removeprefix("fig4-")
-    verdicts += _fig4_claims(fig4, fig3)
+    verdicts += _fig4_claims(ex.read_fig4(wb), fig3)
     verdicts += _fig5_claims(wb.read_table("fig5_runs"))
     summary = json.loads((wb.paths.data / "robot_log_summary.json").read_text())
     verdicts += _robot_claims(summary)
