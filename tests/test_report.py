@@ -66,7 +66,8 @@ def test_claims_follow_the_data(tmp_path) -> None:
     c6 = [c for c in claims.index if c.startswith("C6")]
     assert claims[c6[0]] == "supported"  # the success AUC gain is 1.0 on B, 2/3 on A
     md = report.write_report(wb, report.evaluate_claims(wb), notebook="05_replication_report")
-    assert "| C1 task A: ours > qnet" in md and (wb.paths.figures / "replication_report.md").is_file()
+    assert "| C1 task A: ours > qnet" in md
+    assert (wb.paths.figures / "replication_report.md").is_file()
 
 
 def test_reversed_data_gives_not_supported(tmp_path) -> None:

@@ -3,8 +3,9 @@
 The default profile writes the committed outputs: ``figures/`` and the compact result tables in
 ``data/``. The quick and paper profiles write ``figures/<profile>/`` and ``data/<profile>/`` (so
 their results can be committed beside the default ones without overwriting them); the smoke
-profile, which only checks the pipeline, writes ``build/smoke/`` (never committed). Runs are cached by config hash in ``data/runs/``
-(not committed: the transitions are bulky), shared by every profile and notebook.
+profile, which only checks the pipeline, writes ``build/smoke/`` (never committed). Runs are
+cached by config hash in ``data/runs/`` (not committed: the transitions are bulky), shared by
+every profile and notebook.
 Set ``PEGEXPLORE_ROOT`` to use another root folder.
 """
 
