@@ -346,6 +346,9 @@ def plot_fig4(runs: pd.DataFrame, fig3: pd.DataFrame) -> Any:
 
 
 # ---- Fig. 5 ---------------------------------------------------------------------------------
+EPISODE_STEPS = 200
+"""Steps per episode (paper footnote 2)."""
+
 ENV_IDS = {"A": "pegexplore/DoublePegA-v0", "B": "pegexplore/DoublePegB-v0",
            "robot": "pegexplore/DoublePegRobot-v0"}
 """Task -> gymnasium id."""
@@ -384,7 +387,11 @@ def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str) -> dict[str, dic
     common = {"env": ENV_IDS[task], "total_steps": p.ddpg_steps[task],
               "eval_every": p.ddpg_eval_every, "eval_episodes": p.ddpg_eval_episodes,
               **p.ddpg_base}
-    out = {f"scratch {n}": {**common, "noise": n} for n in p.ddpg_noises}
+    # DDPG from scratch also gets the env steps the exploration data cost (Fig. 5's x offset),
+    # so that both kinds of curve span the same range of total episodes.
+    extra = int(d.demo_episodes) * EPISODE_STEPS
+    out = {f"scratch {n}": {**common, "total_steps": p.ddpg_steps[task] + extra, "noise": n}
+           for n in p.ddpg_noises}
     fd = {**common, "noise": p.ddpgfd_noise, "demos": [str(wb.paths.runs / d.run)],
           "demo_episodes": int(d.demo_episodes)}
     out["ddpgfd"] = fd
@@ -437,7 +444,8 @@ def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
                          "eval_success": "".join(str(int(s)) for s in ev["success"]),
                          "eval_success_rate": " ".join(f"{r:.3g}" for r in ev["success_rate"]),
                          "final_success_rate": float(ev["success_rate"].iloc[-1]),
-                         "env_steps": int(ev["env_steps"].iloc[-1])})
+                         "env_steps": int(ev["env_steps"].iloc[-1]),
+                         "wall_s": json.loads((p / "complete.json").read_text()).get("wall_s")})
         return pd.DataFrame(rows)
 
     return summarise
@@ -607,7 +615,8 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
                                outline=geo.object_outline(), log=True, label="peg-tip visits")
         axes[0].set_title(f"Peg-tip visitation — {label}")
         t = np.arange(1, len(log) + 1)
-        axes[1].plot(t, log["force_n"], lw=0.6, color="#0072B2", label="contact force (N)")
+        axes[1].plot(t, log["force_n"], lw=0.6, color="#0072B2",
+                     label="contact force at the step's end (N)")
         ab = log["aborted"].to_numpy(bool)
         axes[1].scatter(t[ab], log["force_n"].to_numpy()[ab], s=8, color="#D55E00",
                         label="aborted action", zorder=3)

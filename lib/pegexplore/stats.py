@@ -316,7 +316,7 @@ def verdict(
     ci = contrast_ci(samples, weights, stat, confidence, n_resamples, rng)
     outcome = decide(ci.low, ci.high, direction, threshold)
     sizes = tuple(int(np.asarray(s).size) for s in samples)
-    detail = f"effect {'>' if direction == 'greater' else '<'} {threshold:g}; CI {ci.method}"
+    detail = f"effect {'>' if direction == 'greater' else '<'} {threshold:.3g}; CI {ci.method}"
     if ci.method == "too few":
         detail += " (a group has fewer than 2 seeds)"
     if len(samples) == 2 and min(sizes) > 0:

@@ -171,11 +171,14 @@ class Workbook:
         manifest = json.loads(path.read_text()) if path.is_file() else {}
         entry: dict[str, Any] = {
             "notebook": f"notebooks/{notebook}.ipynb", "profile": self.profile.name,
-            "commit": git_commit(), "wall_s": round(time.perf_counter() - self.started, 1),
+            "commit": git_commit(),
+            "notebook_wall_s": round(time.perf_counter() - self.started, 1),
         }
         if runs is not None and "hash" in runs:
             entry["config_hashes"] = sorted(set(map(str, runs["hash"])))
             entry["seeds"] = sorted({int(s) for s in runs["seed"]}) if "seed" in runs else []
+            if "wall_s" in runs:  # compute time of the runs themselves (cached or not)
+                entry["runs_wall_s"] = round(float(runs["wall_s"].sum()), 1)
         manifest[stem] = entry
         atomic_write_json(path, manifest)
 

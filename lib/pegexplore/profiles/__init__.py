@@ -3,8 +3,9 @@
 A profile is a TOML file beside this module, validated into :class:`Profile`:
 
 - ``smoke``: the whole pipeline on tiny but real runs (part of ``make test``; minutes);
-- ``quick``: 3 seeds, a small grid (about 20 minutes here);
-- ``default``: the paper's protocol shape (ten seeds, every condition) on a reduced grid;
+- ``quick``: 3 seeds, shorter runs, a subset of the conditions (34 minutes here);
+- ``default``: the paper's protocol shape (ten seeds, every condition) on a reduced grid
+  (estimated 4.5 hours here from the measured per-run times);
 - ``paper``: the full grid, for a Ray cluster (``make figures PROFILE=paper RAY_ADDRESS=...``).
 
 Every reduction relative to the paper is listed in the README's deviations table.
