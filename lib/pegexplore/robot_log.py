@@ -657,7 +657,7 @@ def summary_line(df: pd.DataFrame) -> str:
            else "/".join(sorted(df["source"].unique())))
     return (f"{len(df)} rows, {df['episode'].nunique()} episodes, "
             f"{int(df.groupby('episode')['success'].any().sum())} successes "
-            f"(first after {first if first is not None else 'never'} steps), "
+            f"({f'first after {first} steps' if first is not None else 'none'}), "
             f"{int(df['aborted'].sum())} aborts, source {src}")
 
 
