@@ -22,7 +22,7 @@ from .config import set_dotted
 from .envs import geometry as geo
 from .io import load_npz
 from .rundir import is_complete, read_config
-from .sweep import SweepSpec, expand
+from .sweep import SweepSpec, expand, flatten_table
 from .workbook import Workbook
 
 __all__ = [
@@ -70,19 +70,9 @@ def _labels(specs: Sequence[SweepSpec]) -> dict[str, dict[str, str]]:
     for spec in specs:
         keys = list(spec.grid)
         for cfg in expand(spec):
-            flat = _flatten(cfg.to_dict())
+            flat = flatten_table(cfg.to_dict())
             out[cfg.hash()] = {"sweep": spec.name,
                                "point": _point_label({k: flat[k] for k in keys})}
-    return out
-
-
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, Mapping) and k != "env_kwargs":
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[prefix + k] = v
     return out
 
 

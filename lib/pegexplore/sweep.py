@@ -47,6 +47,7 @@ __all__ = [
     "SweepResult",
     "SweepSpec",
     "expand",
+    "flatten_table",
     "load_runs",
     "load_sweep",
     "run_sweep",
@@ -117,12 +118,12 @@ class SweepResult:
     """Wall seconds of each run executed by this call, by run directory."""
 
 
-def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_table(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """``{"a": {"b": [1]}}`` -> ``{"a.b": [1]}`` (non-table values are leaves)."""
     out: dict[str, Any] = {}
     for k, v in table.items():
         if isinstance(v, Mapping):
-            out.update(_flatten(v, f"{prefix}{k}."))
+            out.update(flatten_table(v, f"{prefix}{k}."))
         else:
             out[prefix + k] = v
     return out
@@ -145,7 +146,7 @@ def parse_sweep(data: Mapping[str, Any], name: str = "sweep") -> SweepSpec:
     require(kind in RUN_KINDS, "kind", "one of " + ", ".join(map(repr, RUN_KINDS)), kind)
     base = data.get("base", {})
     require(isinstance(base, Mapping), "base", "a table of config fields", base)
-    grid = _flatten(data.get("grid", {}))
+    grid = flatten_table(data.get("grid", {}))
     for k, v in grid.items():
         require(isinstance(v, list) and len(v) > 0, f"grid.{k}", "a non-empty list", v)
     seeds = data.get("seeds", [0])
@@ -153,7 +154,7 @@ def parse_sweep(data: Mapping[str, Any], name: str = "sweep") -> SweepSpec:
             and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds),
             "seeds", "a non-empty list of non-negative integers", seeds)
     require(len(set(seeds)) == len(seeds), "seeds", "a list without repeats", seeds)
-    for where, keys in (("base", _flatten(base)), ("grid", grid)):
+    for where, keys in (("base", flatten_table(base)), ("grid", grid)):
         require("seed" not in keys, f"{where}.seed", "absent: list seeds in `seeds = [...]`",
                 keys.get("seed"))
     return SweepSpec(name=name, kind=kind, base=dict(base), grid=grid, seeds=list(seeds))
@@ -334,7 +335,7 @@ def load_runs(root: str | Path, kind: str = "explore", complete_only: bool = Tru
     for d in dirs:
         if not (d / "config.json").is_file() or (complete_only and not is_complete(d)):
             continue
-        row = _flatten(read_config(d))
+        row = flatten_table(read_config(d))
         row.update(path=str(d), hash=d.name.rsplit("-", 1)[-1], complete=is_complete(d))
         rows.append(row)
     return pd.DataFrame(rows)
