@@ -23,7 +23,7 @@ from .config import ConfigError
 from .io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from .paths import Paths, for_profile
 from .profiles import Profile, load_profile
-from .rundir import git_commit
+from .rundir import git_commit, is_complete, run_dir
 from .sweep import SweepConfig, SweepSpec, expand, run_sweep
 
 __all__ = ["TEXT_COLUMNS", "Workbook"]
@@ -104,8 +104,6 @@ class Workbook:
         exactly the expected config hashes (column ``hash``), it is reused as it is (a fresh
         clone redraws the figures without rerunning); else the missing runs are run.
         """
-        from .rundir import is_complete, run_dir
-
         path = self.paths.data / f"{name}.csv"
         pairs = [(spec.kind, c) for spec in specs for c in expand(spec)]
         expected = {c.hash() for _, c in pairs}
