@@ -174,7 +174,7 @@ def _committed_profiles():
     for name in PROFILE_NAMES:
         paths = for_profile(name, ROOT)
         if name != "smoke" and (paths.figures / "manifest.json").is_file() and \
-                (paths.data / "fig5_demos.csv").is_file():
+                (paths.data / "fig3_runs.csv").is_file():
             out.append(name)
     return out
 
@@ -186,7 +186,9 @@ def test_committed_figures_regenerate_from_committed_tables(profile, tmp_path) -
     from pegexplore.plotting import savefig_atomic
 
     wb = Workbook.open(profile)
-    for stem, fig in ex.redraw(wb).items():
+    figures = ex.redraw(wb)
+    assert "fig3_ablation" in figures
+    for stem, fig in figures.items():
         out = savefig_atomic(fig, tmp_path / stem, formats=("png",))
         committed = wb.paths.figures / f"{stem}.png"
         assert committed.is_file(), stem

@@ -735,14 +735,26 @@ def grid_table(wb: Workbook) -> pd.DataFrame:
 
 # ---- redrawing from the committed tables --------------------------------------------------------
 def redraw(wb: Workbook) -> dict[str, Any]:
-    """Every table-backed figure of ``wb``'s profile drawn again from its tables only (no run):
-    what CI compares with the committed figures. The tour is not table-backed."""
+    """Every table-backed figure of ``wb``'s profile whose tables are here, drawn again from
+    those tables only (no run): what CI compares with the committed figures. A profile whose
+    later notebooks have not run yet (their tables absent) redraws the figures it has. The
+    tour is not table-backed."""
     from .robot_log import load_robot_log
 
+    data = wb.paths.data
+    have = {name for name in ("fig3_runs", "fig4_runs", "fig5_runs", "fig5_demos",
+                              "robot_log_emulated") if (data / f"{name}.csv").is_file()}
+    out: dict[str, Any] = {}
+    if "fig3_runs" not in have:
+        return out
     fig3 = wb.fig3_runs()
-    fig4 = read_fig4(wb)
-    log = load_robot_log(wb.paths.data / "robot_log_emulated.csv")
-    return {"fig3_ablation": plot_fig3(fig3), "fig4_steering": plot_fig4(fig4, fig3),
-            "fig5_policy_learning": plot_fig5(wb.read_table("fig5_runs"),
-                                              wb.read_table("fig5_demos")),
-            "robot_log": plot_robot_log(wb, log, "emulated")}
+    out["fig3_ablation"] = plot_fig3(fig3)
+    if "fig4_runs" in have:
+        out["fig4_steering"] = plot_fig4(read_fig4(wb), fig3)
+    if {"fig5_runs", "fig5_demos"} <= have:
+        out["fig5_policy_learning"] = plot_fig5(wb.read_table("fig5_runs"),
+                                                wb.read_table("fig5_demos"))
+    if "robot_log_emulated" in have:
+        log = load_robot_log(data / "robot_log_emulated.csv")
+        out["robot_log"] = plot_robot_log(wb, log, "emulated")
+    return out
