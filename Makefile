@@ -94,7 +94,8 @@ FIG3 := $(FIG)/fig3_ablation.png $(FIG)/fig3_ablation.pdf $(DAT)/fig3_runs.csv
 FIG4 := $(FIG)/fig4_steering.png $(FIG)/fig4_steering.pdf $(DAT)/fig4_runs.csv
 FIG5 := $(FIG)/fig5_policy_learning.png $(FIG)/fig5_policy_learning.pdf $(DAT)/fig5_runs.csv
 ROBOT := $(FIG)/robot_log.png $(FIG)/robot_log.pdf $(DAT)/robot_log_emulated.csv \
-	$(DAT)/robot_log_summary.json
+	$(DAT)/robot_log_summary.json $(FIG)/robot_abort_sensitivity.png \
+	$(FIG)/robot_abort_sensitivity.pdf $(DAT)/robot_abort_runs.csv
 REPORT := $(FIG)/replication_report.md
 
 figures: $(TOUR) $(FIG3) $(FIG4) $(FIG5) $(ROBOT) $(REPORT)
@@ -111,7 +112,7 @@ $(FIG5) &: notebooks/03_policy_learning.ipynb $(DAT)/fig3_runs.csv $(DEPS)
 $(ROBOT) &: notebooks/04_robot_log.ipynb $(DAT)/fig3_runs.csv $(DEPS)
 	$(call notebook,$(ROBOT))
 $(REPORT) &: notebooks/05_replication_report.ipynb $(DAT)/fig3_runs.csv $(DAT)/fig4_runs.csv \
-		$(DAT)/fig5_runs.csv $(DAT)/robot_log_summary.json $(DEPS)
+		$(DAT)/fig5_runs.csv $(DAT)/robot_log_summary.json $(DAT)/robot_abort_runs.csv $(DEPS)
 	$(call notebook,$(REPORT))
 
 lab: $(STAMP)

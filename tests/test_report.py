@@ -79,3 +79,38 @@ def test_reversed_data_gives_not_supported(tmp_path) -> None:
     wb.write_table("fig3_runs", fig3)
     claims = report.evaluate_claims(wb).set_index("claim")["verdict"]
     assert claims["C1 task A: ours > qnet (successful episodes)"] == "not supported"
+
+
+def _abort_rows(scale: float, first_steps: list[int]) -> list:
+    return [{"hash": f"r{scale}{seed}", "seed": seed, "sweep": f"robot-abort-x{scale:g}",
+             "abort_scale": scale, "force_threshold_n": 1.5 * scale, "successes": int(f >= 0),
+             "first_success_step": f, "aborted_actions": 10, "steps": 1000,
+             "success": "1" if f >= 0 else "0"} for seed, f in enumerate(first_steps)]
+
+
+def test_c11_over_seeds_per_abort_threshold(tmp_path) -> None:
+    wb = Workbook.open("smoke", root=tmp_path)
+    _write(wb)
+    rows = (_abort_rows(1.0, [-1, -1, 5000, -1, -1, 3000])  # no seed within 1200 steps
+            + _abort_rows(4.0, [600, 900, 1100, 800, 1000, 700])  # every seed within
+            + _abort_rows(2.0, [600, -1, 1100, 5000, 1000, -1]))  # half of them
+    wb.write_table("robot_abort_runs", pd.DataFrame(rows))
+    claims = report.evaluate_claims(wb).set_index("claim")
+    key = "C11 (emulated, abort at {}) most seeds have both pegs in within 1200 steps " \
+          "(share of seeds)"
+    assert claims.loc[key.format("1.5 N = default"), "verdict"] == "not supported"
+    assert claims.loc[key.format("6 N"), "verdict"] == "supported"
+    assert claims.loc[key.format("3 N"), "verdict"] == "inconclusive"
+    assert float(claims.loc[key.format("3 N"), "effect"]) == 0.5
+
+
+def test_robot_abort_table_counts_runs_without_success_as_never(tmp_path) -> None:
+    from pegexplore import experiments as ex
+
+    runs = pd.DataFrame(_abort_rows(1.0, [-1, 2000, -1]) + _abort_rows(2.0, [500, 700, -1]))
+    table = ex.robot_abort_table(runs).set_index("force threshold (N)")
+    assert table.loc[1.5, "share with both pegs in by 1200 steps"] == 0.0
+    assert pd.isna(table.loc[1.5, "median steps to first success"])  # 2 of 3 never succeed
+    assert table.loc[3.0, "share with both pegs in by 1200 steps"] == 2 / 3
+    assert table.loc[3.0, "median steps to first success"] == 700
+    assert table.loc[3.0, "aborted actions (share)"] == 0.01

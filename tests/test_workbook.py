@@ -15,6 +15,7 @@ from pegexplore.cli import UserError, main
 from pegexplore.config import ConfigError
 from pegexplore.notebook import NotebookConfig, execute, strip_outputs
 from pegexplore.profiles import PROFILE_NAMES, load_profile
+from pegexplore.sweep import expand
 from pegexplore.workbook import Workbook
 
 
@@ -161,8 +162,6 @@ def test_table_is_reused_only_for_the_same_runs(tmp_path) -> None:
 
 
 def expand_hash(spec) -> str:
-    from pegexplore.sweep import expand
-
     (cfg,) = expand(spec)
     return cfg.hash()
 
@@ -193,3 +192,31 @@ def test_committed_figures_regenerate_from_committed_tables(profile, tmp_path) -
         committed = wb.paths.figures / f"{stem}.png"
         assert committed.is_file(), stem
         assert out[0].read_bytes() == committed.read_bytes(), f"{stem} differs from its tables"
+
+
+def test_robot_abort_specs_scale_both_thresholds(tmp_path) -> None:
+    from pegexplore.envs import geometry as geo
+
+    wb = Workbook.open("smoke", root=tmp_path)
+    wb.write_table("fig3_runs", _table([
+        {"task": "B", "method": "ours", "sweep": "s", "point": '{"learner.lr": 0.001}',
+         "seed": s, "successes": 1, "hole_focus": 0.1, "wall_s": 1.0, "hash": f"h{s}",
+         "success": "1"} for s in (0, 1)]))
+    specs = ex.robot_abort_specs(wb)
+    assert [s.name for s in specs] == ["robot-abort-x1", "robot-abort-x4"]
+    assert all(s.seeds == wb.profile.seeds for s in specs)
+    # factor 1 is the emulated robot run itself (same config hash: cached once)
+    (single,) = expand(ex.robot_spec(wb))
+    assert expand(specs[0])[0].hash() == single.hash()
+    scaled = expand(specs[1])[0]
+    assert scaled.env_kwargs == {"ft_force_threshold": 4 * geo.FT_FORCE_THRESHOLD,
+                                 "ft_torque_threshold": 4 * geo.FT_TORQUE_THRESHOLD}
+    assert scaled.learner.lr == 0.001 and scaled.task == "robot"
+
+
+@pytest.mark.parametrize("bad", [[], [0.0], [1.0, 1.0], ["x"], [True]])
+def test_bad_robot_abort_scales_are_rejected(bad) -> None:
+    from pegexplore.profiles import Profile
+
+    with pytest.raises(ConfigError, match="robot_abort_scales"):
+        Profile(name="t", robot_abort_scales=bad)

@@ -27,6 +27,7 @@ from .workbook import Workbook
 
 __all__ = [
     "HOLE_RADIUS",
+    "ROBOT_STEPS",
     "best_configs",
     "design_ablation_table",
     "exploration_summary",
@@ -34,9 +35,12 @@ __all__ = [
     "hole_focus",
     "plot_fig3",
     "plot_fig4",
+    "plot_robot_abort",
+    "robot_abort_table",
     "run_design_ablations",
     "run_fig3",
     "run_fig4",
+    "run_robot_abort",
 ]
 
 PAPER_METHODS = ("ours", "qnet", "ucb-greedy")
@@ -529,15 +533,139 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
 
 
 # ---- the robot experiment (Sec. V-C), emulated ------------------------------------------------
-def robot_spec(wb: Workbook) -> SweepSpec:
-    """The emulated robot run: ours' best task-B configuration on ``DoublePegRobot-v0`` with
-    2 random episodes (Sec. V-C), one seed (the first of the profile)."""
+ROBOT_STEPS = 1200
+"""Claim C11: on the robot both pegs were in "after less than 1200 steps" (Sec. V-C)."""
+
+
+def _robot_fields(wb: Workbook) -> dict[str, Any]:
     fig3 = wb.fig3_runs()
     task = "B" if "B" in wb.profile.tasks else wb.profile.tasks[0]
     point = best_point(fig3, task, "ours")
-    fields = {"task": "robot", "method": "ours", "episodes": wb.profile.robot_episodes,
-              "random_episodes": 2, **point}
-    return exploration_spec(wb, "robot-emulated", fields, seeds=[wb.profile.seeds[0]])
+    return {"task": "robot", "method": "ours", "episodes": wb.profile.robot_episodes,
+            "random_episodes": 2, **point}
+
+
+def robot_spec(wb: Workbook) -> SweepSpec:
+    """The emulated robot run: ours' best task-B configuration on ``DoublePegRobot-v0`` with
+    2 random episodes (Sec. V-C), one seed (the first of the profile)."""
+    return exploration_spec(wb, "robot-emulated", _robot_fields(wb),
+                            seeds=[wb.profile.seeds[0]])
+
+
+def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
+    """C11's sensitivity to the "manually set threshold" of the force-torque guard (Sec. V-C):
+    the emulated robot run over all the profile's seeds, with the abort thresholds scaled by
+    each factor of ``robot_abort_scales`` (factor 1 is the emulation's default and shares its
+    config hash with :func:`robot_spec`'s run)."""
+    fields = _robot_fields(wb)
+    specs = []
+    for scale in wb.profile.robot_abort_scales:
+        extra = {} if scale == 1.0 else {"env_kwargs": {
+            "ft_force_threshold": round(geo.FT_FORCE_THRESHOLD * scale, 6),
+            "ft_torque_threshold": round(geo.FT_TORQUE_THRESHOLD * scale, 6)}}
+        specs.append(exploration_spec(wb, f"robot-abort-x{scale:g}", {**fields, **extra}))
+    return specs
+
+
+def _summarise_robot_abort(specs: Sequence[SweepSpec]):
+    base = _summarise(specs)
+
+    def summarise(paths: list[Path]) -> pd.DataFrame:
+        extra = []
+        for p in paths:
+            ep = pd.read_csv(p / "episodes.csv")
+            first = ep["first_success_step"].dropna()
+            extra.append({"hash": p.name.rsplit("-", 1)[-1],
+                          "first_success_step": int(first.iloc[0]) if len(first) else -1,
+                          "aborted_actions": int(ep["aborted"].sum())})
+        df = base(paths).merge(pd.DataFrame(extra), on="hash")
+        scale = df["sweep"].str.removeprefix("robot-abort-x").astype(float)
+        return df.assign(abort_scale=scale,
+                         force_threshold_n=(scale * geo.FT_FORCE_THRESHOLD).round(6))
+
+    return summarise
+
+
+def run_robot_abort(wb: Workbook) -> pd.DataFrame:
+    """The abort-threshold sensitivity runs summarised into ``data/robot_abort_runs.csv``
+    (columns ``abort_scale``, ``force_threshold_n``, ``first_success_step`` (-1: none),
+    ``aborted_actions``)."""
+    specs = robot_abort_specs(wb)
+    return wb.table("robot_abort_runs", specs, _summarise_robot_abort(specs))
+
+
+def _first_success(runs: pd.DataFrame) -> np.ndarray:
+    """Run steps until the first success per run, ``inf`` for runs without one."""
+    steps = runs["first_success_step"].to_numpy(np.float64)
+    return np.where(steps < 0, np.inf, steps)
+
+
+def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per abort threshold: successes, share of seeds with both pegs in within 1200 steps
+    (C11), median steps to the first success (NaN when most seeds never succeed) and the
+    share of aborted actions."""
+    rows = []
+    for scale, g in runs.groupby("abort_scale"):
+        first = _first_success(g)
+        med = float(np.median(first))
+        rows.append({
+            "force threshold (N)": float(g["force_threshold_n"].iloc[0]),
+            "torque threshold (N m)": round(geo.FT_TORQUE_THRESHOLD * float(scale), 6),
+            "seeds": len(g),
+            "successful episodes (mean)": float(g["successes"].mean()),
+            "s.e.": float(g["successes"].sem()),
+            f"share with both pegs in by {ROBOT_STEPS} steps": float(np.mean(first <= ROBOT_STEPS)),
+            "median steps to first success": med if math.isfinite(med) else math.nan,
+            "aborted actions (share)": float(g["aborted_actions"].sum() / g["steps"].sum()),
+        })
+    return pd.DataFrame(rows)
+
+
+def plot_robot_abort(runs: pd.DataFrame) -> Any:
+    """Cumulative successful episodes vs episode (mean +- s.e. over seeds), the share of
+    seeds with both pegs in by each step (one line per abort threshold), and the share of
+    actions the guard aborted per threshold."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import plot_mean_sem, rc_context, sequential_colors
+
+    groups = list(runs.groupby("abort_scale"))
+    colors = sequential_colors(len(groups))
+    with rc_context():
+        fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
+        for i, ((scale, g), color) in enumerate(zip(groups, colors, strict=True)):
+            label = (f"abort at {g['force_threshold_n'].iloc[0]:g} N"
+                     f"{' (default)' if scale == 1.0 else ''} (n={len(g)})")
+            curves = np.cumsum(success_matrix(g), axis=1)
+            plot_mean_sem(axes[0], np.arange(1, curves.shape[1] + 1), curves, label=label,
+                          color=color)
+            first = np.sort(_first_success(g))
+            horizon = int(g["steps"].max())
+            t = np.concatenate([[0], first[np.isfinite(first)], [horizon]])
+            share = np.concatenate([[0], np.arange(1, np.isfinite(first).sum() + 1),
+                                    [np.isfinite(first).sum()]]) / len(g)
+            axes[1].step(t, share, where="post", color=color, label=label)
+            per_seed = g["aborted_actions"].to_numpy(np.float64) / g["steps"].to_numpy()
+            axes[2].bar(i, per_seed.mean(), yerr=per_seed.std(ddof=1) / np.sqrt(len(g))
+                        if len(g) > 1 else None, color=color, capsize=3)
+        axes[0].set_xlabel("episode")
+        axes[0].set_ylabel("cumulative successful episodes")
+        axes[0].set_title("Emulated robot: successes per abort threshold")
+        axes[0].legend(fontsize=7, loc="upper left")
+        axes[1].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
+                        label=f"{ROBOT_STEPS} steps (paper)")
+        axes[1].set_xlabel("run step")
+        axes[1].set_ylabel("share of seeds with both pegs in")
+        axes[1].set_ylim(-0.03, 1.03)
+        axes[1].set_title("Emulated robot: first success (C11)")
+        axes[1].legend(fontsize=7, loc="lower right")
+        axes[2].set_xticks(range(len(groups)),
+                           [f"{g['force_threshold_n'].iloc[0]:g} N" for _, g in groups])
+        axes[2].set_xlabel("abort threshold (force; torque scaled alike)")
+        axes[2].set_ylabel("aborted actions (share, mean ± s.e.)")
+        axes[2].set_title("Emulated robot: how often the guard aborts")
+        fig.tight_layout()
+    return fig
 
 
 def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
@@ -619,7 +747,8 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
         succ = log.groupby("episode")["success"].any().cumsum()
         ends = log.groupby("episode").size().cumsum()
         axes[2].step(ends.to_numpy(), succ.to_numpy(), where="post", color="#0072B2")
-        axes[2].axvline(1200, color="k", ls=":", lw=0.8, label="1200 steps (paper)")
+        axes[2].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
+                        label=f"{ROBOT_STEPS} steps (paper)")
         axes[2].set_xlabel("step")
         axes[2].set_ylabel("successful episodes")
         axes[2].set_title(f"Successes — {label}")
@@ -742,8 +871,9 @@ def redraw(wb: Workbook) -> dict[str, Any]:
     from .robot_log import load_robot_log
 
     data = wb.paths.data
-    have = {name for name in ("fig3_runs", "fig4_runs", "fig5_runs", "fig5_demos",
-                              "robot_log_emulated") if (data / f"{name}.csv").is_file()}
+    names = ("fig3_runs", "fig4_runs", "fig5_runs", "fig5_demos", "robot_log_emulated",
+             "robot_abort_runs")
+    have = {name for name in names if (data / f"{name}.csv").is_file()}
     out: dict[str, Any] = {}
     if "fig3_runs" not in have:
         return out
@@ -757,4 +887,6 @@ def redraw(wb: Workbook) -> dict[str, Any]:
     if "robot_log_emulated" in have:
         log = load_robot_log(data / "robot_log_emulated.csv")
         out["robot_log"] = plot_robot_log(wb, log, "emulated")
+    if "robot_abort_runs" in have:
+        out["robot_abort_sensitivity"] = plot_robot_abort(wb.read_table("robot_abort_runs"))
     return out

@@ -150,11 +150,27 @@ def _robot_claims(summary: dict[str, Any]) -> list[Verdict]:
     steps = summary.get("steps_to_success")
     value = float(steps) if steps is not None else float("inf")
     label = "emulated" if summary.get("source") == "emulated" else summary.get("source", "")
-    outcome = decide(value, value, "less", 1200.0) if steps is not None else "not supported"
+    outcome = (decide(value, value, "less", float(ex.ROBOT_STEPS)) if steps is not None
+               else "not supported")
     detail = (f"one {label} run; steps counted over all episodes incl. aborted actions and the "
               f"2 random episodes; {summary.get('steps')} steps logged")
-    return [Verdict(f"C11 ({label}) both pegs in within 1200 steps", outcome, value, value,
-                    value, (1,), detail)]
+    return [Verdict(f"C11 ({label}) both pegs in within {ex.ROBOT_STEPS} steps", outcome,
+                    value, value, value, (1,), detail)]
+
+
+def _robot_abort_claims(runs: pd.DataFrame) -> list[Verdict]:
+    """C11 over seeds, per abort threshold: the share of emulated runs with both pegs in
+    within 1200 steps exceeds one half (the median run does it)."""
+    out = []
+    for scale, g in runs.groupby("abort_scale"):
+        steps = g["first_success_step"].to_numpy(np.float64)
+        within = ((steps >= 0) & (steps <= ex.ROBOT_STEPS)).astype(np.float64)
+        force = float(g["force_threshold_n"].iloc[0])
+        name = f"abort at {force:g} N" + (" = default" if scale == 1.0 else "")
+        out.append(verdict(f"C11 (emulated, {name}) most seeds have both pegs in within "
+                           f"{ex.ROBOT_STEPS} steps (share of seeds)", within,
+                           direction="greater", threshold=0.5))
+    return out
 
 
 def evaluate_claims(wb: Workbook) -> pd.DataFrame:
@@ -168,6 +184,8 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     verdicts += _fig5_claims(wb.read_table("fig5_runs"))
     summary = json.loads((wb.paths.data / "robot_log_summary.json").read_text())
     verdicts += _robot_claims(summary)
+    if (wb.paths.data / "robot_abort_runs.csv").is_file():
+        verdicts += _robot_abort_claims(wb.read_table("robot_abort_runs"))
     order = {f"C{i}": i for i in range(1, 13)}
     verdicts.sort(key=lambda v: order.get(v.claim.split()[0], 99))
     return pd.DataFrame([{**v.to_row(), "_verdict": v} for v in verdicts])

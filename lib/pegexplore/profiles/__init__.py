@@ -71,6 +71,9 @@ class Profile(Config):
     """DDPGConfig fields shared by every Fig. 5 run."""
     robot_episodes: int = 30
     """Robot-scale emulation: exploration episodes (2 random ones first, as on the robot)."""
+    robot_abort_scales: list[float] = dataclasses.field(default_factory=lambda: [1.0])
+    """C11's sensitivity to the force-torque guard: the robot emulation is also run over all
+    seeds with the abort thresholds (1.5 N, 0.03 N m) multiplied by each of these factors."""
 
     def check(self) -> None:
         require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), "seeds",
@@ -93,6 +96,11 @@ class Profile(Config):
         require(self.bc_steps >= 1, "bc_steps", "an integer >= 1", self.bc_steps)
         require(self.robot_episodes >= 3, "robot_episodes", "an integer >= 3",
                 self.robot_episodes)
+        scales = self.robot_abort_scales
+        require(isinstance(scales, list) and len(scales) >= 1
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
+                        for v in scales) and len(set(scales)) == len(scales),
+                "robot_abort_scales", "a non-empty list of distinct positive numbers", scales)
 
 
 def load_profile(name: str) -> Profile:
