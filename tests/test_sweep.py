@@ -198,6 +198,31 @@ def test_one_worker_runs_in_process(fake_kind: None, tmp_path: Path) -> None:
     assert values(res.runs) == [5.0, 10.0]
 
 
+def test_sweeps_share_one_pool_and_a_shared_run_runs_once(fake_kind: None,
+                                                          tmp_path: Path) -> None:
+    a = sweep.parse_sweep({"kind": "fake", "seeds": [0, 1], "base": {"sleep": 0.1},
+                           "grid": {"x": [1.0, 2.0]}})
+    a = dataclasses.replace(a, name="a")
+    b = dataclasses.replace(sweep.parse_sweep({"kind": "fake", "seeds": [1, 2],
+                                               "base": {"sleep": 0.1},
+                                               "grid": {"x": [2.0], "fail": [False, True]}}),
+                            name="b")
+    opts = sweep.SweepConfig(workers=2, progress=False)
+    ra, rb = sweep.run_sweeps([a, b], tmp_path, opts)
+    assert len(ra.runs) == 4 and len(rb.runs) == 4 and ra.failures == []
+    shared = {str(p) for p in set(ra.runs) & set(rb.runs)}  # x=2, seed=1, no fail: in both
+    assert len(shared) == 1 and shared <= set(ra.seconds) and shared <= set(rb.seconds)
+    assert len(set(ra.seconds) | set(rb.seconds)) == 7  # 8 runs asked for, 7 distinct
+    assert len(rb.failures) == 2 and all(f["config"]["fail"] for f in rb.failures)
+    assert json.loads((tmp_path / "sweep-a-failures.json").read_text()) == []
+    assert len(json.loads((tmp_path / "sweep-b-failures.json").read_text())) == 2
+    pids = {json.loads((p / "result.json").read_text())["pid"]
+            for p in ra.runs + rb.runs if is_complete(p)}
+    assert len(pids) <= 2 and os.getpid() not in pids  # one pool of two workers for both
+    again_a, again_b = sweep.run_sweeps([a, b], tmp_path, opts)
+    assert again_a.skipped == 4 and again_b.skipped == 2
+
+
 @pytest.mark.ray
 def test_ray_backend_on_a_local_instance(fake_kind: None, tmp_path: Path) -> None:
     pytest.importorskip("ray")

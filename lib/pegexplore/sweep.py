@@ -32,7 +32,7 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -51,6 +51,7 @@ __all__ = [
     "load_runs",
     "load_sweep",
     "run_sweep",
+    "run_sweeps",
 ]
 
 RUN_KINDS: dict[str, tuple[str, str, str]] = {
@@ -273,45 +274,68 @@ def run_sweep(spec: SweepSpec, root: str | Path, options: SweepConfig | None = N
     Writes ``root/sweep-<name>.json`` (the kind and every run directory with its config)
     first and ``root/sweep-<name>-failures.json`` (possibly empty) last.
     """
+    return run_sweeps([spec], root, options, log)[0]
+
+
+def run_sweeps(specs: Sequence[SweepSpec], root: str | Path, options: SweepConfig | None = None,
+               log: Callable[[str], None] | None = None) -> list[SweepResult]:
+    """:func:`run_sweep` for several sweeps through one pool of workers, so that no worker
+    idles at the end of one sweep while another still has runs to do. A run shared by two
+    sweeps runs once; each sweep gets its manifest, failures file and result, in order."""
     opts = options or SweepConfig()
     say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     root = Path(root)
-    configs = expand(spec)
-    paths = [run_dir(root, spec.kind, c) for c in configs]
+    expanded = [expand(spec) for spec in specs]  # every config validated before anything
     root.mkdir(parents=True, exist_ok=True)
-    for stale in root.glob(f".sweep-{spec.name}*.tmp"):  # left by a sweep killed mid-write
-        stale.unlink(missing_ok=True)
-    atomic_write_json(root / f"sweep-{spec.name}.json", {
-        "kind": spec.kind, "base": spec.base, "grid": spec.grid, "seeds": spec.seeds,
-        "runs": [{"path": p.name, "config": c.to_dict()}
-                 for p, c in zip(paths, configs, strict=True)]})
-    todo = [(c, p) for c, p in zip(configs, paths, strict=True) if not is_complete(p)]
-    skipped = len(configs) - len(todo)
-    say(f"sweep {spec.name}: {len(configs)} runs, {skipped} already complete, "
-        f"{len(todo)} to run ({opts.backend}, {opts.workers} worker(s))")
-    target = RUN_KINDS[spec.kind]
-    jobs: list[Job] = [(spec.kind, target, c.to_dict(), str(root), opts.torch_threads)
-                       for c, _ in todo]
-    failures: list[dict[str, Any]] = []
-    seconds: dict[str, float] = {}
-    results = (_ray_results(jobs, opts.workers, opts.address) if opts.backend == "ray"
-               else _joblib_results(jobs, opts.workers))
+    planned: list[tuple[SweepSpec, list[Path], int]] = []
+    jobs: dict[Path, Job] = {}
+    owner: dict[str, str] = {}  # run directory -> the first sweep that asked for it
+    for spec, configs in zip(specs, expanded, strict=True):
+        paths = [run_dir(root, spec.kind, c) for c in configs]
+        for stale in root.glob(f".sweep-{spec.name}*.tmp"):  # left by a sweep killed mid-write
+            stale.unlink(missing_ok=True)
+        atomic_write_json(root / f"sweep-{spec.name}.json", {
+            "kind": spec.kind, "base": spec.base, "grid": spec.grid, "seeds": spec.seeds,
+            "runs": [{"path": p.name, "config": c.to_dict()}
+                     for p, c in zip(paths, configs, strict=True)]})
+        todo = [(c, p) for c, p in zip(configs, paths, strict=True) if not is_complete(p)]
+        say(f"sweep {spec.name}: {len(configs)} runs, {len(configs) - len(todo)} already "
+            f"complete, {len(todo)} to run ({opts.backend}, {opts.workers} worker(s))")
+        target = RUN_KINDS[spec.kind]
+        for c, p in todo:
+            jobs.setdefault(p, (spec.kind, target, c.to_dict(), str(root), opts.torch_threads))
+            owner.setdefault(str(p), spec.name)
+        planned.append((spec, paths, len(configs) - len(todo)))
+    results = (_ray_results(list(jobs.values()), opts.workers, opts.address)
+               if opts.backend == "ray" else _joblib_results(list(jobs.values()), opts.workers))
     from tqdm import tqdm
 
-    with tqdm(total=len(jobs), desc=f"sweep {spec.name}", unit="run",
-              disable=not opts.progress or not jobs, file=sys.stderr) as bar:
+    failed: dict[str, dict[str, Any]] = {}
+    seconds: dict[str, float] = {}
+    desc = f"sweep {specs[0].name}" if len(specs) == 1 else f"{len(specs)} sweeps"
+    with tqdm(total=len(jobs), desc=desc, unit="run", disable=not opts.progress or not jobs,
+              file=sys.stderr) as bar:
         for res in results:
             seconds[res["path"]] = res["seconds"]
             if not res["ok"]:
-                failures.append({k: res[k] for k in ("path", "config", "error", "traceback")})
-                bar.write(f"sweep {spec.name}: run failed: {res['error']}\n  config: "
+                failed[res["path"]] = {k: res[k] for k in ("path", "config", "error",
+                                                           "traceback")}
+                bar.write(f"sweep {owner.get(res['path'], '?')}: run failed: {res['error']}\n"
+                          "  config: "
                           f"{json.dumps(res['config'], sort_keys=True)}", file=sys.stderr)
             bar.update(1)
-    atomic_write_json(root / f"sweep-{spec.name}-failures.json", failures)
-    if failures:
-        say(f"sweep {spec.name}: {len(failures)} run(s) failed; see "
-            f"{root / f'sweep-{spec.name}-failures.json'}")
-    return SweepResult(runs=paths, skipped=skipped, failures=failures, seconds=seconds)
+    out = []
+    for spec, paths, skipped in planned:
+        names = {str(p) for p in paths}
+        failures = [f for path, f in failed.items() if path in names]
+        atomic_write_json(root / f"sweep-{spec.name}-failures.json", failures)
+        if failures:
+            say(f"sweep {spec.name}: {len(failures)} run(s) failed; see "
+                f"{root / f'sweep-{spec.name}-failures.json'}")
+        done_here = {k: v for k, v in seconds.items() if k in names}
+        out.append(SweepResult(runs=paths, skipped=skipped, failures=failures,
+                               seconds=done_here))
+    return out
 
 
 def load_runs(root: str | Path, kind: str = "explore", complete_only: bool = True,

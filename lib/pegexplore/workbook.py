@@ -24,7 +24,7 @@ from .io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from .paths import Paths, for_profile
 from .profiles import Profile, load_profile
 from .rundir import git_commit, is_complete, run_dir
-from .sweep import SweepConfig, SweepSpec, expand, run_sweep
+from .sweep import SweepConfig, SweepSpec, expand, run_sweeps
 
 __all__ = ["TEXT_COLUMNS", "Workbook"]
 
@@ -81,13 +81,14 @@ class Workbook:
         return SweepConfig(workers=self.workers, progress=self.progress)
 
     def run(self, specs: Sequence[SweepSpec]) -> list[Path]:
-        """Run every incomplete run of ``specs`` (one pool per spec); their run directories.
+        """Run every incomplete run of ``specs`` (one pool for all of them); their run
+        directories, in order.
 
         A failed run fails the notebook (after the others finished), naming it.
         """
         paths: list[Path] = []
-        for spec in specs:
-            res = run_sweep(spec, self.paths.runs, self.sweep_options())
+        for spec, res in zip(specs, run_sweeps(specs, self.paths.runs, self.sweep_options()),
+                             strict=True):
             if res.failures:
                 f = res.failures[0]
                 raise RuntimeError(f"{len(res.failures)} run(s) of sweep {spec.name} failed; "
