@@ -114,3 +114,19 @@ def test_robot_abort_table_counts_runs_without_success_as_never(tmp_path) -> Non
     assert table.loc[3.0, "share with both pegs in by 1200 steps"] == 2 / 3
     assert table.loc[3.0, "median steps to first success"] == 700
     assert table.loc[3.0, "aborted actions (share)"] == 0.01
+
+
+def test_a_partly_run_profile_is_judged_on_what_it_has(tmp_path) -> None:
+    wb = Workbook.open("smoke", root=tmp_path)
+    _write(wb)
+    for name in ("fig4_runs.csv", "fig5_runs.csv", "robot_log_summary.json"):
+        (wb.paths.data / name).unlink()
+    claims = report.evaluate_claims(wb)
+    assert {c.split()[0] for c in claims["claim"]} == {"C1", "C12"}
+    pending = report.pending_claims(wb)
+    assert [p.split(":")[0] for p in pending] == [
+        "C9, C10 (design ablations)", "C2-C4 (Fig. 4)", "C5-C8 (Fig. 5)",
+        "C11 (one emulated run)", "C11 over seeds per abort threshold"]
+    md = report.write_report(wb, claims, notebook="05_replication_report")
+    assert "**Not yet judged**" in md and "`fig4_runs.csv` not written yet" in md
+    assert "5 groups of claims not yet judged" in md

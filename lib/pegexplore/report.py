@@ -23,7 +23,7 @@ from . import experiments as ex
 from .stats import Verdict, decide, verdict, verdict_table
 from .workbook import Workbook
 
-__all__ = ["MARGIN", "VERDICT_RULE", "evaluate_claims", "write_report"]
+__all__ = ["MARGIN", "VERDICT_RULE", "evaluate_claims", "pending_claims", "write_report"]
 
 MARGIN = 0.10
 """Relative margin for claims of no harm (C2, C3) or no gain (C10)."""
@@ -173,18 +173,41 @@ def _robot_abort_claims(runs: pd.DataFrame) -> list[Verdict]:
     return out
 
 
+_SOURCES = (  # claims, table, notebook that writes it
+    ("C9, C10 (design ablations)", "fig3_design.csv", "01_ablation"),
+    ("C2-C4 (Fig. 4)", "fig4_runs.csv", "02_steering_robustness"),
+    ("C5-C8 (Fig. 5)", "fig5_runs.csv", "03_policy_learning"),
+    ("C11 (one emulated run)", "robot_log_summary.json", "04_robot_log"),
+    ("C11 over seeds per abort threshold", "robot_abort_runs.csv", "04_robot_log"),
+)
+
+
+def pending_claims(wb: Workbook) -> list[str]:
+    """The claims that cannot be judged yet because the table they need is not written (a
+    profile whose later notebooks have not run), one line each."""
+    skip = set() if wb.profile.design_ablations and "A" in wb.profile.tasks else \
+        {"fig3_design.csv"}
+    return [f"{claims}: `{name}` not written yet (notebook `{nb}`)"
+            for claims, name, nb in _SOURCES
+            if name not in skip and not (wb.paths.data / name).is_file()]
+
+
 def evaluate_claims(wb: Workbook) -> pd.DataFrame:
-    """Every claim's verdict from the tables in ``data/`` (no run is started)."""
+    """The verdict of every claim whose tables are in ``data/`` (no run is started; Fig. 3's
+    table is required, the claims of missing later tables are left out: see
+    :func:`pending_claims`)."""
+    data = wb.paths.data
     fig3 = wb.fig3_runs()
     verdicts = _fig3_claims(fig3)
-    design_path = wb.paths.data / "fig3_design.csv"
-    if design_path.is_file():
+    if (data / "fig3_design.csv").is_file():
         verdicts += _design_claims(fig3, wb.read_table("fig3_design"))
-    verdicts += _fig4_claims(ex.read_fig4(wb), fig3)
-    verdicts += _fig5_claims(wb.read_table("fig5_runs"))
-    summary = json.loads((wb.paths.data / "robot_log_summary.json").read_text())
-    verdicts += _robot_claims(summary)
-    if (wb.paths.data / "robot_abort_runs.csv").is_file():
+    if (data / "fig4_runs.csv").is_file():
+        verdicts += _fig4_claims(ex.read_fig4(wb), fig3)
+    if (data / "fig5_runs.csv").is_file():
+        verdicts += _fig5_claims(wb.read_table("fig5_runs"))
+    if (data / "robot_log_summary.json").is_file():
+        verdicts += _robot_claims(json.loads((data / "robot_log_summary.json").read_text()))
+    if (data / "robot_abort_runs.csv").is_file():
         verdicts += _robot_abort_claims(wb.read_table("robot_abort_runs"))
     order = {f"C{i}": i for i in range(1, 13)}
     verdicts.sort(key=lambda v: order.get(v.claim.split()[0], 99))
@@ -193,11 +216,17 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
 
 def write_report(wb: Workbook, claims: pd.DataFrame, notebook: str) -> str:
     """Write ``figures/replication_report.md`` (and, for the default profile, the README's
-    claims table between its markers); return the markdown."""
+    claims table between its markers); return the markdown. Claims whose tables are missing
+    are listed under "Not yet judged"."""
     table = verdict_table(list(claims["_verdict"]))
+    pending = pending_claims(wb)
+    if pending:
+        table += ("\n**Not yet judged** (the profile's runs for them are not made yet):\n\n" +
+                  "".join(f"- {line}\n" for line in pending))
     counts = claims["verdict"].value_counts().to_dict()
     head = (f"# Replication report ({wb.profile.name} profile)\n\n"
             f"{len(claims)} verdicts: " + ", ".join(f"{k} {v}" for k, v in counts.items()) +
+            (f"; {len(pending)} groups of claims not yet judged" if pending else "") +
             "\n\n" + VERDICT_RULE + "\n")
     md = head + table
     wb.write_text("replication_report.md", md)
