@@ -658,7 +658,7 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
         axes[1].set_ylabel("share of seeds with both pegs in")
         axes[1].set_ylim(-0.03, 1.03)
         axes[1].set_title("Emulated robot: first success (C11)")
-        axes[1].legend(fontsize=7, loc="lower right")
+        axes[1].legend(fontsize=7, loc="upper left")
         axes[2].set_xticks(range(len(groups)),
                            [f"{g['force_threshold_n'].iloc[0]:g} N" for _, g in groups])
         axes[2].set_xlabel("abort threshold (force; torque scaled alike)")
