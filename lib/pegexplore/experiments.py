@@ -32,6 +32,7 @@ __all__ = [
     "design_ablation_table",
     "exploration_summary",
     "fig4_summary",
+    "first_success_steps",
     "hole_focus",
     "plot_fig3",
     "plot_fig4",
@@ -594,7 +595,7 @@ def run_robot_abort(wb: Workbook) -> pd.DataFrame:
     return wb.table("robot_abort_runs", specs, _summarise_robot_abort(specs))
 
 
-def _first_success(runs: pd.DataFrame) -> np.ndarray:
+def first_success_steps(runs: pd.DataFrame) -> np.ndarray:
     """Run steps until the first success per run, ``inf`` for runs without one."""
     steps = runs["first_success_step"].to_numpy(np.float64)
     return np.where(steps < 0, np.inf, steps)
@@ -606,7 +607,7 @@ def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
     share of aborted actions."""
     rows = []
     for scale, g in runs.groupby("abort_scale"):
-        first = _first_success(g)
+        first = first_success_steps(g)
         med = float(np.median(first))
         rows.append({
             "force threshold (N)": float(g["force_threshold_n"].iloc[0]),
@@ -639,7 +640,7 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
             curves = np.cumsum(success_matrix(g), axis=1)
             plot_mean_sem(axes[0], np.arange(1, curves.shape[1] + 1), curves, label=label,
                           color=color)
-            first = np.sort(_first_success(g))
+            first = np.sort(first_success_steps(g))
             horizon = int(g["steps"].max())
             t = np.concatenate([[0], first[np.isfinite(first)], [horizon]])
             share = np.concatenate([[0], np.arange(1, np.isfinite(first).sum() + 1),

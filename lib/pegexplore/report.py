@@ -163,8 +163,7 @@ def _robot_abort_claims(runs: pd.DataFrame) -> list[Verdict]:
     within 1200 steps exceeds one half (the median run does it)."""
     out = []
     for scale, g in runs.groupby("abort_scale"):
-        steps = g["first_success_step"].to_numpy(np.float64)
-        within = ((steps >= 0) & (steps <= ex.ROBOT_STEPS)).astype(np.float64)
+        within = (ex.first_success_steps(g) <= ex.ROBOT_STEPS).astype(np.float64)
         force = float(g["force_threshold_n"].iloc[0])
         name = f"abort at {force:g} N" + (" = default" if scale == 1.0 else "")
         out.append(verdict(f"C11 (emulated, {name}) most seeds have both pegs in within "

@@ -288,7 +288,7 @@ def run_sweeps(specs: Sequence[SweepSpec], root: str | Path, options: SweepConfi
     expanded = [expand(spec) for spec in specs]  # every config validated before anything
     root.mkdir(parents=True, exist_ok=True)
     planned: list[tuple[SweepSpec, list[Path], int]] = []
-    jobs: dict[Path, Job] = {}
+    jobs: dict[str, Job] = {}  # run directory -> its job (a run shared by sweeps runs once)
     owner: dict[str, str] = {}  # run directory -> the first sweep that asked for it
     for spec, configs in zip(specs, expanded, strict=True):
         paths = [run_dir(root, spec.kind, c) for c in configs]
@@ -303,7 +303,8 @@ def run_sweeps(specs: Sequence[SweepSpec], root: str | Path, options: SweepConfi
             f"complete, {len(todo)} to run ({opts.backend}, {opts.workers} worker(s))")
         target = RUN_KINDS[spec.kind]
         for c, p in todo:
-            jobs.setdefault(p, (spec.kind, target, c.to_dict(), str(root), opts.torch_threads))
+            jobs.setdefault(str(p), (spec.kind, target, c.to_dict(), str(root),
+                                     opts.torch_threads))
             owner.setdefault(str(p), spec.name)
         planned.append((spec, paths, len(configs) - len(todo)))
     results = (_ray_results(list(jobs.values()), opts.workers, opts.address)
