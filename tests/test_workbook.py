@@ -161,6 +161,45 @@ def test_table_is_reused_only_for_the_same_runs(tmp_path) -> None:
     assert calls == [1, 1, 1] and (wb.paths.runs / f"explore-{expand_hash(other)}").is_dir()
 
 
+def test_table_runs_only_what_no_partial_or_reused_row_holds(tmp_path) -> None:
+    import shutil
+
+    from pegexplore.sweep import SweepSpec
+
+    wb = Workbook.open("smoke", workers=1, root=tmp_path)
+    wb.progress = False
+    base = {"task": "A", "method": "random", "episodes": 2, "random_episodes": 1}
+    spec = SweepSpec("toy", "explore", base, {}, [0, 1, 2])
+    h = [expand_hash(SweepSpec("toy", "explore", base, {}, [s])) for s in range(3)]
+    ran: list[list[str]] = []
+
+    def summarise(paths):
+        ran.append([p.name for p in paths])
+        return pd.DataFrame({"hash": [p.name.rsplit("-", 1)[-1] for p in paths],
+                             "sweep": "toy", "point": ""})
+
+    wb.run([SweepSpec("toy", "explore", base, {}, [0])])  # a session finished seed 0 only
+    assert wb.save_partial("toy", [spec], summarise) == wb.paths.data / "toy.partial.csv"
+    shutil.rmtree(wb.paths.runs)  # ... and its machine is gone
+    wb.write_table("other", pd.DataFrame({"hash": [h[1]], "sweep": ["other"], "point": ["x"]}))
+    with pytest.raises(ValueError, match="relabel"):
+        wb.table("toy", [spec], summarise, reuse=["other"])
+    ran.clear()
+    df = wb.table("toy", [spec], summarise, reuse=["other"],
+                  relabel=lambda rows: rows.assign(sweep="toy", point=""))
+    assert ran == [[f"explore-{h[2]}"]]  # seed 0 from the partial rows, seed 1 reused
+    assert list(df.hash) == h and set(df.sweep) == {"toy"}
+    assert not (wb.paths.data / "toy.partial.csv").exists()
+
+
+def test_partial_command_checks_its_profile_and_saves_nothing_unrun(tmp_path, capsys) -> None:
+    assert main(["partial", "--set", "profile=nope"]) == 2
+    assert "profile" in capsys.readouterr().err
+    wb = Workbook.open("smoke", workers=1, root=tmp_path)
+    assert ex.save_partial_tables(wb) == {}  # no run finished: no file
+    assert not list(wb.paths.data.glob("*.partial.csv"))
+
+
 def expand_hash(spec) -> str:
     (cfg,) = expand(spec)
     return cfg.hash()

@@ -56,6 +56,7 @@ SUBCOMMANDS: dict[str, str] = {
     "bc": "pegexplore.ddpg.cli:BC_COMMAND",
     "robot-log": "pegexplore.robot_log:COMMAND",
     "notebook": "pegexplore.notebook:COMMAND",
+    "partial": "pegexplore.experiments:COMMAND",
 }
 """Subcommand name -> ``module:attribute`` of its :class:`Command`."""
 

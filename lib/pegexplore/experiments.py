@@ -9,18 +9,21 @@ without any run.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from .config import set_dotted
+from .cli import Command
+from .config import Config, require, set_dotted
 from .envs import geometry as geo
 from .io import load_npz
+from .profiles import PROFILE_NAMES
 from .rundir import is_complete, read_config
 from .sweep import SweepSpec, expand, flatten_table
 from .workbook import Workbook
@@ -42,6 +45,7 @@ __all__ = [
     "run_fig3",
     "run_fig4",
     "run_robot_abort",
+    "save_partial_tables",
 ]
 
 PAPER_METHODS = ("ours", "qnet", "ucb-greedy")
@@ -129,6 +133,17 @@ def exploration_summary(path: Path) -> dict[str, Any]:
         "act_s": round(float(tm["act_s"].sum()), 2),
         "success": "".join(map(str, success)),
     }
+
+
+def _relabel(specs: Sequence[SweepSpec]) -> Callable[[pd.DataFrame], pd.DataFrame]:
+    """Rewrite the ``sweep`` and ``point`` columns of table rows for ``specs``' labels."""
+    labels = _labels(specs)
+
+    def relabel(rows: pd.DataFrame) -> pd.DataFrame:
+        return rows.assign(sweep=[labels[h]["sweep"] for h in rows["hash"]],
+                           point=[labels[h]["point"] for h in rows["hash"]])
+
+    return relabel
 
 
 def _summarise(specs: Sequence[SweepSpec]):
@@ -281,10 +296,13 @@ def fig4_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
 
 
 def run_fig4(wb: Workbook) -> pd.DataFrame:
-    """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (column ``condition``)."""
+    """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (column ``condition``); the
+    undisturbed condition's rows come from Fig. 3's table when its run directories are not
+    here (the same config hashes: the same runs)."""
     fig3 = wb.fig3_runs()
     specs = fig4_specs(wb, fig3)
-    return _with_condition(wb.table("fig4_runs", specs, _summarise(specs)))
+    return _with_condition(wb.table("fig4_runs", specs, _summarise(specs),
+                                    reuse=["fig3_runs"], relabel=_relabel(specs)))
 
 
 def read_fig4(wb: Workbook) -> pd.DataFrame:
@@ -891,3 +909,66 @@ def redraw(wb: Workbook) -> dict[str, Any]:
     if "robot_abort_runs" in have:
         out["robot_abort_sensitivity"] = plot_robot_abort(wb.read_table("robot_abort_runs"))
     return out
+
+
+# ---- carrying finished runs to another machine ----------------------------------------------
+def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..., Any]]]:
+    """Table name -> (specs, summarise) of the big sweeps (Figs. 3-5) whose inputs are here."""
+    out: dict[str, tuple[list[SweepSpec], Callable[..., Any]]] = {}
+    specs = fig3_specs(wb)
+    out["fig3_runs"] = (specs, _summarise(specs))
+    data = wb.paths.data
+    if (data / "fig3_runs.csv").is_file():
+        specs = fig4_specs(wb, wb.fig3_runs())
+        out["fig4_runs"] = (specs, _summarise(specs))
+    if (data / "fig5_demos.csv").is_file():
+        demos = wb.read_table("fig5_demos")
+        specs = fig5_specs(wb, demos)
+        out["fig5_runs"] = (specs, _summarise_ddpg(specs, demos))
+    return out
+
+
+def save_partial_tables(wb: Workbook) -> dict[str, Path]:
+    """For each of Figs. 3-5 whose table does not exist yet, save the rows of its finished
+    runs into ``data/<table>.partial.csv`` (:meth:`Workbook.save_partial`): committed, they
+    let another machine, without this one's ``data/runs/``, run only the rest."""
+    out = {}
+    for name, (specs, summarise) in partial_tables(wb).items():
+        if (wb.paths.data / f"{name}.csv").is_file():
+            continue
+        path = wb.save_partial(name, specs, summarise)
+        if path is not None:
+            out[name] = path
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class PartialConfig(Config):
+    """How ``pegexplore partial`` saves finished runs of an unfinished profile."""
+
+    profile: str = "default"
+    """Experiment scale: smoke, quick, default or paper."""
+
+    def check(self) -> None:
+        require(self.profile in PROFILE_NAMES, "profile", "one of " + ", ".join(PROFILE_NAMES),
+                self.profile)
+
+
+def _save_partial(cfg: PartialConfig, args: Any) -> int:
+    wb = Workbook.open(cfg.profile)
+    saved = save_partial_tables(wb)
+    for name, path in saved.items():
+        rows = sum(1 for _ in path.open()) - 1
+        print(f"{name}: {rows} finished run(s) saved in {path}")
+    if not saved:
+        print("nothing to save: every table is complete or no run has finished")
+    return 0
+
+
+COMMAND = Command(
+    name="partial",
+    help="save the finished runs of Figs. 3-5 whose tables are unfinished into "
+    "data/<table>.partial.csv, so that another machine runs only the rest",
+    config_cls=PartialConfig,
+    run=_save_partial,
+)

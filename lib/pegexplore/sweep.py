@@ -32,7 +32,7 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -278,10 +278,13 @@ def run_sweep(spec: SweepSpec, root: str | Path, options: SweepConfig | None = N
 
 
 def run_sweeps(specs: Sequence[SweepSpec], root: str | Path, options: SweepConfig | None = None,
-               log: Callable[[str], None] | None = None) -> list[SweepResult]:
+               log: Callable[[str], None] | None = None,
+               skip: Collection[str] = ()) -> list[SweepResult]:
     """:func:`run_sweep` for several sweeps through one pool of workers, so that no worker
     idles at the end of one sweep while another still has runs to do. A run shared by two
-    sweeps runs once; each sweep gets its manifest, failures file and result, in order."""
+    sweeps runs once; each sweep gets its manifest, failures file and result, in order.
+    Configs whose hash is in ``skip`` are not run (their results are known elsewhere, e.g.
+    rows of a committed table); they are still listed in the manifest and ``runs``."""
     opts = options or SweepConfig()
     say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     root = Path(root)
@@ -298,9 +301,13 @@ def run_sweeps(specs: Sequence[SweepSpec], root: str | Path, options: SweepConfi
             "kind": spec.kind, "base": spec.base, "grid": spec.grid, "seeds": spec.seeds,
             "runs": [{"path": p.name, "config": c.to_dict()}
                      for p, c in zip(paths, configs, strict=True)]})
-        todo = [(c, p) for c, p in zip(configs, paths, strict=True) if not is_complete(p)]
-        say(f"sweep {spec.name}: {len(configs)} runs, {len(configs) - len(todo)} already "
-            f"complete, {len(todo)} to run ({opts.backend}, {opts.workers} worker(s))")
+        done = [is_complete(p) for p in paths]
+        known = [not d and c.hash() in skip for c, d in zip(configs, done, strict=True)]
+        todo = [(c, p) for c, p, d, k in zip(configs, paths, done, known, strict=True)
+                if not (d or k)]
+        reused = f", {sum(known)} known from tables" if any(known) else ""
+        say(f"sweep {spec.name}: {len(configs)} runs, {sum(done)} already complete{reused}, "
+            f"{len(todo)} to run ({opts.backend}, {opts.workers} worker(s))")
         target = RUN_KINDS[spec.kind]
         for c, p in todo:
             jobs.setdefault(str(p), (spec.kind, target, c.to_dict(), str(root),

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -80,15 +80,15 @@ class Workbook:
                                progress=self.progress)
         return SweepConfig(workers=self.workers, progress=self.progress)
 
-    def run(self, specs: Sequence[SweepSpec]) -> list[Path]:
-        """Run every incomplete run of ``specs`` (one pool for all of them); their run
-        directories, in order.
+    def run(self, specs: Sequence[SweepSpec], skip: Collection[str] = ()) -> list[Path]:
+        """Run every incomplete run of ``specs`` (one pool for all of them) except those
+        whose config hash is in ``skip``; their run directories, in order.
 
         A failed run fails the notebook (after the others finished), naming it.
         """
         paths: list[Path] = []
-        for spec, res in zip(specs, run_sweeps(specs, self.paths.runs, self.sweep_options()),
-                             strict=True):
+        results = run_sweeps(specs, self.paths.runs, self.sweep_options(), skip=skip)
+        for spec, res in zip(specs, results, strict=True):
             if res.failures:
                 f = res.failures[0]
                 raise RuntimeError(f"{len(res.failures)} run(s) of sweep {spec.name} failed; "
@@ -97,29 +97,78 @@ class Workbook:
         return paths
 
     def table(self, name: str, specs: Sequence[SweepSpec],
-              summarise: Callable[[list[Path]], pd.DataFrame]) -> pd.DataFrame:
+              summarise: Callable[[list[Path]], pd.DataFrame],
+              reuse: Sequence[str] = (),
+              relabel: Callable[[pd.DataFrame], pd.DataFrame] | None = None) -> pd.DataFrame:
         """The compact table ``data/<name>.csv`` of the runs of ``specs``.
 
         When every run directory is here, the table is summarised anew from them (cheap, and
         it picks up changes to the summary code). Otherwise, when the committed table holds
         exactly the expected config hashes (column ``hash``), it is reused as it is (a fresh
-        clone redraws the figures without rerunning); else the missing runs are run.
+        clone redraws the figures without rerunning). Else only the runs with no row anywhere
+        are run: rows are taken by config hash from ``data/<name>.partial.csv`` (finished runs
+        an interrupted session saved with :meth:`save_partial`) and from the tables named in
+        ``reuse`` (the same config run for another figure, e.g. Fig. 4's undisturbed condition
+        in ``fig3_runs``), whose labels ``relabel`` rewrites for these specs.
         """
         path = self.paths.data / f"{name}.csv"
         pairs = [(spec.kind, c) for spec in specs for c in expand(spec)]
-        expected = {c.hash() for _, c in pairs}
-        local = all(is_complete(run_dir(self.paths.runs, kind, c)) for kind, c in pairs)
-        if not local and path.is_file():
+        order = list(dict.fromkeys(c.hash() for _, c in pairs))
+        local = {c.hash() for kind, c in pairs if is_complete(run_dir(self.paths.runs, kind, c))}
+        if len(local) < len(order) and path.is_file():
             cached = pd.read_csv(path, dtype=TEXT_COLUMNS)
-            if "hash" in cached and set(cached["hash"]) == expected:
+            if "hash" in cached and set(cached["hash"]) == set(order):
                 return cached
-        runs = self.run(specs)
-        df = summarise(runs)
-        missing = expected - set(df["hash"])
+        known = self._known_rows(name, set(order) - local, reuse, relabel)
+        runs = self.run(specs, skip=set(known["hash"]))
+        fresh = summarise([p for p in dict.fromkeys(runs) if is_complete(p)])
+        df = pd.concat([fresh, known], ignore_index=True) if len(known) else fresh
+        missing = set(order) - set(df["hash"])
         if missing:
             raise RuntimeError(f"{name}: {len(missing)} expected run(s) missing from the summary")
+        df = df.set_index("hash", drop=False).loc[order].reset_index(drop=True)
         self.write_table(name, df)
+        self._partial_path(name).unlink(missing_ok=True)
         return df
+
+    def save_partial(self, name: str, specs: Sequence[SweepSpec],
+                     summarise: Callable[[list[Path]], pd.DataFrame]) -> Path | None:
+        """Save the rows of the finished runs of ``specs`` (with those saved earlier) into
+        ``data/<name>.partial.csv``, so that another machine, without this one's run
+        directories, runs only the rest; None when nothing is finished."""
+        pairs = [(spec.kind, c) for spec in specs for c in expand(spec)]
+        paths = list(dict.fromkeys(run_dir(self.paths.runs, k, c) for k, c in pairs))
+        done = [p for p in paths if is_complete(p)]
+        fresh = summarise(done) if done else pd.DataFrame({"hash": []})
+        hashes = {c.hash() for _, c in pairs} - set(fresh["hash"])
+        known = self._known_rows(name, hashes, (), None)
+        df = pd.concat([fresh, known], ignore_index=True) if len(known) else fresh
+        if not len(df):
+            return None
+        path = self._partial_path(name)
+        atomic_write_text(path, df.to_csv(index=False, lineterminator="\n"))
+        return path
+
+    def _partial_path(self, name: str) -> Path:
+        return self.paths.data / f"{name}.partial.csv"
+
+    def _known_rows(self, name: str, hashes: set[str], reuse: Sequence[str],
+                    relabel: Callable[[pd.DataFrame], pd.DataFrame] | None) -> pd.DataFrame:
+        """Rows for ``hashes`` from ``<name>.partial.csv`` and then the ``reuse`` tables."""
+        if reuse and relabel is None:
+            raise ValueError("rows reused from other tables need a relabel function")
+        parts = []
+        sources = [(self._partial_path(name), None)] + \
+            [(self.paths.data / f"{t}.csv", relabel) for t in reuse]
+        for src, fix in sources:
+            if not hashes or not src.is_file():
+                continue
+            rows = pd.read_csv(src, dtype=TEXT_COLUMNS)
+            rows = rows[rows["hash"].isin(hashes)].drop_duplicates("hash")
+            if len(rows):
+                parts.append(fix(rows) if fix else rows)
+                hashes = hashes - set(rows["hash"])
+        return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame({"hash": []})
 
     def write_table(self, name: str, df: pd.DataFrame) -> Path:
         """Write ``data/<name>.csv`` atomically."""
