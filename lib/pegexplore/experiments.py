@@ -511,7 +511,9 @@ def fig5_summary(runs: pd.DataFrame) -> pd.DataFrame:
 
 def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
     """Fig. 5: ratio of seeds whose policy succeeds vs episode; DDPG from scratch dashed,
-    DDPGfD solid and starting after its exploration episodes."""
+    DDPGfD solid and starting after its exploration episodes (grey dotted line). The dashed
+    grey line ends the range every variant covers, over which C5-C7 are judged (DDPGfD's
+    successful episodes end early, so its runs cover more episodes in the same env steps)."""
     import matplotlib.pyplot as plt
 
     from .plotting import rc_context, style
@@ -524,7 +526,7 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
                 if variant == "bc":
                     ratio = float((g.final_success_rate >= 0.5).mean())
                     ax.axhline(ratio, color="0.3", lw=1, ls=(0, (1, 3)),
-                               label=f"behaviour cloning on the data ({ratio:.1f})")
+                               label="behaviour cloning on the data")
                     continue
                 curves = [success_curve(r) for _, r in g.iterrows()]
                 n = min(len(c[0]) for c in curves)
@@ -541,13 +543,17 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
                         kw["linestyle"] = "-."
                 ax.step(x, ratio, where="post", **kw)
             d = demos[demos.task == task].iloc[0]
-            ax.axvline(int(d.demo_episodes), color="0.6", lw=0.8, ls=":")
+            ax.axvline(int(d.demo_episodes), color="0.6", lw=0.8, ls=":",
+                       label="end of the exploration episodes")
+            ax.axvline(fig5_horizon(runs, task), color="0.5", lw=0.8, ls="--",
+                       label="range of the comparison (C5-C7)")
             ax.set_title(f"Task {task}")
             ax.set_xlabel("episode (exploration + training)")
             ax.set_ylabel("ratio of successful policies")
             ax.set_ylim(-0.03, 1.03)
-            ax.legend(fontsize=7, loc="upper left")
-        fig.tight_layout()
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
+        fig.tight_layout(rect=(0, 0.1, 1, 1))
     return fig
 
 
