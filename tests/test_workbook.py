@@ -259,3 +259,24 @@ def test_bad_robot_abort_scales_are_rejected(bad) -> None:
 
     with pytest.raises(ConfigError, match="robot_abort_scales"):
         Profile(name="t", robot_abort_scales=bad)
+
+
+@pytest.mark.slow
+def test_fig4_on_a_fresh_machine_reuses_fig3_rows_and_reproduces_its_table(tmp_path) -> None:
+    """Fig. 4's undisturbed condition is Fig. 3's best configuration: without run directories
+    its rows come from fig3_runs, the other conditions rerun, and the table is the same as
+    the one summarised from local runs (same seeds, same numbers; timings aside)."""
+    import shutil
+
+    wb = Workbook.open("smoke", workers=1, root=tmp_path)
+    wb.progress = False
+    fig3 = ex.run_fig3(wb)
+    first = ex.run_fig4(wb)
+    shutil.rmtree(wb.paths.runs)
+    (wb.paths.data / "fig4_runs.csv").unlink()
+    again = ex.run_fig4(wb)
+    timing = ["wall_s", "sim_s", "update_s", "plan_s", "act_s"]
+    pd.testing.assert_frame_equal(first.drop(columns=timing), again.drop(columns=timing))
+    und = again[again.condition == "undisturbed"]
+    assert set(und.hash) == set(ex.best_runs(fig3, "A", "ours").hash)
+    assert not any((wb.paths.runs / f"explore-{h}").exists() for h in und.hash)
