@@ -145,9 +145,7 @@ class Workbook:
         df = pd.concat([fresh, known], ignore_index=True) if len(known) else fresh
         if not len(df):
             return None
-        path = self._partial_path(name)
-        atomic_write_text(path, df.to_csv(index=False, lineterminator="\n"))
-        return path
+        return self.write_table(f"{name}.partial", df)
 
     def _partial_path(self, name: str) -> Path:
         return self.paths.data / f"{name}.partial.csv"
