@@ -32,6 +32,8 @@ __all__ = [
     "config_hash",
     "field_docs",
     "from_mapping",
+    "hash_payload",
+    "legacy_field",
     "load_toml",
     "parse_overrides",
     "require",
@@ -300,12 +302,44 @@ def resolve(
     return from_mapping(cls, values)
 
 
+LEGACY = "hash_omit_if"
+"""Field-metadata key of :func:`legacy_field`."""
+
+
+def legacy_field(default: Any, *, legacy: Any) -> Any:
+    """A config field added after runs were cached: left out of :func:`config_hash` while its
+    value is ``legacy`` (the value that reproduces the behaviour from before the field
+    existed), so every committed table keeps matching its configs whatever ``default`` is."""
+    return dataclasses.field(default=default, metadata={LEGACY: legacy})
+
+
+def hash_payload(cfg: Config) -> dict[str, Any]:
+    """The fields :func:`config_hash` hashes: all of them, nested configs recursively, except
+    ``_hash_exclude`` and :func:`legacy_field` fields at their legacy value."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cfg):
+        if f.name in cfg._hash_exclude:
+            continue
+        value = getattr(cfg, f.name)
+        if LEGACY in f.metadata and value == f.metadata[LEGACY]:
+            continue
+        out[f.name] = hash_payload(value) if isinstance(value, Config) else value
+    return json.loads(json.dumps(out, default=_jsonable))
+
+
+def _jsonable(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
+
+
 def config_hash(cfg: Config, length: int = 12) -> str:
     """SHA-256 of the canonical JSON of the config (class name included), ``length`` hex chars.
 
     Runs are cached by this hash, so it must not depend on dict order or on fields that do not
-    change results (``Config._hash_exclude``).
+    change results (``Config._hash_exclude``), and fields added later must not change the
+    hashes of configs that leave them at their legacy value (:func:`legacy_field`).
     """
-    d = {k: v for k, v in cfg.to_dict().items() if k not in cfg._hash_exclude}
-    blob = json.dumps({"class": type(cfg).__name__, "fields": d}, sort_keys=True)
+    blob = json.dumps({"class": type(cfg).__name__, "fields": hash_payload(cfg)},
+                      sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:length]
