@@ -37,9 +37,15 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from .config import Config, require
+from .config import Config, legacy_field, require
 from .io import atomic_open
-from .networks import AdvantageEnsemble, BootstrappedEnsemble, QEnsemble, sample_actions
+from .networks import (
+    AdvantageEnsemble,
+    AdvantageOutput,
+    BootstrappedEnsemble,
+    QEnsemble,
+    sample_actions,
+)
 from .replay import Batch, EnsembleReplay
 from .seeding import spawn, torch_generator
 
@@ -75,6 +81,17 @@ class LearnerConfig(Config):
     positive value starts every head at ``A ~ -advantage_bias_init`` with live gradients;
     with the usual small random bias about half the heads start (and stay) dead at ``A = 0``.
     Not used by the Q-net (linear output)."""
+    advantage_output: AdvantageOutput = legacy_field("neg_relu", legacy="neg_relu")
+    """Map from the advantage-MLP's output to ``A``: ``neg_relu`` = ``-ReLU``, the paper's
+    (a head whose pre-activation is negative everywhere gets no gradient and stays at
+    ``A = 0``: dead); ``neg_softplus`` and ``neg_leaky_relu`` have no zero-gradient region
+    (:data:`pegexplore.networks.AdvantageOutput`). Not used by the Q-net."""
+    value_target: Literal["behaviour", "greedy"] = legacy_field("behaviour", legacy="behaviour")
+    """Target of the value stream: ``behaviour`` = the paper's literal
+    ``V(s) <- r + (1 - t) gamma V(s')`` on replay (TD(0): the value of the data's behaviour
+    policy); ``greedy`` = ``V(s) <- r + (1 - t) gamma (V + mu_A)(s', pi(s'))``, the value of
+    the greedy policy, under which ``A(s, pi(s)) = 0`` is the consistent fixed point. Not used
+    by the Q-net."""
     gamma: float = 0.99
     """Discount factor (the paper does not give it)."""
     lr: float = 1e-3
@@ -151,7 +168,7 @@ def make_network(
         return QEnsemble(state_dim, action_dim, cfg.n_heads, cfg.hidden, cfg.leaky_slope,
                          generator)
     return AdvantageEnsemble(state_dim, action_dim, cfg.n_heads, cfg.hidden, cfg.leaky_slope,
-                             generator, cfg.advantage_bias_init)
+                             generator, cfg.advantage_bias_init, cfg.advantage_output)
 
 
 def draw_bhat(rng: np.random.Generator, n_heads: int, batch_size: int, same: bool) -> np.ndarray:
@@ -243,13 +260,16 @@ class Targets(NamedTuple):
 
 
 def compute_targets(
-    net: BootstrappedEnsemble, batch: Batch, bhat: Tensor, actions: Tensor, gamma: float
+    net: BootstrappedEnsemble, batch: Batch, bhat: Tensor, actions: Tensor, gamma: float,
+    value_target: Literal["behaviour", "greedy"] = "behaviour",
 ) -> Targets:
     """The targets of Sec. IV for per-head batches (module docstring), without gradients.
 
     ``batch`` tensors ``(H, N, ...)``, ``bhat (H, N)`` target heads, ``actions (M, A)`` the
     candidates of ``pi(s') = argmax_a mu(s', a)``. All heads are evaluated at every next state
     of every head's batch and every candidate in one batched pass (``(H, H N, M)``).
+    ``value_target="greedy"`` replaces the value target by
+    ``r + (1 - t) gamma (V + mu_A)(s', pi(s'))`` (:attr:`LearnerConfig.value_target`).
     """
     n_heads, n = batch.reward.shape
     k = n_heads * n
@@ -259,14 +279,19 @@ def compute_targets(
         states = torch.cat([s2, batch.obs.reshape(k, -1)]) if split else s2
         fs = net.state_features(states)  # s' (and s: one pass)
         grid = net.grid_from_features(fs[:k], net.action_features(actions))  # (H, HN, M)
-        pi = grid.mean(0).argmax(1)  # pi(s') = argmax_a mu(s', a)
-        head_next = grid[bhat.reshape(-1), torch.arange(k), pi]  # A_bhat(s', pi(s'))
+        mu = grid.mean(0)
+        pi = mu.argmax(1)  # pi(s') = argmax_a mu(s', a)
+        rows = torch.arange(k)
+        head_next = grid[bhat.reshape(-1), rows, pi]  # A_bhat(s', pi(s'))
         reward = batch.reward.reshape(-1)
         discount = (1.0 - batch.terminated.reshape(-1)) * gamma
         if split:
             v = net.value_from_features(fs)
             v2, v1 = v[:k], v[k:]
-            value = reward + discount * v2
+            if value_target == "greedy":
+                value = reward + discount * (v2 + mu[rows, pi])
+            else:
+                value = reward + discount * v2
             heads = reward + discount * (v2 + head_next) - v1  # Q_b - V(s)
         else:
             value, heads = None, reward + discount * head_next  # Q_b
@@ -343,7 +368,8 @@ class Learner:
 
     def gradient_step(self, batch: Batch, bhat: Tensor, actions: Tensor) -> dict[str, float]:
         """One gradient step of both streams on ``batch`` (see :func:`compute_targets`)."""
-        y = compute_targets(self.target, batch, bhat, actions, self.cfg.gamma)
+        y = compute_targets(self.target, batch, bhat, actions, self.cfg.gamma,
+                            self.cfg.value_target)
         net = self.net
         fs = net.state_features(batch.obs)  # (H, N, hidden)
         pred = net.heads_from_features(fs, net.action_features(batch.action))

@@ -38,7 +38,9 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 __all__ = [
+    "ADVANTAGE_OUTPUTS",
     "AdvantageEnsemble",
+    "AdvantageOutput",
     "BootstrappedEnsemble",
     "HeadLinear",
     "HeadMLP",
@@ -50,6 +52,12 @@ __all__ = [
 
 Criterion = Literal["mean", "ucb"]
 Spread = Literal["var", "std"]
+AdvantageOutput = Literal["neg_relu", "neg_softplus", "neg_leaky_relu"]
+"""Map from the advantage-MLP's linear output ``x`` to ``A``: ``neg_relu`` = ``-ReLU(x)``, the
+paper's (Sec. IV; zero gradient for ``x < 0``: a head there is dead); ``neg_softplus`` =
+``-softplus(x)`` (smooth, ``A < 0``, never a zero gradient); ``neg_leaky_relu`` =
+``-LeakyReLU(x)`` with the network's leaky slope (``A`` may be slightly positive)."""
+ADVANTAGE_OUTPUTS: tuple[str, ...] = ("neg_relu", "neg_softplus", "neg_leaky_relu")
 
 
 def count_parameters(module: nn.Module) -> int:
@@ -399,6 +407,8 @@ class AdvantageEnsemble(BootstrappedEnsemble):
         every input, i.e. ``A = 0`` with zero gradient, and never learn (measured in the
         chain test); a positive bias starts every head at ``A ~ -output_bias`` with live
         gradients.
+    :param output: the map from the advantage-MLP's output to ``A`` (:data:`AdvantageOutput`;
+        ``neg_relu`` is the paper's).
     """
 
     has_value = True
@@ -412,14 +422,23 @@ class AdvantageEnsemble(BootstrappedEnsemble):
         slope: float = 0.01,
         generator: torch.Generator | None = None,
         output_bias: float = 1.0,
+        output: AdvantageOutput = "neg_relu",
     ):
+        if output not in ADVANTAGE_OUTPUTS:
+            raise ValueError(f"output={output!r} is invalid: must be one of {ADVANTAGE_OUTPUTS}")
         super().__init__(state_dim, action_dim, n_heads, hidden, hidden, slope, generator)
+        self.output = output
         self.value_mlp = HeadMLP(1, hidden, hidden, 1, slope, generator)
         with torch.no_grad():
             self.head_mlp.layers[-1].bias.fill_(output_bias)
 
     def _output(self, x: Tensor) -> Tensor:
-        """``A = -ReLU(x) <= 0`` (Sec. IV: advantages of the optimal policy are not positive)."""
+        """``A = -g(x) <= 0`` (Sec. IV: advantages of the optimal policy are not positive),
+        ``g`` = ReLU (the paper), softplus or leaky ReLU (:data:`AdvantageOutput`)."""
+        if self.output == "neg_softplus":
+            return F.softplus(x).neg()
+        if self.output == "neg_leaky_relu":
+            return F.leaky_relu(x, self.head_mlp.slope).neg()
         return torch.relu(x).neg()
 
     def value_from_features(self, fs: Tensor) -> Tensor:
