@@ -109,7 +109,7 @@ def test_run_directory_holds_every_file(two_runs: tuple[Path, Path]) -> None:
     assert path.name == f"explore-{cfg.hash()}" and is_complete(path)
     names = {p.name for p in path.iterdir()}
     assert names == {"config.json", "episodes.csv", "timings.csv", "transitions.npz",
-                     "waypoints.npz", "complete.json"}
+                     "waypoints.npz", "health.csv", "complete.json"}
     assert json.loads((path / "config.json").read_text())["hash"] == cfg.hash()
     res = load_exploration(path)
     tr = res.transitions
@@ -130,7 +130,7 @@ def test_run_directory_holds_every_file(two_runs: tuple[Path, Path]) -> None:
     phase_cols = [f"n_{p}" for p in PHASES]
     assert (ep[phase_cols].astype(int).sum(axis=1) == ep["length"].astype(int)).all()
     tm = res.frame("timings")
-    assert {"sim_s", "update_s", "plan_s", "act_s", "total_s"} <= set(tm.columns)
+    assert {"sim_s", "update_s", "plan_s", "act_s", "health_s", "total_s"} <= set(tm.columns)
     wp = res.waypoints
     planned = list(range(cfg.random_episodes, cfg.episodes))
     assert list(wp["episode"]) == planned

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from .health import HealthMonitor
 from .planner import Plan, plan_waypoints, ucb_objective
 from .seeding import spawn
 from .steering import SteeringPerturbation, steer
@@ -161,8 +162,9 @@ class EpisodeLog:
     """(h,) :data:`WAYPOINT_STATUS` codes (planned episodes only)."""
 
 
-TIMERS = ("sim_s", "update_s", "plan_s", "act_s")
-"""Wall-time categories of timings.csv."""
+TIMERS = ("sim_s", "update_s", "plan_s", "act_s", "health_s")
+"""Wall-time categories of timings.csv (``health_s``: the health probes, :mod:`pegexplore.
+health`)."""
 
 
 class Explorer:
@@ -197,6 +199,12 @@ class Explorer:
         self.env_seed = int(spawn(cfg.seed, "env").integers(0, 2**31 - 1))
         self.episode = 0
         self.total_steps = 0
+        self.health: HealthMonitor | None = None
+        """The health probes (pure observation: own generators, no weight change)."""
+        if cfg.health_every > 0:
+            self.health = HealthMonitor(self.learner, cfg.seed, self.state_dim,
+                                        self.action_dim, self.goal, cfg.health_every)
+        self._plan_actions: np.ndarray | None = None
 
     # -- the components the methods swap ----------------------------------------------------
     def is_random_episode(self, index: int) -> bool:
@@ -216,6 +224,7 @@ class Explorer:
         action set is drawn once per plan so the objective is deterministic."""
         cfg = self.cfg
         actions = self.rng_plan.uniform(-1.0, 1.0, (cfg.learner.act_samples, self.action_dim))
+        self._plan_actions = actions
         objective = ucb_objective(self.learner, actions)
         return plan_waypoints(objective, cfg.n_waypoints, self.state_dim, self.rng_plan,
                               max_evals=cfg.planner_max_evals, xtol=cfg.planner_xtol)
@@ -237,6 +246,10 @@ class Explorer:
             t0 = time.perf_counter()
             plan = self.plan()
             clock["plan_s"] += time.perf_counter() - t0
+            if self.health is not None:
+                t0 = time.perf_counter()
+                self.health.on_plan(plan, self._plan_actions)
+                clock["health_s"] += time.perf_counter() - t0
             follower = WaypointFollower(plan.waypoints, cfg.waypoint_tolerance,
                                         cfg.random_steps, cfg.progress_min,
                                         cfg.progress_patience)
@@ -289,6 +302,10 @@ class Explorer:
         self.episode += 1
         self.total_steps += step
         steps = {k: np.asarray(v, dtype=STEP_KEYS[k]) for k, v in rows.items()}
+        if self.health is not None:
+            t0 = time.perf_counter()
+            self.health.end_episode(index, steps)
+            clock["health_s"] += time.perf_counter() - t0
         return EpisodeLog(steps=steps, summary=self._summary(index, steps, plan, follower),
                           timing=clock, plan=plan,
                           waypoint_status=None if follower is None else follower.status.copy())

@@ -10,11 +10,14 @@ exploration.Explorer` and, with ``out``, writes the run directory ``out/explore-
   min_goal_distance, the phase counts ``n_<phase>``, waypoints reached/dropped, the plan's
   objective before/after and its evaluations, cum_successes, first_success_step (run steps up
   to the end of the first successful episode; empty before it);
-- ``timings.csv``: per episode, wall seconds of simulation, network updates, planning and
-  action selection, and the episode's total. Wall times live here, not in episodes.csv, so
-  that episodes.csv and transitions.npz are byte-identical for the same config and seed;
+- ``timings.csv``: per episode, wall seconds of simulation, network updates, planning,
+  action selection and health probes, and the episode's total. Wall times live here, not in
+  episodes.csv, so that episodes.csv and transitions.npz are byte-identical for the same
+  config and seed;
 - ``transitions.npz``: every step (keys in :data:`pegexplore.exploration.STEP_KEYS`; the
   visited states are ``obs``/``next_obs``, the raw ones ``raw_state``);
+- ``health.csv``: one row of learner-health probes per ``health_every`` episodes
+  (:data:`pegexplore.health.HEALTH_COLUMNS`; :mod:`pegexplore.health`);
 - ``waypoints.npz``: per planned episode, ``episode``, ``waypoints`` (P, h, 3), ``start``,
   ``objective_start``, ``objective``, ``n_evals``, ``status`` (P, h)
   (:data:`pegexplore.exploration.WAYPOINT_STATUS`);
@@ -38,8 +41,9 @@ from typing import Any, Literal
 import numpy as np
 
 from .cli import Command
-from .config import Config, from_mapping, require
+from .config import Config, from_mapping, legacy_field, require
 from .exploration import METHODS, STEP_KEYS, TIMERS, EpisodeLog, Explorer
+from .health import HEALTH_COLUMNS
 from .io import atomic_savez, atomic_write_csv, load_npz
 from .learner import LearnerConfig
 from .rundir import is_complete, mark_complete, prepare, run_dir
@@ -99,6 +103,9 @@ class ExplorationConfig(Config):
     """Fig. 4 'X deg': rotation of the steering action in degrees."""
     steer_rotation_axes: Literal["1d", "3d"] = "1d"
     """'1d': about the theta axis (turns the x-y part); '3d': about x, then y, then theta."""
+    health_every: int = legacy_field(5, legacy=5)
+    """One row of learner-health probes (health.csv, :mod:`pegexplore.health`) per this many
+    episodes; 0 = none. Pure observation: it changes no result of the run."""
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Extra keyword arguments of the environment (pegexplore.envs.make_env)."""
     learner: LearnerConfig = dataclasses.field(default_factory=LearnerConfig)
@@ -134,6 +141,7 @@ class ExplorationConfig(Config):
                 self.progress_patience)
         require(self.planner_max_evals >= 1, "planner_max_evals", "an integer >= 1",
                 self.planner_max_evals)
+        require(self.health_every >= 0, "health_every", "an integer >= 0", self.health_every)
         require(self.planner_xtol > 0, "planner_xtol", "a number > 0", self.planner_xtol)
         require(self.steer_noise_std >= 0, "steer_noise_std", "a number >= 0",
                 self.steer_noise_std)
@@ -161,6 +169,8 @@ class ExplorationResult:
     """Arrays of waypoints.npz."""
     path: Path | None = None
     """The run directory (``None`` for a run without ``out``)."""
+    health: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    """Rows of health.csv (empty for runs from before it existed, or ``health_every=0``)."""
 
     @property
     def successes(self) -> int:
@@ -238,11 +248,14 @@ def run_exploration(cfg: ExplorationConfig, out: str | Path | None = None,
         explorer.close()
         torch.set_num_threads(threads)
     episodes, timings, transitions, waypoints = _collect(cfg, logs, wall)
-    result = ExplorationResult(cfg, episodes, timings, transitions, waypoints, path)
+    health = explorer.health.rows if explorer.health is not None else []
+    result = ExplorationResult(cfg, episodes, timings, transitions, waypoints, path, health)
     if path is not None:
         columns = list(episodes[0])
         atomic_write_csv(path / "episodes.csv", episodes, columns)
         atomic_write_csv(path / "timings.csv", timings, list(timings[0]))
+        if explorer.health is not None:
+            atomic_write_csv(path / "health.csv", health, HEALTH_COLUMNS)
         atomic_savez(path / "transitions.npz", **transitions)
         atomic_savez(path / "waypoints.npz", **waypoints)
         totals = {k: round(sum(t[k] for t in timings), 3) for k in TIMERS}
@@ -271,9 +284,12 @@ def load_exploration(path: str | Path) -> ExplorationResult:
     if not is_complete(p):
         raise FileNotFoundError(f"{p} is not a complete exploration run (no complete.json)")
     cfg = from_mapping(ExplorationConfig, json.loads((p / "config.json").read_text())["config"])
+    health = pd.read_csv(p / "health.csv").to_dict("records") \
+        if (p / "health.csv").is_file() else []
     return ExplorationResult(cfg, pd.read_csv(p / "episodes.csv").to_dict("records"),
                              pd.read_csv(p / "timings.csv").to_dict("records"),
-                             load_npz(p / "transitions.npz"), load_npz(p / "waypoints.npz"), p)
+                             load_npz(p / "transitions.npz"), load_npz(p / "waypoints.npz"), p,
+                             health)
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
@@ -288,7 +304,7 @@ def _run(cfg: ExplorationConfig, args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else for_profile("default").runs
     t0 = time.perf_counter()
     result = run_exploration(cfg, out, progress=not args.quiet)
-    totals = {k: sum(float(t[k]) for t in result.timings) for k in TIMERS}
+    totals = {k: sum(float(t.get(k, 0.0)) for t in result.timings) for k in TIMERS}
     print(f"{result.path}: {result.successes}/{len(result.episodes)} successful episodes, "
           f"{time.perf_counter() - t0:.1f} s (" +
           ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in totals.items()) + ")")
