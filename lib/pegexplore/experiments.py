@@ -22,6 +22,7 @@ import pandas as pd
 from .cli import Command
 from .config import Config, require, set_dotted
 from .envs import geometry as geo
+from .health import health_summary
 from .io import load_npz
 from .profiles import PROFILE_NAMES
 from .rundir import is_complete, read_config
@@ -131,7 +132,10 @@ def exploration_summary(path: Path) -> dict[str, Any]:
         "update_s": round(float(tm["update_s"].sum()), 2),
         "plan_s": round(float(tm["plan_s"].sum()), 2),
         "act_s": round(float(tm["act_s"].sum()), 2),
+        "health_s": round(float(tm["health_s"].sum()), 2) if "health_s" in tm else math.nan,
         "success": "".join(map(str, success)),
+        **health_summary(pd.read_csv(path / "health.csv") if (path / "health.csv").is_file()
+                         else None, int(cfg["random_episodes"])),
     }
 
 

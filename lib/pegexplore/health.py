@@ -47,6 +47,7 @@ The probe's cost (``health_s`` in timings.csv) is a few per cent of a run at the
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -69,12 +70,16 @@ __all__ = [
     "PROBE_ACTIONS",
     "PROBE_STATES",
     "RANDOM_PLANS",
+    "SERIES_MEASURES",
+    "SUMMARY_MEASURES",
     "HealthMonitor",
     "dead_heads",
     "discounted_returns",
     "grid_stats",
+    "health_summary",
     "nearest_distance",
     "novelty_ratio",
+    "read_series",
     "value_fit",
 ]
 
@@ -265,3 +270,42 @@ class HealthMonitor:
 def _range(x: Sequence[float] | np.ndarray) -> float:
     x = np.asarray(x, np.float64)
     return float(x.max() - x.min()) if len(x) else math.nan
+
+
+# ---- per-run summary for the compact tables ----------------------------------------------------
+SUMMARY_MEASURES = ("dead_heads", "ucb_range", "ucb_spread", "novelty_ratio", "mean_range",
+                    "v_bias", "v_corr", "plan_vs_random", "waypoint_goal_dist")
+"""Measures summarised as ``health_<name>`` columns of the compact tables."""
+SERIES_MEASURES = ("dead_heads", "ucb_range", "ucb_spread", "novelty_ratio", "mean_range")
+"""Measures kept per row in the ``health_series`` column (for plotting over episodes)."""
+
+
+def health_summary(rows: Any, random_episodes: int) -> dict[str, Any]:
+    """``health_<measure>`` = the median over the rows after the random episodes (``episode
+    >= random_episodes``; NaN rows skipped, NaN when none) and ``health_series``, the JSON
+    string ``{"episode": [...], "<measure>": [...]}`` of every row (4 significant digits, NaN
+    as null; "" without rows). ``rows``: a DataFrame of health.csv, or ``None``."""
+    out: dict[str, Any] = {f"health_{m}": math.nan for m in SUMMARY_MEASURES}
+    out["health_series"] = ""
+    if rows is None or not len(rows):
+        return out
+    after = rows[rows["episode"] >= random_episodes]
+    for m in SUMMARY_MEASURES:
+        x = after[m].to_numpy(np.float64) if m in after else np.zeros(0)
+        x = x[np.isfinite(x)]
+        out[f"health_{m}"] = float(np.median(x)) if len(x) else math.nan
+    series: dict[str, list[Any]] = {"episode": [int(e) for e in rows["episode"]]}
+    for m in (m for m in SERIES_MEASURES if m in rows):
+        series[m] = [None if not np.isfinite(v) else float(f"{v:.4g}")
+                     for v in rows[m].to_numpy(np.float64)]
+    out["health_series"] = json.dumps(series, separators=(",", ":"))
+    return out
+
+
+def read_series(cell: Any) -> dict[str, np.ndarray]:
+    """A ``health_series`` cell back as arrays (null -> NaN); ``{}`` for a missing cell (tables
+    written before the health probes existed)."""
+    if not isinstance(cell, str) or not cell:
+        return {}
+    return {k: np.array([np.nan if v is None else v for v in vals], np.float64)
+            for k, vals in json.loads(cell).items()}
