@@ -57,6 +57,7 @@ SUBCOMMANDS: dict[str, str] = {
     "robot-log": "pegexplore.robot_log:COMMAND",
     "notebook": "pegexplore.notebook:COMMAND",
     "partial": "pegexplore.experiments:COMMAND",
+    "screen": "pegexplore.screening:COMMAND",
 }
 """Subcommand name -> ``module:attribute`` of its :class:`Command`."""
 

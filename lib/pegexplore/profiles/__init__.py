@@ -75,6 +75,12 @@ class Profile(Config):
     """C11's sensitivity to the force-torque guard: the robot emulation is also run over all
     seeds with the abort thresholds (1.5 N, 0.03 N m) multiplied by each of these factors."""
 
+    screening: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """The pre-registered screening study (:mod:`pegexplore.screening`; README, "Learner
+    health and the screening study"): ``task``, ``seeds``, ``episodes``, ``base`` (fields
+    shared by its runs, dotted keys) and ``grid`` (per method, field -> list of values).
+    Empty: the profile has no screening study."""
+
     def check(self) -> None:
         require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), "seeds",
                 "a non-empty list of distinct integers", self.seeds)
@@ -101,6 +107,25 @@ class Profile(Config):
                 and all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
                         for v in scales) and len(set(scales)) == len(scales),
                 "robot_abort_scales", "a non-empty list of distinct positive numbers", scales)
+        sc = self.screening
+        if sc:
+            require(set(sc) <= {"task", "seeds", "episodes", "base", "grid"}, "screening",
+                    "a table of task, seeds, episodes, base and grid", sorted(sc))
+            require(sc.get("task") in ("A", "B"), "screening.task", "A or B", sc.get("task"))
+            seeds = sc.get("seeds")
+            require(isinstance(seeds, list) and len(seeds) >= 1 and len(set(seeds)) == len(seeds)
+                    and all(isinstance(s, int) and s >= 0 for s in seeds), "screening.seeds",
+                    "a non-empty list of distinct non-negative integers", seeds)
+            n = sc.get("episodes")
+            require(isinstance(n, int) and n >= 1, "screening.episodes", "an integer >= 1", n)
+            grid = sc.get("grid")
+            require(isinstance(grid, dict) and grid
+                    and all(isinstance(g, dict) and all(isinstance(v, list) and v
+                                                        for v in g.values())
+                            for g in grid.values()),
+                    "screening.grid", "a table per method of field -> non-empty list", grid)
+            require(isinstance(sc.get("base", {}), dict), "screening.base", "a table",
+                    sc.get("base"))
 
 
 def load_profile(name: str) -> Profile:

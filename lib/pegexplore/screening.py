@@ -1,0 +1,183 @@
+"""The pre-registered screening study of issue 10: which learner configuration of each method
+keeps a working uncertainty signal (Sec. IV), and the best of those by the paper's rule.
+
+Protocol and selection rule are in the README ("Learner health and the screening study
+(pre-registered)"); the scale is the profile's ``[screening]`` section. Every run writes its
+health probes (:mod:`pegexplore.health`); the per-run table ``data/screening_runs.csv`` holds
+their medians over the rows after the random episodes (``health_*`` columns).
+
+Selection (:func:`select_configs`): a configuration is *healthy* when the median over its
+seeds of the per-run medians has ``dead_heads <= 1``, ``ucb_range >= 0.1`` and
+``novelty_ratio > 1`` (a missing or NaN median is not healthy); each method's selection is
+the healthy configuration with the best mean number of successful episodes (Sec. V-A's rule),
+ties to the literal configuration, then to fewer fields changed from it, then grid order; when
+none is healthy the literal configuration is kept, labelled "no healthy configuration".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .cli import Command, UserError
+from .config import Config, ConfigError, require
+from .experiments import _summarise, exploration_spec
+from .profiles import PROFILE_NAMES, load_profile
+from .sweep import SweepSpec, expand, flatten_table
+from .workbook import Workbook
+
+__all__ = [
+    "COMMAND",
+    "DEAD_HEADS_MAX",
+    "NOVELTY_RATIO_MIN",
+    "UCB_RANGE_MIN",
+    "run_screening",
+    "screening_specs",
+    "screening_table",
+    "select_configs",
+]
+
+DEAD_HEADS_MAX = 1
+"""Healthy: median dead heads at most this."""
+UCB_RANGE_MIN = 0.1
+"""Healthy: median ``ucb_range`` at least this (a tenth of one step's reward range [-1, 0])."""
+NOVELTY_RATIO_MIN = 1.0
+"""Healthy: median ``novelty_ratio`` above this (more uncertain far from the data)."""
+NO_HEALTHY = "no healthy configuration"
+"""The selection label of a method none of whose configurations is healthy."""
+
+
+def screening_specs(wb: Workbook) -> list[SweepSpec]:
+    """One sweep per method of the profile's ``[screening]`` grid: its seeds, its episodes,
+    the profile's shared fields, then the screening's ``base``."""
+    sc = wb.profile.screening
+    if not sc:
+        raise UserError(f"profile {wb.profile.name!r} has no [screening] section")
+    return [exploration_spec(wb, f"screen-{sc['task']}-{method}",
+                             {"task": sc["task"], "method": method,
+                              "episodes": sc["episodes"], **sc.get("base", {})},
+                             grid=grid, seeds=sc["seeds"])
+            for method, grid in sc["grid"].items()]
+
+
+def changes_from_literal(specs: list[SweepSpec]) -> dict[str, int]:
+    """config hash -> number of grid fields whose value differs from the literal one (the
+    value of the spec's base, i.e. the config the figures run: the paper's equations)."""
+    out: dict[str, int] = {}
+    for spec in specs:
+        literal = flatten_table(expand(dataclasses.replace(spec, grid={}))[0].to_dict())
+        for cfg in expand(spec):
+            flat = flatten_table(cfg.to_dict())
+            out[cfg.hash()] = sum(flat[k] != literal[k] for k in spec.grid)
+    return out
+
+
+def run_screening(wb: Workbook) -> pd.DataFrame:
+    """The screening's runs (cached, resumable) summarised into ``data/screening_runs.csv``:
+    one row per run, the compact table's columns (health summary included) plus ``changes``
+    (fields changed from the literal configuration)."""
+    specs = screening_specs(wb)
+    summarise = _summarise(specs)
+    changes = changes_from_literal(specs)
+
+    def summarise_with_changes(paths: list[Path]) -> pd.DataFrame:
+        df = summarise(paths)
+        return df.assign(changes=[changes[h] for h in df["hash"]]) if len(df) else df
+
+    return wb.table("screening_runs", specs, summarise_with_changes)
+
+
+def _median(x: pd.Series) -> float:
+    v = x.to_numpy(np.float64)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if len(v) else float("nan")
+
+
+def screening_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per configuration (task, method, point): seeds, mean and s.e. of the successful
+    episodes, the medians over seeds of the per-run health medians (``dead_heads``,
+    ``ucb_range``, ``novelty_ratio``; NaN for tables without health columns), ``changes`` and
+    ``healthy``."""
+    runs = runs.copy()
+    for m in ("dead_heads", "ucb_range", "novelty_ratio"):
+        if f"health_{m}" not in runs:
+            runs[f"health_{m}"] = np.nan
+    if "changes" not in runs:
+        runs["changes"] = [len(json.loads(p)) if p else 0 for p in runs["point"]]
+    g = (runs.groupby(["task", "method", "point"], sort=False)
+         .agg(seeds=("seed", "nunique"), mean_successes=("successes", "mean"),
+              sem=("successes", "sem"), dead_heads=("health_dead_heads", _median),
+              ucb_range=("health_ucb_range", _median),
+              novelty_ratio=("health_novelty_ratio", _median), changes=("changes", "min"))
+         .reset_index())
+    g["healthy"] = ((g["dead_heads"] <= DEAD_HEADS_MAX) & (g["ucb_range"] >= UCB_RANGE_MIN)
+                    & (g["novelty_ratio"] > NOVELTY_RATIO_MIN))
+    return g
+
+
+def select_configs(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per (task, method), the selected configuration (module docstring): a row of
+    :func:`screening_table` plus ``selection``: ``healthy`` or "no healthy configuration"."""
+    table = screening_table(runs)
+    table["order"] = range(len(table))
+    out = []
+    for _, g in table.groupby(["task", "method"], sort=False):
+        healthy = g[g["healthy"]]
+        if len(healthy):
+            best = healthy.sort_values(["mean_successes", "changes", "order"],
+                                       ascending=[False, True, True]).iloc[0]
+            label = "healthy"
+        else:
+            best = g.sort_values(["changes", "order"]).iloc[0]
+            label = NO_HEALTHY
+        out.append({**best.drop("order").to_dict(), "selection": label})
+    return pd.DataFrame(out)
+
+
+# ---- the command line ---------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class ScreenConfig(Config):
+    """How ``pegexplore screen`` runs the screening study."""
+
+    profile: str = "default"
+    """Experiment scale: its ``[screening]`` section (smoke, quick or default)."""
+    workers: int = 2
+    """Parallel runs (processes)."""
+
+    def check(self) -> None:
+        require(self.profile in PROFILE_NAMES, "profile", "one of " + ", ".join(PROFILE_NAMES),
+                self.profile)
+        require(self.workers >= 1, "workers", "an integer >= 1", self.workers)
+        if not load_profile(self.profile).screening:
+            raise ConfigError(f"profile {self.profile!r} has no [screening] section")
+
+
+def _screen(cfg: ScreenConfig, args: Any) -> int:
+    wb = Workbook.open(cfg.profile, workers=cfg.workers)
+    runs = run_screening(wb)
+    selection = select_configs(runs)
+    wb.write_table("screening_selection", selection)
+    cols = ["method", "point", "seeds", "mean_successes", "sem", "dead_heads", "ucb_range",
+            "novelty_ratio", "healthy"]
+    with pd.option_context("display.width", 200, "display.max_colwidth", 90):
+        print(screening_table(runs)[cols].to_string(index=False))
+        print()
+        print(selection[[*cols[:-1], "selection"]].to_string(index=False))
+    print(f"{len(runs)} runs, {runs['wall_s'].sum():.0f} s of run time; tables in "
+          f"{wb.paths.data}/screening_runs.csv and screening_selection.csv")
+    return 0
+
+
+COMMAND = Command(
+    name="screen",
+    help="the pre-registered screening study (README): learner remedies x tau, health "
+    "probes, selection -> data/screening_runs.csv",
+    config_cls=ScreenConfig,
+    run=_screen,
+)
+"""The ``screen`` subcommand."""
