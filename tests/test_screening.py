@@ -126,6 +126,7 @@ def test_smoke_screening_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert {"health_dead_heads", "health_ucb_range", "health_novelty_ratio",
             "health_series", "changes"} <= set(runs.columns)
     assert sorted(runs["changes"]) == [0, 1]
+    assert runs["health_ucb_range"].notna().all()  # the smoke screening has health rows
     again = wb.read_table("screening_runs")  # reading the table back
     assert len(select_configs(again)) == 1
 
