@@ -136,6 +136,11 @@ class LearnerConfig(Config):
     memory_choice: Literal["cycle", "uniform"] = "cycle"
     """How an episode's memory is chosen: ``cycle`` = every memory once per block of
     ``n_heads`` episodes in random order, ``uniform`` = independently uniform."""
+    update_impl: Literal["autograd", "fused"] = legacy_field("autograd", legacy="autograd")
+    """How a gradient step is computed: ``autograd`` = torch's autograd (the reference);
+    ``fused`` = the hand-written forward and backward of :mod:`pegexplore.fused` (the same
+    update up to float rounding, about twice as fast at the figures' shapes: ``make bench``).
+    Every other option is supported by both."""
 
     def check(self) -> None:
         require(self.n_heads >= 1, "n_heads", ">= 1", self.n_heads)
@@ -333,6 +338,11 @@ class Learner:
         self._plan_gen = torch_generator(seed, "learner/plan")
         self.n_updates = 0
         """Gradient steps taken so far."""
+        self._fused: Any = None
+        if cfg.update_impl == "fused":
+            from .fused import FusedStep
+
+            self._fused = FusedStep(self)
 
     # -- data ------------------------------------------------------------------------------
     def begin_episode(self) -> int:
@@ -368,6 +378,8 @@ class Learner:
 
     def gradient_step(self, batch: Batch, bhat: Tensor, actions: Tensor) -> dict[str, float]:
         """One gradient step of both streams on ``batch`` (see :func:`compute_targets`)."""
+        if self._fused is not None:
+            return self._fused.step(batch, bhat, actions)
         y = compute_targets(self.target, batch, bhat, actions, self.cfg.gamma,
                             self.cfg.value_target)
         net = self.net
@@ -393,6 +405,11 @@ class Learner:
         assert grad is not None
         grad.zero_()
         loss.backward()
+        self.finish_step()
+
+    def finish_step(self) -> None:
+        """Given the gradients in the flat vector: one optimiser step, move the target
+        network, count the step."""
         self.optim.step()
         self.net.weights_changed()
         if self.target is not self.net:

@@ -1,0 +1,284 @@
+"""A fused gradient step of the learner (:attr:`LearnerConfig.update_impl` ``= "fused"``).
+
+The same update as :meth:`pegexplore.learner.Learner.gradient_step` (the targets of Sec. IV,
+both regression losses, backward, optimiser step, Polyak average), written without autograd:
+a hand-written forward and backward pass through the small per-head MLPs of
+:mod:`pegexplore.networks` (one batched ``baddbmm``/``bmm`` per layer and direction, the leaky
+ReLU's derivative from its saved pre-activation, the loss's gradient in closed form), with the
+weight gradients written straight into the views of the learner's flat gradient vector
+(:func:`pegexplore.learner.flatten_parameters`), so no zeroing and no autograd graph.
+
+At the figures' shapes (hidden 32, 10 heads, 2 transitions per head) the cost of an update is
+eager torch's per-op overhead (about 5 us an op) and the targets' grid, not the arithmetic of
+the loss: the autograd path records and replays about 150 ops, this one runs about 70.
+
+The targets' grid (every head at every next state x candidate action) is computed with the
+activations stored feature-major, ``(heads, features, rows)``: the last layer (one output) is
+then a row vector times a matrix, which the BLAS does about 5x faster than the matrix times
+a column vector of the row-major layout (measured; ``make bench``, ``nets.``).
+
+The numbers equal the autograd path's up to float rounding (summation order), not bitwise
+(tests/test_fused_update.py checks the tolerance), so ``update_impl`` is part of the hash of
+the runs that use ``fused``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Literal
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from .networks import AdvantageEnsemble, BootstrappedEnsemble, HeadMLP
+from .replay import Batch
+
+if TYPE_CHECKING:
+    from .learner import Learner
+
+__all__ = ["FusedStep", "fused_targets", "grid_feature_major"]
+
+_aten = torch.ops.aten
+
+Layers = list[tuple[Tensor, Tensor]]
+
+
+def _detached(mlp: HeadMLP) -> Layers:
+    """``(weight, bias)`` of each layer of ``mlp`` as detached views (same storage): ops on
+    them skip autograd's dispatch."""
+    return [(w.detach(), b.detach()) for w, b in mlp.weights()]
+
+
+def _grads(mlp: HeadMLP) -> Layers:
+    """The ``.grad`` views of each layer's ``(weight, bias)`` (views of the flat gradient)."""
+    out = []
+    for w, b in mlp.weights():
+        assert w.grad is not None and b.grad is not None, "flatten_parameters first"
+        out.append((w.grad, b.grad))
+    return out
+
+
+def _forward(layers: Layers, x: Tensor, slope: float) -> tuple[Tensor, list[Tensor], list[Tensor]]:
+    """The MLP of Fig. 2 on ``x (heads, N, in)``; returns the linear output and, per layer,
+    its input and (for the hidden layers) its pre-activation, as the backward pass needs."""
+    inputs, pres = [], []
+    for w, b in layers[:-1]:
+        inputs.append(x)
+        pre = torch.baddbmm(b, x, w)
+        pres.append(pre)
+        x = F.leaky_relu(pre, slope)
+    inputs.append(x)
+    w, b = layers[-1]
+    return torch.baddbmm(b, x, w), inputs, pres
+
+
+def _backward(
+    layers: Layers, grads: Layers, inputs: list[Tensor], pres: list[Tensor], dy: Tensor,
+    slope: float, need_input_grad: bool,
+) -> Tensor | None:
+    """Backward pass of :func:`_forward` from the output gradient ``dy (heads, N, out)``:
+    writes every layer's weight and bias gradient into ``grads`` (overwriting, not adding)
+    and returns the gradient of the input (``None`` unless ``need_input_grad``)."""
+    last = len(layers) - 1
+    for i in range(last, -1, -1):
+        (w, _), (gw, gb) = layers[i], grads[i]
+        torch.bmm(inputs[i].transpose(1, 2), dy, out=gw)
+        torch.sum(dy, 1, keepdim=True, out=gb)
+        if i == 0 and not need_input_grad:
+            return None
+        dx = torch.bmm(dy, w.transpose(1, 2))
+        dy = _aten.leaky_relu_backward(dx, pres[i - 1], slope, False) if i > 0 else dx
+    return dy
+
+
+def _output_backward(net: BootstrappedEnsemble, x: Tensor, grad: Tensor) -> Tensor:
+    """Gradient of :meth:`BootstrappedEnsemble._output` at its input ``x`` given the
+    gradient ``grad`` of its output (``A = -g(x)``, :data:`pegexplore.networks.AdvantageOutput`;
+    the Q-net's output is linear)."""
+    if not isinstance(net, AdvantageEnsemble):
+        return grad
+    if net.output == "neg_softplus":
+        return _aten.softplus_backward(grad, x, 1.0, 20.0).neg_()
+    if net.output == "neg_leaky_relu":
+        return _aten.leaky_relu_backward(grad, x, net.head_mlp.slope, False).neg_()
+    return _aten.threshold_backward(grad, x, 0.0).neg_()
+
+
+def _augmented_t(layers: Layers) -> list[Tensor]:
+    """``[W^T | b^T]`` of each layer, ``(heads, out, in + 1)``: the feature-major layer is then
+    one ``bmm`` on activations carrying a constant row of ones."""
+    return [torch.cat([w.transpose(1, 2), b.transpose(1, 2)], 2) for w, b in layers]
+
+
+_buffers: dict[tuple[int, int, int], tuple[Tensor, Tensor]] = {}
+
+
+def _work_buffers(heads: int, h: int, rows: int) -> tuple[Tensor, Tensor]:
+    """Reused work buffers ``(heads, h, rows)`` and ``(heads, h + 1, rows)`` (last row ones)."""
+    key = (heads, h, rows)
+    if key not in _buffers:
+        if len(_buffers) > 8:
+            _buffers.clear()
+        _buffers[key] = (torch.empty(heads, h, rows), torch.ones(heads, h + 1, rows))
+    return _buffers[key]
+
+
+def grid_feature_major(net: BootstrappedEnsemble, head: Layers, fs: Tensor, fa: Tensor,
+                       chunk_bytes: int | None = None) -> Tensor:
+    """Every head's estimate at every state x action, like
+    :meth:`BootstrappedEnsemble.grid_from_features`, with feature-major activations.
+
+    ``head`` the head-MLP's detached layers, ``fs (N, hidden)`` state features, ``fa (heads,
+    M, hidden)`` action features -> ``(heads, N, M)``, no autograd. The first layer is split
+    over the feature sum (:mod:`pegexplore.networks`); the work is chunked over heads so the
+    two buffers stay in cache (``chunk_bytes``, default the network's
+    :attr:`~BootstrappedEnsemble.chunk_bytes`).
+    """
+    (w1, b1) = head[0]
+    heads, n, m = net.n_heads, fs.shape[0], fa.shape[1]
+    h = w1.shape[2]
+    w1t = w1.transpose(1, 2)
+    ps = torch.baddbmm(b1.transpose(1, 2), w1t, fs.t().expand(heads, -1, -1))  # (H, h, N)
+    pa = torch.bmm(w1t, fa.transpose(1, 2))  # (H, h, M)
+    weights = _augmented_t(head[1:])
+    slope = net.head_mlp.slope
+    rows = n * m
+    budget = (chunk_bytes or net.chunk_bytes) // (4 * (2 * h + 1) * rows)
+    c = max(1, min(heads, budget))
+    c = -(-heads // -(-heads // c))  # balanced chunks
+    out = torch.empty(heads, 1, rows)
+    leaky = _aten.leaky_relu.out
+    for i in range(0, heads, c):
+        k = min(c, heads - i)
+        x, y1 = _work_buffers(k, h, rows)
+        y = y1[:, :h]
+        torch.add(ps[i : i + k].unsqueeze(3), pa[i : i + k].unsqueeze(2),
+                  out=x.view(k, h, n, m))
+        leaky(x, slope, out=y)
+        for w in weights[:-1]:
+            torch.bmm(w[i : i + k], y1, out=x)
+            leaky(x, slope, out=y)
+        torch.bmm(weights[-1][i : i + k], y1, out=out[i : i + k])
+    return net._output(out.view(heads, n, m))
+
+
+def _mlp(layers: Layers, x: Tensor, slope: float) -> Tensor:
+    """Forward pass only (no saved activations)."""
+    for w, b in layers[:-1]:
+        x = F.leaky_relu(torch.baddbmm(b, x, w), slope)
+    w, b = layers[-1]
+    return torch.baddbmm(b, x, w)
+
+
+class _NetView:
+    """Detached layers of one network (the online one or the target)."""
+
+    def __init__(self, net: BootstrappedEnsemble):
+        self.net = net
+        self.state = _detached(net.state_mlp)
+        self.action = _detached(net.action_mlp)
+        self.head = _detached(net.head_mlp)
+        self.value = _detached(net.value_mlp) if isinstance(net, AdvantageEnsemble) else None
+        self.slope = net.head_mlp.slope
+
+
+def fused_targets(
+    view: _NetView, batch: Batch, bhat: Tensor, actions: Tensor, gamma: float,
+    value_target: Literal["behaviour", "greedy"],
+) -> tuple[Tensor | None, Tensor]:
+    """:func:`pegexplore.learner.compute_targets` on detached weights: ``(value, heads)``,
+    ``(n_heads, batch)`` each (``value`` ``None`` for the Q-net)."""
+    net, slope = view.net, view.slope
+    n_heads, n = batch.reward.shape
+    k = n_heads * n
+    split = view.value is not None
+    s_dim = net.state_dim
+    s2 = batch.next_obs.reshape(1, k, s_dim)
+    states = torch.cat([s2, batch.obs.reshape(1, k, s_dim)], 1) if split else s2
+    fs = _mlp(view.state, states, slope)[0]  # (k or 2k, hidden)
+    fa = _mlp(view.action, actions.expand(n_heads, -1, -1), slope)
+    grid = grid_feature_major(net, view.head, fs[:k], fa)  # (H, k, M)
+    mu = grid.mean(0)
+    pi = mu.argmax(1)
+    rows = torch.arange(k)
+    head_next = grid[bhat.reshape(-1), rows, pi]
+    reward = batch.reward.reshape(-1)
+    discount = (1.0 - batch.terminated.reshape(-1)) * gamma
+    if not split:
+        return None, (reward + discount * head_next).view(n_heads, n)
+    assert view.value is not None
+    v = _mlp(view.value, fs.unsqueeze(0), slope).view(-1)
+    v2, v1 = v[:k], v[k:]
+    nxt = v2 + mu[rows, pi] if value_target == "greedy" else v2
+    value = reward + discount * nxt
+    heads = reward + discount * (v2 + head_next) - v1
+    return value.view(n_heads, n), heads.view(n_heads, n)
+
+
+class FusedStep:
+    """The gradient step of ``learner`` without autograd (module docstring).
+
+    Holds detached views of the online and target networks' weights and the gradient views
+    of the online network; valid while the learner's flat parameter vectors are the ones it
+    was built with (:class:`~pegexplore.learner.Learner` builds it once, after flattening).
+    """
+
+    def __init__(self, learner: Learner):
+        self.learner = learner
+        net = learner.net
+        self.online = _NetView(net)
+        self.target = self.online if learner.target is net else _NetView(learner.target)
+        self.grads = {"state": _grads(net.state_mlp), "action": _grads(net.action_mlp),
+                      "head": _grads(net.head_mlp)}
+        if isinstance(net, AdvantageEnsemble):
+            self.grads["value"] = _grads(net.value_mlp)
+
+    def _loss_grad(self, pred: Tensor, target: Tensor, scale: float) -> tuple[Tensor, Tensor]:
+        """Mean loss of ``pred`` toward ``target`` and ``scale`` x its gradient."""
+        cfg = self.learner.cfg
+        diff = pred - target
+        n = diff.numel()
+        if cfg.loss == "huber":
+            loss = F.huber_loss(pred, target, delta=cfg.huber_delta)
+            return loss, diff.clamp_(-cfg.huber_delta, cfg.huber_delta).mul_(scale / n)
+        return torch.dot(diff.view(-1), diff.view(-1)) / n, diff.mul_(2.0 * scale / n)
+
+    @torch.no_grad()
+    def step(self, batch: Batch, bhat: Tensor, actions: Tensor) -> dict[str, float]:
+        """One gradient step (same contract as :meth:`Learner.gradient_step`)."""
+        learner = self.learner
+        cfg = learner.cfg
+        on = self.online
+        net, slope = on.net, on.slope
+        y_value, y_heads = fused_targets(self.target, batch, bhat, actions, cfg.gamma,
+                                         cfg.value_target)
+        n_heads, n = batch.reward.shape
+        # forward: state-MLP on s, action-MLP on a, head-MLP on the sum, value-MLP on f_s
+        fs, s_in, s_pre = _forward(on.state, batch.obs.reshape(1, n_heads * n, -1), slope)
+        fa, a_in, a_pre = _forward(on.action, batch.action, slope)
+        z = fs.view(n_heads, n, -1) + fa
+        x, h_in, h_pre = _forward(on.head, z, slope)
+        x = x.squeeze(-1)
+        pred = net._output(x)
+        # the loss is the sum over heads of each head's mean: n_heads x the mean over all
+        loss_heads, d_pred = self._loss_grad(pred, y_heads, float(n_heads))
+        dx = _output_backward(net, x, d_pred).unsqueeze(-1)
+        dz = _backward(on.head, self.grads["head"], h_in, h_pre, dx, slope, True)
+        assert dz is not None
+        _backward(on.action, self.grads["action"], a_in, a_pre, dz, slope, False)
+        dfs = dz.view(1, n_heads * n, -1)
+        stats: dict[str, Tensor] = {}
+        if on.value is not None:
+            assert y_value is not None
+            v, v_in, v_pre = _forward(on.value, fs, slope)
+            loss_value, d_v = self._loss_grad(v.view(n_heads, n), y_value, 1.0)
+            d_fs_v = _backward(on.value, self.grads["value"], v_in, v_pre,
+                               d_v.view(1, -1, 1), slope, True)
+            dfs = dfs + d_fs_v
+            stats["loss_value"] = loss_value
+        _backward(on.state, self.grads["state"], s_in, s_pre, dfs, slope, False)
+        learner.finish_step()
+        stats["loss_heads"] = loss_heads
+        out = {k: float(v) for k, v in stats.items()}
+        out["n_updates"] = float(learner.n_updates)
+        return out

@@ -1,0 +1,185 @@
+"""The fused gradient step (:mod:`pegexplore.fused`) against the autograd one: same gradients
+and steps to float tolerance for every learner option, deterministic, same learning."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from pegexplore.config import from_mapping
+from pegexplore.learner import Learner, LearnerConfig
+from pegexplore.runner import ExplorationConfig, run_exploration
+
+S = A = 3
+SMALL = dict(n_heads=4, hidden=16, batch_size=8, n_samples=20, act_samples=20)
+FIGURES: dict[str, Any] = {}  # the figures' shapes: the defaults (10 heads, hidden 32, ...)
+
+OPTIONS: list[dict[str, Any]] = [
+    {},
+    dict(network="q"),
+    dict(advantage_output="neg_softplus"),
+    dict(advantage_output="neg_leaky_relu", advantage_bias_init=0.0),
+    dict(advantage_bias_init=0.0),  # neg_relu with dead units: the ReLU's zero gradient
+    dict(value_target="greedy"),
+    dict(loss="huber", huber_delta=0.2),
+    dict(network="q", loss="huber", huber_delta=0.2),
+    dict(optimiser="sgd"),
+    dict(target_network="none"),
+    dict(batch_size=1),
+    dict(updates_per_step=3),
+    dict(leaky_slope=0.0),
+    dict(leaky_slope=0.2),
+    dict(bhat="same"),
+    dict(gamma=0.5),
+]
+"""Every option of LearnerConfig the gradient step reads (the rest act only at acting time or
+in the replay: memory_choice, kappa, spread, act_samples, capacity)."""
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def filled(cfg: LearnerConfig, seed: int = 0) -> Learner:
+    """A learner whose memories each got an episode of random transitions (rewards spread
+    over [-2, 1], every 5th transition terminal)."""
+    learner = Learner(cfg, S, A, seed)
+    rng = np.random.default_rng(1)
+    for _ in range(cfg.n_heads):
+        learner.begin_episode()
+        for t in range(30):
+            learner.observe(rng.uniform(-1, 1, S), rng.uniform(-1, 1, A),
+                            float(rng.uniform(-2, 1)), rng.uniform(-1, 1, S), t % 5 == 4)
+    return learner
+
+
+def pair(shapes: dict[str, Any], change: dict[str, Any]) -> tuple[Learner, Learner]:
+    base = {**shapes, **change}
+    return (filled(LearnerConfig(**base)),
+            filled(LearnerConfig(**base, update_impl="fused")))
+
+
+def rel_max(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float((a - b).abs().max() / b.abs().max().clamp_min(1e-30))
+
+
+CASES = [(SMALL, c) for c in OPTIONS] + [(FIGURES, c) for c in OPTIONS[:2] + OPTIONS[4:6]]
+"""Every option at small shapes; the main ones at the figures' shapes (10 heads, hidden 32,
+2 transitions per head, 100 candidates)."""
+
+
+def case_id(case: Any) -> str:
+    shapes, change = case
+    name = ",".join(f"{k}={v}" for k, v in change.items()) or "defaults"
+    return f"{name}-{'figures' if shapes is FIGURES else 'small'}"
+
+
+@pytest.mark.parametrize(("shapes", "change"), CASES, ids=[case_id(c) for c in CASES])
+def test_fused_step_equals_autograd(shapes: dict[str, Any], change: dict[str, Any]) -> None:
+    """One update: the same losses and gradient (max deviation <= 1e-5 of the largest
+    component; measured <= 2e-7) and parameters within 2e-5 (2% of the learning rate: Adam
+    divides each component by its own size, so a gradient component of 6e-8 whose rounding
+    differs by 1e-9 moves 2e-6 differently; measured <= 3e-6). After 50 more updates on the
+    same draws the parameters agree within 5e-3 = 5 x lr: until a near-tie in the targets'
+    argmax falls the other way they agree within 1e-6 (measured), after one (leaky_slope=0.2
+    at the figures' shapes: step 33) by about lr per step; Adam moves each parameter by up
+    to lr per step, so a wrong gradient drifts toward 50 x lr."""
+    ref, fused = pair(shapes, change)
+    stats_ref, stats_fused = ref.update(), fused.update()
+    assert stats_ref.keys() == stats_fused.keys()
+    for k, v in stats_ref.items():
+        assert stats_fused[k] == pytest.approx(v, rel=1e-5, abs=1e-7), k
+    assert ref._flat.grad is not None and fused._flat.grad is not None
+    assert float(ref._flat.grad.abs().max()) > 0
+    assert rel_max(fused._flat.grad, ref._flat.grad) <= 1e-5
+    assert float((fused._flat - ref._flat).detach().abs().max()) <= 2e-5
+    if ref.target is not ref.net:
+        assert float((fused._target_flat - ref._target_flat).detach().abs().max()) <= 2e-5
+    for _ in range(50):
+        ref.update()
+        fused.update()
+    assert fused.n_updates == ref.n_updates
+    assert float((fused._flat - ref._flat).detach().abs().max()) <= 5e-3
+    # the public read-outs the probes use see the fused learner's weights
+    s = torch.zeros(2, S)
+    a = torch.zeros(2, A)
+    assert torch.allclose(fused.net.advantage(s, a), ref.net.advantage(s, a), atol=1e-4)
+
+
+def test_the_fused_path_is_deterministic() -> None:
+    one, two = (filled(LearnerConfig(**SMALL, update_impl="fused"), seed=3) for _ in range(2))
+    for _ in range(20):
+        assert one.update() == two.update()
+    assert torch.equal(one._flat, two._flat) and torch.equal(one._flat.grad, two._flat.grad)
+
+
+def test_the_fused_path_survives_a_checkpoint_and_a_copy(tmp_path) -> None:
+    """The fused step writes through the learner's flat vectors: a restored or copied learner
+    continues exactly as the original does."""
+    import copy
+
+    cfg = LearnerConfig(**SMALL, update_impl="fused")
+    a = filled(cfg)
+    for _ in range(5):
+        a.update()
+    a.save(tmp_path / "l.pt")
+    b = filled(cfg)
+    b.load(tmp_path / "l.pt")
+    c = copy.deepcopy(a)
+    for _ in range(5):
+        a.update()
+        b.update()
+        c.update()
+    assert torch.equal(a._flat, b._flat) and torch.equal(a._flat, c._flat)
+
+
+def test_update_impl_is_hashed_only_when_fused() -> None:
+    assert LearnerConfig(update_impl="autograd").hash() == LearnerConfig().hash()
+    assert LearnerConfig(update_impl="fused").hash() != LearnerConfig().hash()
+
+
+def tiny_run(seed: int, impl: str, **changes: Any) -> Any:
+    return run_exploration(from_mapping(ExplorationConfig, {
+        "task": "A", "method": "ours", "seed": seed, "random_episodes": 2,
+        "planner_max_evals": 40,
+        "learner": {"n_heads": 4, "hidden": 16, "n_samples": 20, "act_samples": 20,
+                    "update_impl": impl}, **changes}))
+
+
+def closest_approach(res: Any) -> float:
+    """Mean over the learner-driven episodes of the episode's closest distance to the goal."""
+    return float(np.mean([r["min_goal_distance"] for r in res.episodes
+                          if not r["random_episode"]]))
+
+
+def test_short_runs_on_the_fused_path_lie_within_the_seed_spread() -> None:
+    """Four seeds of 8 short episodes on each path (a few seconds each): the fused path's
+    mean closest approach to the goal lies within the autograd path's seed range, widened by
+    half of it. The runs start identical and drift apart through rounding (argmax ties)."""
+    ref = [closest_approach(tiny_run(s, "autograd", episodes=8, episode_steps=60))
+           for s in range(4)]
+    fused = [closest_approach(tiny_run(s, "fused", episodes=8, episode_steps=60))
+             for s in range(4)]
+    lo, hi = min(ref), max(ref)
+    margin = 0.5 * (hi - lo)
+    assert lo - margin <= float(np.mean(fused)) <= hi + margin, (ref, fused)
+
+
+@pytest.mark.slow
+def test_successes_on_the_fused_path_lie_within_the_seed_spread() -> None:
+    """Task A, ``ours`` at the figures' learner, 40 episodes, seeds 0-3 on each path (about
+    4 minutes on one core): the fused path's mean successes lie within the autograd path's
+    seed range (Fig. 3's 100-episode runs: 8-28 successes over seeds)."""
+    def successes(seed: int, impl: str) -> int:
+        return run_exploration(from_mapping(ExplorationConfig, {
+            "task": "A", "method": "ours", "seed": seed, "episodes": 40,
+            "learner": {"update_impl": impl}})).successes
+
+    ref = [successes(s, "autograd") for s in range(4)]
+    fused = [successes(s, "fused") for s in range(4)]
+    assert max(ref) > 0, ref
+    assert min(ref) <= float(np.mean(fused)) <= max(ref), (ref, fused)
