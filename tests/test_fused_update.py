@@ -110,6 +110,30 @@ def test_fused_step_equals_autograd(shapes: dict[str, Any], change: dict[str, An
     assert torch.allclose(fused.net.advantage(s, a), ref.net.advantage(s, a), atol=1e-4)
 
 
+@pytest.mark.parametrize("change", [{}, dict(network="q"), dict(spread="std"),
+                                    dict(advantage_output="neg_softplus")],
+                         ids=["defaults", "q", "std", "softplus"])
+def test_fused_acting_equals_the_networks_best_action(change: dict[str, Any]) -> None:
+    """act and max_ucb on the fused path: the same random candidates, the same argmax and
+    scores within 1e-5 (measured <= 5e-7), also after updates (the cached fixed candidate
+    set's terms follow the weights)."""
+    ref, fused = pair(SMALL, change)
+    rng = np.random.default_rng(0)
+    fixed = rng.uniform(-1, 1, (20, A))
+    for _ in range(3):
+        states = rng.uniform(-1, 1, (5, S))
+        for s in states:
+            assert np.allclose(fused.act(s), ref.act(s), atol=1e-6)
+            assert np.allclose(fused.act(s, "mean"), ref.act(s, "mean"), atol=1e-6)
+        for actions in (fixed, fixed, None):
+            assert np.allclose(fused.max_ucb(states, actions), ref.max_ucb(states, actions),
+                               rtol=0, atol=1e-5)
+        ref.update()
+        fused.update()
+    with pytest.raises(ValueError, match="criterion"):
+        fused.act(states[0], "median")  # type: ignore[arg-type]
+
+
 def test_the_fused_path_is_deterministic() -> None:
     one, two = (filled(LearnerConfig(**SMALL, update_impl="fused"), seed=3) for _ in range(2))
     for _ in range(20):

@@ -30,13 +30,21 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from .networks import AdvantageEnsemble, BootstrappedEnsemble, HeadMLP
+from .networks import (
+    AdvantageEnsemble,
+    BootstrappedEnsemble,
+    Criterion,
+    HeadMLP,
+    Spread,
+    sample_actions,
+    ucb_from_heads,
+)
 from .replay import Batch
 
 if TYPE_CHECKING:
     from .learner import Learner
 
-__all__ = ["FusedStep", "fused_targets", "grid_feature_major"]
+__all__ = ["FusedStep", "action_terms", "fused_targets", "grid_feature_major"]
 
 _aten = torch.ops.aten
 
@@ -123,28 +131,34 @@ def _work_buffers(heads: int, h: int, rows: int) -> tuple[Tensor, Tensor]:
     return _buffers[key]
 
 
-def grid_feature_major(net: BootstrappedEnsemble, head: Layers, fs: Tensor, fa: Tensor,
-                       chunk_bytes: int | None = None) -> Tensor:
+def action_terms(head: Layers, fa: Tensor) -> Tensor:
+    """The head-MLP's first layer (no bias) on action features ``fa (heads, M, hidden)``,
+    feature-major: ``(heads, h, M)``."""
+    return torch.bmm(head[0][0].transpose(1, 2), fa.transpose(1, 2))
+
+
+def grid_feature_major(net: BootstrappedEnsemble, head: Layers, fs: Tensor, pa: Tensor,
+                       weights: list[Tensor] | None = None) -> Tensor:
     """Every head's estimate at every state x action, like
     :meth:`BootstrappedEnsemble.grid_from_features`, with feature-major activations.
 
-    ``head`` the head-MLP's detached layers, ``fs (N, hidden)`` state features, ``fa (heads,
-    M, hidden)`` action features -> ``(heads, N, M)``, no autograd. The first layer is split
-    over the feature sum (:mod:`pegexplore.networks`); the work is chunked over heads so the
-    two buffers stay in cache (``chunk_bytes``, default the network's
+    ``head`` the head-MLP's detached layers, ``fs (N, hidden)`` state features, ``pa`` the
+    action side of the first layer (:func:`action_terms`, ``(heads, h, M)``), ``weights``
+    :func:`_augmented_t` of layers 2-4 if at hand -> ``(heads, N, M)``, no autograd. The
+    first layer is split over the feature sum (:mod:`pegexplore.networks`); the work is
+    chunked over heads so the two buffers stay in cache (the network's
     :attr:`~BootstrappedEnsemble.chunk_bytes`).
     """
-    (w1, b1) = head[0]
-    heads, n, m = net.n_heads, fs.shape[0], fa.shape[1]
+    w1, b1 = head[0]
+    heads, n, m = net.n_heads, fs.shape[0], pa.shape[2]
     h = w1.shape[2]
-    w1t = w1.transpose(1, 2)
-    ps = torch.baddbmm(b1.transpose(1, 2), w1t, fs.t().expand(heads, -1, -1))  # (H, h, N)
-    pa = torch.bmm(w1t, fa.transpose(1, 2))  # (H, h, M)
-    weights = _augmented_t(head[1:])
+    ps = torch.baddbmm(b1.transpose(1, 2), w1.transpose(1, 2),
+                       fs.t().expand(heads, -1, -1))  # (H, h, N)
+    if weights is None:
+        weights = _augmented_t(head[1:])
     slope = net.head_mlp.slope
     rows = n * m
-    budget = (chunk_bytes or net.chunk_bytes) // (4 * (2 * h + 1) * rows)
-    c = max(1, min(heads, budget))
+    c = max(1, min(heads, net.chunk_bytes // (4 * (2 * h + 1) * rows)))
     c = -(-heads // -(-heads // c))  # balanced chunks
     out = torch.empty(heads, 1, rows)
     leaky = _aten.leaky_relu.out
@@ -197,7 +211,7 @@ def fused_targets(
     states = torch.cat([s2, batch.obs.reshape(1, k, s_dim)], 1) if split else s2
     fs = _mlp(view.state, states, slope)[0]  # (k or 2k, hidden)
     fa = _mlp(view.action, actions.expand(n_heads, -1, -1), slope)
-    grid = grid_feature_major(net, view.head, fs[:k], fa)  # (H, k, M)
+    grid = grid_feature_major(net, view.head, fs[:k], action_terms(view.head, fa))  # (H, k, M)
     mu = grid.mean(0)
     pi = mu.argmax(1)
     rows = torch.arange(k)
@@ -232,6 +246,41 @@ class FusedStep:
                       "head": _grads(net.head_mlp)}
         if isinstance(net, AdvantageEnsemble):
             self.grads["value"] = _grads(net.value_mlp)
+        self._weights: tuple[tuple[int, int], list[Tensor]] | None = None
+        self._actions: tuple[tuple[int, int], Tensor, Tensor] | None = None
+
+    @torch.inference_mode()
+    def best_action(
+        self, s: Tensor, n_samples: int, criterion: Criterion, kappa: float, spread: Spread,
+        generator: torch.Generator | None = None, actions: Tensor | None = None,
+    ) -> tuple[Tensor, Tensor]:
+        """:meth:`BootstrappedEnsemble.best_action` of the online network (same arguments,
+        same random draws) through :func:`grid_feature_major`; the layers' transposes and,
+        for a fixed candidate set (the planner's), the action side are kept while the weights
+        are unchanged."""
+        if criterion not in ("mean", "ucb"):
+            raise ValueError(f"criterion={criterion!r} is invalid: must be 'mean' or 'ucb'")
+        on = self.online
+        net = on.net
+        given = actions is not None
+        if actions is None:
+            actions = sample_actions(n_samples, net.action_dim, generator)
+        key = net._weights_key()
+        if self._weights is None or self._weights[0] != key:
+            self._weights = (key, _augmented_t(on.head[1:]))
+        cached = self._actions
+        if given and cached is not None and cached[0] == key and torch.equal(cached[1], actions):
+            pa = cached[2]
+        else:
+            fa = _mlp(on.action, actions.expand(net.n_heads, -1, -1), on.slope)
+            pa = action_terms(on.head, fa)
+            if given:
+                self._actions = (key, actions.clone(), pa)
+        fs = _mlp(on.state, s.reshape(1, -1, net.state_dim), on.slope)[0]
+        g = grid_feature_major(net, on.head, fs, pa, self._weights[1])
+        score = g.mean(0) if criterion == "mean" else ucb_from_heads(g, kappa, spread)
+        best, idx = score.max(dim=1)
+        return actions[idx], best
 
     def _loss_grad(self, pred: Tensor, target: Tensor, scale: float) -> tuple[Tensor, Tensor]:
         """Mean loss of ``pred`` toward ``target`` and ``scale`` x its gradient."""

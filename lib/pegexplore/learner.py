@@ -139,8 +139,10 @@ class LearnerConfig(Config):
     update_impl: Literal["autograd", "fused"] = legacy_field("autograd", legacy="autograd")
     """How a gradient step is computed: ``autograd`` = torch's autograd (the reference);
     ``fused`` = the hand-written forward and backward of :mod:`pegexplore.fused` (the same
-    update up to float rounding, about twice as fast at the figures' shapes: ``make bench``).
-    Every other option is supported by both."""
+    update up to float rounding, faster at the figures' shapes: ``make bench``), whose
+    feature-major grid also serves :meth:`Learner.act` and :meth:`Learner.max_ucb`. Every
+    other option is supported by both. The network's own methods (``best_action``, ``grid``,
+    ``value``) are the same on both paths."""
 
     def check(self) -> None:
         require(self.n_heads >= 1, "n_heads", ">= 1", self.n_heads)
@@ -429,8 +431,8 @@ class Learner:
         """``argmax_a`` of the UCB (greedy exploration, Sec. IV) or of the mean advantage over
         ``cfg.act_samples`` sampled actions at state ``s (S,)`` -> action ``(A,)`` in [-1, 1]."""
         st = torch.as_tensor(np.asarray(s, np.float32).reshape(1, self.state_dim))
-        a, _ = self.net.best_action(st, self.cfg.act_samples, criterion, self.cfg.kappa,
-                                    self.cfg.spread, generator=self._act_gen)
+        a, _ = self._best_action(st, self.cfg.act_samples, criterion, self.cfg.kappa,
+                                 self.cfg.spread, generator=self._act_gen)
         return a[0].numpy()
 
     def max_ucb(self, states, actions=None) -> np.ndarray:
@@ -440,10 +442,16 @@ class Learner:
         st = torch.as_tensor(np.asarray(states, np.float32).reshape(-1, self.state_dim))
         if actions is not None:
             actions = torch.as_tensor(np.asarray(actions, np.float32))
-        _, score = self.net.best_action(st, self.cfg.act_samples, "ucb", self.cfg.kappa,
-                                        self.cfg.spread, generator=self._plan_gen,
-                                        actions=actions)
+        _, score = self._best_action(st, self.cfg.act_samples, "ucb", self.cfg.kappa,
+                                     self.cfg.spread, generator=self._plan_gen, actions=actions)
         return score.numpy().astype(np.float64)
+
+    def _best_action(self, *args: Any, **kwargs: Any) -> tuple[Tensor, Tensor]:
+        """The network's :meth:`~pegexplore.networks.BootstrappedEnsemble.best_action`, or
+        the fused path's equivalent (:attr:`LearnerConfig.update_impl`)."""
+        if self._fused is not None:
+            return self._fused.best_action(*args, **kwargs)
+        return self.net.best_action(*args, **kwargs)
 
     # -- checkpoints -----------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -4,23 +4,54 @@ Target (issue 4): 100 episodes of 200 steps on one core in at most 120 s (aim 60
 at most 15% of the run. ``quick`` runs 15 episodes (10 of them random) and extrapolates.
 ``cpu_s`` is the process's CPU time: on a shared machine it stays close to what the run would
 take alone while the wall times grow with the load. The first run in a process also pays for
-imports torch makes lazily (``other_s``).
+imports torch makes lazily (``other_s``): a short warm-up run of each path comes first.
+
+Both paths (issue 12): the per-run autograd update (``ours_A_*``) and the fused one
+(``learner.update_impl="fused"``, ``fused_ours_A_*``), run one after the other in this
+process with the same seed; ``fused_speedup_*`` are the ratios (autograd / fused) of the
+totals, the CPU times and each part. Target: ``fused_speedup_cpu >= 3``.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from typing import Any
 
 from ..exploration import TIMERS
+from ..learner import LearnerConfig
 from ..runner import ExplorationConfig, run_exploration
+
+IMPLS = {"": "autograd", "fused_": "fused"}
+"""Key prefix -> ``learner.update_impl``: the per-run (autograd) path and the fused one
+(:mod:`pegexplore.fused`), measured one after the other in this process."""
 
 
 def run(cfg: Any) -> dict[str, Any]:
-    """Run the benchmark; keys come out under ``explore.``."""
+    """Run the benchmark; keys come out under ``explore.``: ``ours_A_*`` for the autograd
+    path, ``fused_ours_A_*`` for the fused path, ``fused_speedup_*`` = autograd / fused."""
     episodes = 15 if cfg.quick else 100
-    ecfg = ExplorationConfig(task="A", method="ours", seed=cfg.seed, episodes=episodes)
+    for impl in IMPLS.values():  # lazy imports and first-call costs, outside the clock
+        run_exploration(ExplorationConfig(
+            task="A", method="ours", seed=cfg.seed, episodes=2, random_episodes=1,
+            episode_steps=30, planner_max_evals=10, learner=LearnerConfig(update_impl=impl)))
+    out: dict[str, Any] = {}
+    for prefix, impl in IMPLS.items():
+        out.update({prefix + k: v for k, v in _one(cfg.seed, episodes, impl).items()})
+    for k in ("total_s", "cpu_s", *(f"{k}" for k in TIMERS)):
+        out[f"fused_speedup_{k[:-2]}"] = round(out[f"ours_A_{k}"]
+                                               / max(out[f"fused_ours_A_{k}"], 1e-9), 2)
+    out["target_total_s"] = 120.0
+    out["target_plan_fraction"] = 0.15
+    out["target_speedup_cpu"] = 3.0
+    return out
+
+
+def _one(seed: int, episodes: int, impl: str) -> dict[str, Any]:
+    """One ``ours`` run on task A with ``learner.update_impl=impl``."""
+    ecfg = ExplorationConfig(task="A", method="ours", seed=seed, episodes=episodes,
+                             learner=LearnerConfig(update_impl=impl))
     t0, c0 = time.perf_counter(), time.process_time()
     res = run_exploration(ecfg)  # one torch thread
     total, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -38,14 +69,14 @@ def run(cfg: Any) -> dict[str, Any]:
         "ours_A_ms_per_step": round(1000 * total / steps, 3),
         "ours_A_ms_per_plan": round(1000 * parts["plan_s"] / max(1, len(planned)), 2),
         "ours_A_successes": res.successes,
-        "target_total_s": 120.0,
-        "target_plan_fraction": 0.15,
+        "ours_A_load_average_1min": round(os.getloadavg()[0], 2),
     }
     if episodes != 100:  # the random episodes are cheaper: extrapolate the planned ones
         per_planned = (total - _random_seconds(res)) / max(1, len(planned))
         out["ours_A_100ep_estimate_s"] = round(_random_seconds(res) + 90 * per_planned, 1)
-    print("[bench] explore: " + ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in parts.items())
-          + f", total {total:.1f} s for {episodes} episodes ({steps} steps)",
+    print(f"[bench] explore ({impl}): "
+          + ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in parts.items())
+          + f", total {total:.1f} s (cpu {cpu:.1f} s) for {episodes} episodes ({steps} steps)",
           file=sys.stderr, flush=True)
     return out
 

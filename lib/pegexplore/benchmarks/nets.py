@@ -16,7 +16,10 @@ n_samples`` rows through the advantage-MLP. Reported, all measured in this one p
   the hot layer's shape reaches: the ceiling at these shapes), ``loop_update_ms`` (the same
   update as a Python loop over heads, :func:`looped_gradient_step`) and ``speedup_vs_loop``,
   ``act_ms`` (one :meth:`~pegexplore.learner.Learner.act`) and ``max_ucb5_ms`` (one planner
-  objective evaluation: 5 states, a fixed candidate set).
+  objective evaluation: 5 states, a fixed candidate set);
+- ``fig_fused`` and ``h64_fused``: the same two settings on the fused path
+  (``learner.update_impl="fused"``, :mod:`pegexplore.fused`; its own targets, no loop
+  reference), and ``*_speedup``: the per-run (autograd) path's time / the fused path's.
 
 Timings are the best of several rounds (each the mean of several calls), the usual guard
 against other processes on a shared machine.
@@ -25,6 +28,7 @@ against other processes on a shared machine.
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -184,8 +188,17 @@ def measure(cfg: LearnerConfig, peak: float, seed: int, quick: bool) -> dict[str
     flops = update_flops(cfg, STATE_DIM, ACTION_DIM)
     drawn = learner.draw()
     t_update = timed(learner.update, quick)
-    t_targets = timed(lambda: compute_targets(learner.target, *drawn, cfg.gamma), quick)
-    t_loop = timed(lambda: looped_gradient_step(learner, *learner.draw()), quick)
+    if cfg.update_impl == "fused":
+        from ..fused import fused_targets
+
+        view = learner._fused.target
+        with torch.no_grad():
+            t_targets = timed(lambda: fused_targets(view, *drawn, cfg.gamma, cfg.value_target),
+                              quick)
+        t_loop = float("nan")
+    else:
+        t_targets = timed(lambda: compute_targets(learner.target, *drawn, cfg.gamma), quick)
+        t_loop = timed(lambda: looped_gradient_step(learner, *learner.draw()), quick)
     s = np.zeros(STATE_DIM, np.float32)
     states = spawn(seed, "bench/nets/states").uniform(-1, 1, (5, STATE_DIM))
     cands = spawn(seed, "bench/nets/cands").uniform(-1, 1, (cfg.act_samples, ACTION_DIM))
@@ -211,8 +224,9 @@ def measure(cfg: LearnerConfig, peak: float, seed: int, quick: bool) -> dict[str
         "update_flop_fraction": round(flops["update"] / t_update / 1e9 / peak, 3),
         "targets_flop_fraction": round(flops["targets"] / t_targets / 1e9 / peak, 3),
         "hot_bmm_flop_fraction": round(2 * heads * rows * (h + 1) * h / t_bmm / 1e9 / peak, 3),
-        "loop_update_ms": round(1e3 * t_loop, 3),
-        "speedup_vs_loop": round(t_loop / t_update, 2),
+        **({} if math.isnan(t_loop) else {
+            "loop_update_ms": round(1e3 * t_loop, 3),
+            "speedup_vs_loop": round(t_loop / t_update, 2)}),
         "act_ms": round(1e3 * t_act, 4),
         "max_ucb5_ms": round(1e3 * t_plan, 4),
     }
@@ -225,7 +239,9 @@ def run(cfg: Any) -> dict[str, Any]:
     try:
         peak = matmul_gflops(cfg.quick)
         fig = LearnerConfig()
-        settings = {"fig": fig, "h64": fig.replace(hidden=64)}
+        settings = {"fig": fig, "h64": fig.replace(hidden=64),
+                    "fig_fused": fig.replace(update_impl="fused"),
+                    "h64_fused": fig.replace(hidden=64, update_impl="fused")}
         if not cfg.quick:
             settings["b4"] = fig.replace(batch_size=4)
             settings["h64_b64"] = fig.replace(hidden=64, batch_size=64)
@@ -233,6 +249,10 @@ def run(cfg: Any) -> dict[str, Any]:
         for tag, lc in settings.items():
             for k, v in measure(lc, peak, cfg.seed, cfg.quick).items():
                 out[f"{tag}.{k}"] = v
+        for tag in ("fig", "h64"):
+            for k in ("update_ms", "targets_ms", "act_ms", "max_ucb5_ms"):
+                out[f"{tag}_fused.{k}_speedup"] = round(out[f"{tag}.{k}"]
+                                                         / out[f"{tag}_fused.{k}"], 2)
         out["matmul_gflops_end"] = round(matmul_gflops(cfg.quick), 1)  # load drift check
         out["matmul_gflops"] = round(peak, 1)
         return out
