@@ -27,18 +27,28 @@ def _warm() -> int:
 
 
 def run(cfg: Any) -> dict[str, Any]:
-    """Run the benchmark; keys come out under ``sweep.``."""
+    """Run the benchmark; keys come out under ``sweep.`` (``fused_*``: the same sweep with
+    ``learner.update_impl="fused"``)."""
     from joblib import Parallel, delayed
 
+    Parallel(n_jobs=2, backend="loky")(delayed(_warm)() for _ in range(2))
+    out = _measure(cfg, "autograd")
+    out.update({f"fused_{k}": v for k, v in _measure(cfg, "fused").items()
+                if k not in ("runs", "episodes_per_run", "target_ratio")})
+    out["fused_speedup_workers2"] = round(out["workers2_s"] / out["fused_workers2_s"], 3)
+    return out
+
+
+def _measure(cfg: Any, impl: str) -> dict[str, Any]:
+    """The sweep with 1 and with 2 workers, ``learner.update_impl=impl``."""
     # 14 episodes of 100 steps: the learner's 10 memories are all ready after episode 10, so
     # the last episodes include gradient steps, as the bulk of a real run does.
     n_runs, episodes = (4, 11) if cfg.quick else (6, 14)
     spec = parse_sweep({
         "kind": "explore", "seeds": list(range(cfg.seed, cfg.seed + n_runs)),
         "base": {"task": "A", "method": "ours", "episodes": episodes, "random_episodes": 2,
-                 "episode_steps": 100},
+                 "episode_steps": 100, "learner": {"update_impl": impl}},
     }, name="bench")
-    Parallel(n_jobs=2, backend="loky")(delayed(_warm)() for _ in range(2))
     seconds, run_seconds = {}, {}
     for workers in (1, 2):
         with tempfile.TemporaryDirectory(prefix="pegexplore-bench-sweep-") as root:
@@ -50,8 +60,9 @@ def run(cfg: Any) -> dict[str, Any]:
             if res.failures:
                 raise RuntimeError(f"benchmark sweep run failed: {res.failures[0]['error']}")
     speedup = seconds[1] / seconds[2]
-    print(f"[bench] sweep: {n_runs} runs of {episodes} episodes: 1 worker {seconds[1]:.1f} s, "
-          f"2 workers {seconds[2]:.1f} s, speed-up {speedup:.2f}x", file=sys.stderr, flush=True)
+    print(f"[bench] sweep ({impl}): {n_runs} runs of {episodes} episodes: 1 worker "
+          f"{seconds[1]:.1f} s, 2 workers {seconds[2]:.1f} s, speed-up {speedup:.2f}x",
+          file=sys.stderr, flush=True)
     return {
         "runs": n_runs,
         "episodes_per_run": episodes,
