@@ -136,6 +136,13 @@ class LearnerConfig(Config):
     memory_choice: Literal["cycle", "uniform"] = "cycle"
     """How an episode's memory is chosen: ``cycle`` = every memory once per block of
     ``n_heads`` episodes in random order, ``uniform`` = independently uniform."""
+    update_impl: Literal["autograd", "fused"] = legacy_field("autograd", legacy="autograd")
+    """How a gradient step is computed: ``autograd`` = torch's autograd (the reference);
+    ``fused`` = the hand-written forward and backward of :mod:`pegexplore.fused` (the same
+    update up to float rounding, faster at the figures' shapes: ``make bench``), whose
+    feature-major grid also serves :meth:`Learner.act` and :meth:`Learner.max_ucb`. Every
+    other option is supported by both. The network's own methods (``best_action``, ``grid``,
+    ``value``) are the same on both paths."""
 
     def check(self) -> None:
         require(self.n_heads >= 1, "n_heads", ">= 1", self.n_heads)
@@ -333,6 +340,11 @@ class Learner:
         self._plan_gen = torch_generator(seed, "learner/plan")
         self.n_updates = 0
         """Gradient steps taken so far."""
+        self._fused: Any = None
+        if cfg.update_impl == "fused":
+            from .fused import FusedStep
+
+            self._fused = FusedStep(self)
 
     # -- data ------------------------------------------------------------------------------
     def begin_episode(self) -> int:
@@ -368,6 +380,8 @@ class Learner:
 
     def gradient_step(self, batch: Batch, bhat: Tensor, actions: Tensor) -> dict[str, float]:
         """One gradient step of both streams on ``batch`` (see :func:`compute_targets`)."""
+        if self._fused is not None:
+            return self._fused.step(batch, bhat, actions)
         y = compute_targets(self.target, batch, bhat, actions, self.cfg.gamma,
                             self.cfg.value_target)
         net = self.net
@@ -393,6 +407,11 @@ class Learner:
         assert grad is not None
         grad.zero_()
         loss.backward()
+        self.finish_step()
+
+    def finish_step(self) -> None:
+        """Given the gradients in the flat vector: one optimiser step, move the target
+        network, count the step."""
         self.optim.step()
         self.net.weights_changed()
         if self.target is not self.net:
@@ -412,8 +431,8 @@ class Learner:
         """``argmax_a`` of the UCB (greedy exploration, Sec. IV) or of the mean advantage over
         ``cfg.act_samples`` sampled actions at state ``s (S,)`` -> action ``(A,)`` in [-1, 1]."""
         st = torch.as_tensor(np.asarray(s, np.float32).reshape(1, self.state_dim))
-        a, _ = self.net.best_action(st, self.cfg.act_samples, criterion, self.cfg.kappa,
-                                    self.cfg.spread, generator=self._act_gen)
+        a, _ = self._best_action(st, self.cfg.act_samples, criterion, self.cfg.kappa,
+                                 self.cfg.spread, generator=self._act_gen)
         return a[0].numpy()
 
     def max_ucb(self, states, actions=None) -> np.ndarray:
@@ -423,10 +442,16 @@ class Learner:
         st = torch.as_tensor(np.asarray(states, np.float32).reshape(-1, self.state_dim))
         if actions is not None:
             actions = torch.as_tensor(np.asarray(actions, np.float32))
-        _, score = self.net.best_action(st, self.cfg.act_samples, "ucb", self.cfg.kappa,
-                                        self.cfg.spread, generator=self._plan_gen,
-                                        actions=actions)
+        _, score = self._best_action(st, self.cfg.act_samples, "ucb", self.cfg.kappa,
+                                     self.cfg.spread, generator=self._plan_gen, actions=actions)
         return score.numpy().astype(np.float64)
+
+    def _best_action(self, *args: Any, **kwargs: Any) -> tuple[Tensor, Tensor]:
+        """The network's :meth:`~pegexplore.networks.BootstrappedEnsemble.best_action`, or
+        the fused path's equivalent (:attr:`LearnerConfig.update_impl`)."""
+        if self._fused is not None:
+            return self._fused.best_action(*args, **kwargs)
+        return self.net.best_action(*args, **kwargs)
 
     # -- checkpoints -----------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
