@@ -194,10 +194,12 @@ def test_short_runs_on_the_fused_path_lie_within_the_seed_spread() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)
 def test_successes_on_the_fused_path_lie_within_the_seed_spread() -> None:
-    """Task A, ``ours`` at the figures' learner, 40 episodes, seeds 0-3 on each path (about
-    4 minutes on one core): the fused path's mean successes lie within the autograd path's
-    seed range (Fig. 3's 100-episode runs: 8-28 successes over seeds)."""
+    """Task A, ``ours`` at the figures' learner, 40 episodes, seeds 0-3 on each path (8 runs:
+    about 5 minutes on a quiet core, over 10 under load): the fused path's mean successes lie
+    within the autograd path's seed range (Fig. 3's 100-episode runs: 8-28 successes over
+    seeds)."""
     def successes(seed: int, impl: str) -> int:
         return run_exploration(from_mapping(ExplorationConfig, {
             "task": "A", "method": "ours", "seed": seed, "episodes": 40,

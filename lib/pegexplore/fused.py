@@ -9,8 +9,10 @@ weight gradients written straight into the views of the learner's flat gradient 
 (:func:`pegexplore.learner.flatten_parameters`), so no zeroing and no autograd graph.
 
 At the figures' shapes (hidden 32, 10 heads, 2 transitions per head) the cost of an update is
-eager torch's per-op overhead (about 5 us an op) and the targets' grid, not the arithmetic of
-the loss: the autograd path records and replays about 150 ops, this one runs about 70.
+the targets' grid and eager torch's per-op overhead, not the arithmetic of the loss. Both paths
+dispatch about 300 aten ops per step (counted with a dispatch mode; here a third are views),
+but this one builds no autograd graph and runs no autograd engine; ``make bench`` has the
+comparison (``explore.fused_*``, ``nets.*_fused``).
 
 The targets' grid (every head at every next state x candidate action) is computed with the
 activations stored feature-major, ``(heads, features, rows)``: the last layer (one output) is
