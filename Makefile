@@ -65,6 +65,7 @@ bench-ddpg: $(STAMP)
 # Each notebook runs headless through `pegexplore notebook` (papermill, kernel `pegexplore`,
 # cwd notebooks/, executed copy in build/<profile>/notebooks/). A notebook reruns only when
 # it, the library, its inputs or environment.txt change; a failed run deletes its outputs.
+# The executed copy is also exported as HTML to build/<profile>/html/ (browse without Jupyter).
 PROFILES := smoke quick default paper
 ifeq ($(filter $(PROFILE),$(PROFILES)),)
 $(error unknown PROFILE=$(PROFILE); valid profiles: $(PROFILES))
@@ -96,7 +97,8 @@ FIG5 := $(FIG)/fig5_policy_learning.png $(FIG)/fig5_policy_learning.pdf $(DAT)/f
 ROBOT := $(FIG)/robot_log.png $(FIG)/robot_log.pdf $(DAT)/robot_log_emulated.csv \
 	$(DAT)/robot_log_summary.json $(FIG)/robot_abort_sensitivity.png \
 	$(FIG)/robot_abort_sensitivity.pdf $(DAT)/robot_abort_runs.csv
-REPORT := $(FIG)/replication_report.md
+# The report notebook also writes the figure index (README.md), so it follows every figure.
+REPORT := $(FIG)/replication_report.md $(FIG)/README.md
 
 figures: $(TOUR) $(FIG3) $(FIG4) $(FIG5) $(ROBOT) $(REPORT)
 	@echo "figures ($(PROFILE)) are up to date in $(FIG)/"
@@ -112,7 +114,8 @@ $(FIG5) &: notebooks/03_policy_learning.ipynb $(DAT)/fig3_runs.csv $(DEPS)
 $(ROBOT) &: notebooks/04_robot_log.ipynb $(DAT)/fig3_runs.csv $(DEPS)
 	$(call notebook,$(ROBOT))
 $(REPORT) &: notebooks/05_replication_report.ipynb $(DAT)/fig3_runs.csv $(DAT)/fig4_runs.csv \
-		$(DAT)/fig5_runs.csv $(DAT)/robot_log_summary.json $(DAT)/robot_abort_runs.csv $(DEPS)
+		$(DAT)/fig5_runs.csv $(DAT)/robot_log_summary.json $(DAT)/robot_abort_runs.csv $(DEPS) \
+		$(TOUR) $(FIG3) $(FIG4) $(FIG5) $(ROBOT)
 	$(call notebook,$(REPORT))
 
 lab: $(STAMP)

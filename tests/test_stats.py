@@ -153,3 +153,17 @@ def test_verdict_table_markdown():
     lines = table.strip().splitlines()
     assert len(lines) == 4 and lines[0].startswith("| claim | verdict |")
     assert "C1 \\| task A" in lines[2] and "3/3" in lines[2]
+
+
+def test_wilson_interval_matches_scipy_and_handles_no_trials():
+    from scipy.stats import binomtest
+
+    k, n = np.array([0, 3, 10, 1, 7]), np.array([10, 10, 10, 3, 9])
+    low, high = stats.wilson_interval(k, n)
+    for i in range(len(k)):
+        ci = binomtest(int(k[i]), int(n[i])).proportion_ci(0.95, method="wilson")
+        assert (low[i], high[i]) == pytest.approx((ci.low, ci.high))
+    lo0, hi0 = stats.wilson_interval(0, 0)
+    assert math.isnan(lo0) and math.isnan(hi0)
+    with pytest.raises(ValueError, match="successes"):
+        stats.wilson_interval(4, 3)

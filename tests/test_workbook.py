@@ -280,3 +280,118 @@ def test_fig4_on_a_fresh_machine_reuses_fig3_rows_and_reproduces_its_table(tmp_p
     und = again[again.condition == "undisturbed"]
     assert set(und.hash) == set(ex.best_runs(fig3, "A", "ours").hash)
     assert not any((wb.paths.runs / f"explore-{h}").exists() for h in und.hash)
+
+
+# ---- Fig. 5's curves, its env-steps view and the HTML copies of executed notebooks -------------
+def _fig5_rows(task: str, variant: str, successes: list[str], offset: int = 0,
+               steps: bool = True) -> list[dict]:
+    rows = []
+    for seed, s in enumerate(successes):
+        row = {"hash": f"{task}{variant}{seed}", "task": task, "variant": variant,
+               "seed": seed, "offset_episodes": offset,
+               "eval_episode": " ".join(str(10 * i) for i in range(len(s))),
+               "eval_success": s, "final_success_rate": float(s[-1])}
+        if steps:  # 200 env steps per episode, the exploration data 50 per episode
+            row["eval_env_steps"] = " ".join(str(2000 * i) for i in range(len(s)))
+            row["offset_env_steps"] = 50 * offset
+        rows.append(row)
+    return rows
+
+
+def test_success_ratio_counts_seeds_still_running_with_a_wilson_band() -> None:
+    from scipy.stats import binomtest
+
+    runs = pd.DataFrame(_fig5_rows("A", "scratch normal_0.2", ["0011", "01", "0000"]))
+    cur = ex.success_ratio(runs, [0, 5, 10, 30, 31])
+    assert list(cur.seeds) == [3, 3, 3, 2, 0]  # the second run ends at episode 10
+    assert cur.ratio.iloc[2] == pytest.approx(1 / 3)  # at 10 only seed 1 succeeds
+    assert cur.ratio.iloc[3] == pytest.approx(1 / 2) and math.isnan(cur.ratio.iloc[4])
+    ci = binomtest(1, 3).proportion_ci(0.95, method="wilson")
+    assert (cur.low.iloc[2], cur.high.iloc[2]) == pytest.approx((ci.low, ci.high))
+    fd = pd.DataFrame(_fig5_rows("A", "ddpgfd", ["11"], offset=10))
+    steps = ex.success_ratio(fd, [0, 499, 500, 2500], view="env_steps")
+    assert list(steps.ratio) == [0.0, 0.0, 1.0, 1.0]  # charged 10 x 50 exploration steps
+    assert ex.fig5_horizon(pd.concat([runs, fd]), "A", "env_steps") == 2000
+    assert ex.fig5_horizon(pd.concat([runs, fd]), "A") == 10
+    with pytest.raises(ValueError, match="eval_env_steps"):
+        ex.success_curve(pd.Series(_fig5_rows("A", "ddpgfd", ["1"], steps=False)[0]),
+                         "env_steps")
+    with pytest.raises(ValueError, match="view"):
+        ex.success_curve(fd.iloc[0], "seconds")
+
+
+@pytest.mark.parametrize("steps", [True, False])
+def test_plot_fig5_shows_the_comparison_range_first(steps) -> None:
+    import matplotlib.pyplot as plt
+
+    rows = []
+    for task in ("A", "B"):
+        rows += _fig5_rows(task, "scratch normal_0.2", ["0001", "0011"], steps=steps)
+        rows += _fig5_rows(task, "scratch ou_0.2", ["0000", "0111"], steps=steps)
+        rows += _fig5_rows(task, "ddpgfd", ["0111111", "011111"], offset=5, steps=steps)
+        rows += _fig5_rows(task, "ddpgfd no-success", ["011111", "0011111"], offset=5,
+                           steps=steps)
+        rows += [{**r, "eval_episode": "0", "eval_success": "0", "final_success_rate": 0.0}
+                 for r in _fig5_rows(task, "bc", ["0", "0"], steps=steps)]
+    runs = pd.DataFrame(rows)
+    demos = pd.DataFrame({"task": ["A", "B"], "demo_episodes": [5, 5]})
+    fig = ex.plot_fig5(runs, demos)
+    try:
+        titled = [(ax.get_title(), ax) for ax in fig.axes]
+        comparison = [ax for t, ax in titled if t.startswith(("C5", "C7"))]
+        assert len(comparison) == 2 * 3  # per task: 2 noises + the data without successes
+        assert all(ax.get_xlim() == (0, 30) for ax in comparison)  # every variant covers 30
+        beyond = [ax for t, ax in titled if t.startswith("beyond episode 30")]
+        assert len(beyond) == 2 and beyond[0].get_xlim() == (30, 65)
+        env = [ax for t, ax in titled if "env steps" in t]
+        assert len(env) == 2
+        assert all((ax.get_xlim()[1] == 6 * 2000 + 250) == steps for ax in env)
+    finally:
+        plt.close(fig)
+
+
+def test_fig5_summary_records_env_steps_per_evaluation(tmp_path) -> None:
+    """The summary of a DDPGfD run keeps each evaluation's env steps and what its
+    exploration data cost in env steps (the first demo_episodes episodes, random included)."""
+    from pegexplore.io import atomic_savez, atomic_write_csv
+    from pegexplore.rundir import mark_complete, prepare, run_dir
+    from pegexplore.sweep import SweepSpec
+
+    explore = tmp_path / "explore-x"
+    explore.mkdir()
+    atomic_savez(explore / "transitions.npz", episode=np.repeat([0, 1, 2], [200, 30, 7]))
+    spec = SweepSpec(name="fig5-A-ddpgfd", kind="ddpg", grid={}, seeds=[0], base={
+        "env": "pegexplore/DoublePegA-v0", "total_steps": 400, "noise": "normal_0.2",
+        "demos": [str(explore)], "demo_episodes": 2})
+    (cfg,) = expand(spec)
+    d = prepare(run_dir(tmp_path, "ddpg", cfg), cfg)
+    atomic_write_csv(d / "eval.csv", [
+        {"episode": 0, "env_steps": 0, "success_rate": 0.0, "success": False},
+        {"episode": 10, "env_steps": 345, "success_rate": 1.0, "success": True}],
+        ["episode", "env_steps", "success_rate", "success"])
+    mark_complete(d, wall_s=1.0)
+    demos = pd.DataFrame({"task": ["A"], "demo_episodes": [2]})
+    (row,) = ex._summarise_ddpg([spec], demos)([d]).to_dict("records")
+    assert row["eval_env_steps"] == "0 345" and row["offset_env_steps"] == 230
+    assert row["offset_episodes"] == 2 and row["eval_success"] == "01"
+    assert ex.success_curve(pd.Series(row), "env_steps")[0].tolist() == [230, 575]
+
+
+def test_executed_notebooks_are_exported_to_html(tmp_path) -> None:
+    from pegexplore.notebook import export_html, html_path
+
+    executed = tmp_path / "build" / "quick" / "notebooks" / "03_policy_learning.ipynb"
+    executed.parent.mkdir(parents=True)
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_markdown_cell("# Fig. 5 here"),
+                nbformat.v4.new_code_cell("1 + 1", outputs=[nbformat.v4.new_output(
+                    "execute_result", data={"text/plain": "4242"}, execution_count=1)])]
+    nbformat.write(nb, executed)
+    target = html_path(executed)
+    assert target == tmp_path / "build" / "quick" / "html" / "03_policy_learning.html"
+    assert html_path(tmp_path / "x" / "out.ipynb", custom=True) == tmp_path / "x" / "out.html"
+    html = export_html(executed, target).read_text()
+    assert "Fig. 5 here" in html and "4242" in html
+    (tmp_path / "bad.ipynb").write_text("{not json")
+    with pytest.raises(UserError, match=r"cannot export .*bad\.ipynb to HTML"):
+        export_html(tmp_path / "bad.ipynb", tmp_path / "bad.html")

@@ -430,6 +430,19 @@ def fig5_specs(wb: Workbook, demos: pd.DataFrame) -> list[SweepSpec]:
     return specs
 
 
+def exploration_steps(run_dirs: Sequence[str | Path], episodes: int) -> int:
+    """Env steps of the first ``episodes`` episodes (random ones counted) of each exploration
+    run: what the exploration data DDPGfD learns from cost in samples (Fig. 5's env-steps
+    offset; its episodes offset is ``episodes``, as :func:`pegexplore.ddpg.demos.load_demos`
+    counts them)."""
+    total = 0
+    for d in run_dirs:
+        ep = load_npz(Path(d) / "transitions.npz")["episode"]
+        numbers = np.unique(ep)[:episodes]
+        total += int(np.isin(ep, numbers).sum())
+    return total
+
+
 def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
     names = {}
     for spec in specs:
@@ -445,9 +458,10 @@ def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
             task, variant = name.split("-", 2)[1:]
             variant = variant.replace("-", " ", 1)  # undo fig5_specs' name encoding
             ev = pd.read_csv(p / "eval.csv")
-            offset = 0
+            offset = offset_steps = 0
             if cfg.get("demos"):
                 offset = int(demos[demos.task == task].iloc[0].demo_episodes)
+                offset_steps = exploration_steps(cfg["demos"], offset)
             if "gradient_step" in ev:  # behaviour cloning: no training episodes
                 ev = ev.assign(episode=0, env_steps=0)
             rows.append({"hash": h, "sweep": name, "task": task, "variant": variant,
@@ -458,7 +472,9 @@ def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
                          "eval_success_rate": " ".join(f"{r:.3g}" for r in ev["success_rate"]),
                          "final_success_rate": float(ev["success_rate"].iloc[-1]),
                          "env_steps": int(ev["env_steps"].iloc[-1]),
-                         "wall_s": json.loads((p / "complete.json").read_text()).get("wall_s")})
+                         "wall_s": json.loads((p / "complete.json").read_text()).get("wall_s"),
+                         "eval_env_steps": " ".join(map(str, ev["env_steps"])),
+                         "offset_env_steps": offset_steps})
         return pd.DataFrame(rows)
 
     return summarise
@@ -471,28 +487,79 @@ def run_fig5(wb: Workbook, demos: pd.DataFrame) -> pd.DataFrame:
     return wb.table("fig5_runs", specs, _summarise_ddpg(specs, demos))
 
 
-def success_curve(run: pd.Series) -> tuple[np.ndarray, np.ndarray]:
+FIG5_VIEWS = ("episodes", "env_steps")
+"""Fig. 5's two x-axes: episodes (exploration + training; what C5-C7 are judged on) and env
+steps (exploration data + training: samples, where DDPGfD's short successful episodes count
+for little)."""
+
+
+def success_curve(run: pd.Series, view: str = "episodes") -> tuple[np.ndarray, np.ndarray]:
     """(x, success) of one DDPG run: x = exploration episodes (DDPGfD's data, Fig. 5's
-    offset) + training episodes at each evaluation; success = the evaluation succeeded."""
-    x = np.array([int(v) for v in str(run.eval_episode).split()]) + int(run.offset_episodes)
+    offset) + training episodes at each evaluation, or with ``view="env_steps"`` the env
+    steps of the exploration data + of training; success = the evaluation succeeded."""
+    if view == "episodes":
+        x = np.array([int(v) for v in str(run.eval_episode).split()]) + int(run.offset_episodes)
+    elif view == "env_steps":
+        if not has_env_steps(run):
+            raise ValueError("this fig5_runs row has no eval_env_steps (a table written before "
+                             "they were recorded: re-summarise the runs)")
+        x = np.array([int(v) for v in str(run.eval_env_steps).split()]) + \
+            int(run.offset_env_steps)
+    else:
+        raise ValueError(f"view must be one of {FIG5_VIEWS}, got {view!r}")
     return x, np.array([c == "1" for c in str(run.eval_success)], dtype=np.float64)
+
+
+def has_env_steps(run: pd.Series) -> bool:
+    """Whether a ``fig5_runs`` row records the env steps of each evaluation (tables written
+    before they were recorded lack ``eval_env_steps`` and ``offset_env_steps``)."""
+    steps = run.get("eval_env_steps")
+    return isinstance(steps, str) and bool(steps.strip()) and \
+        bool(pd.notna(run.get("offset_env_steps")))
+
+
+def _step_values(x: np.ndarray, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The 0/1 'policy succeeds' step function of evaluations (x, s) at ``grid``: the last
+    evaluation at or before each point, 0 before the first."""
+    idx = np.searchsorted(x, grid, side="right") - 1
+    return np.where(idx >= 0, s[np.clip(idx, 0, None)], 0.0)
 
 
 def success_auc(run: pd.Series, horizon: int) -> float:
     """Mean of the 0/1 'policy succeeds' step function over episodes [0, horizon) (0 before
     the first evaluation, so DDPGfD pays for its exploration episodes): Fig. 5's 'learns
     faster' as one number per seed."""
-    x, s = success_curve(run)
-    grid = np.arange(horizon)
-    idx = np.searchsorted(x, grid, side="right") - 1
-    val = np.where(idx >= 0, s[np.clip(idx, 0, None)], 0.0)
-    return float(val.mean())
+    return float(_step_values(*success_curve(run), np.arange(horizon)).mean())
 
 
-def fig5_horizon(runs: pd.DataFrame, task: str) -> int:
-    """The common episode range of every DDPG variant's runs on ``task``."""
+def fig5_horizon(runs: pd.DataFrame, task: str, view: str = "episodes") -> int:
+    """The common range of every DDPG variant's runs on ``task``, in episodes (C5-C7's
+    comparison range) or env steps."""
     sel = runs[(runs.task == task) & (runs.variant != "bc")]
-    return int(min(success_curve(r)[0][-1] for _, r in sel.iterrows()))
+    return int(min(success_curve(r, view)[0][-1] for _, r in sel.iterrows()))
+
+
+def success_ratio(runs: pd.DataFrame, grid: Any, view: str = "episodes",
+                  confidence: float = 0.95) -> pd.DataFrame:
+    """Fig. 5's curve for one variant at ``grid`` (episodes or env steps): per point, the
+    seeds whose run reaches it (``seeds``), the ratio of those whose policy succeeds
+    (``ratio``) and its Wilson interval over seeds (``low``, ``high``;
+    :func:`pegexplore.stats.wilson_interval`)."""
+    from .stats import wilson_interval
+
+    g = np.asarray(grid, dtype=np.float64)
+    vals, covered = [], []
+    for _, r in runs.iterrows():
+        x, s = success_curve(r, view)
+        vals.append(_step_values(x, s, g))
+        covered.append(g <= x[-1])
+    v, c = np.array(vals), np.array(covered)
+    n = c.sum(axis=0)
+    k = (v * c).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(n > 0, k / np.maximum(n, 1), np.nan)
+    low, high = wilson_interval(k, n, confidence)
+    return pd.DataFrame({"x": g, "seeds": n, "ratio": ratio, "low": low, "high": high})
 
 
 def fig5_summary(runs: pd.DataFrame) -> pd.DataFrame:
@@ -509,51 +576,148 @@ def fig5_summary(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
-    """Fig. 5: ratio of seeds whose policy succeeds vs episode; DDPG from scratch dashed,
-    DDPGfD solid and starting after its exploration episodes (grey dotted line). The dashed
-    grey line ends the range every variant covers, over which C5-C7 are judged (DDPGfD's
-    successful episodes end early, so its runs cover more episodes in the same env steps)."""
-    import matplotlib.pyplot as plt
+def _fig5_style(variant: str) -> dict[str, Any]:
+    from .plotting import COLORS, LABELS, style
 
-    from .plotting import rc_context, style
+    if variant.startswith("scratch"):
+        noise = variant.split(" ", 1)[1]
+        key, _, sigma = noise.rpartition("_")
+        return {**style(key, from_scratch=True),
+                "label": f"{LABELS[key]} {sigma}, from scratch"}
+    if "no-success" in variant:
+        return {"color": COLORS["ddpgfd-no-success"], "linestyle": "-.",
+                "label": LABELS["ddpgfd-no-success"]}
+    return {"color": COLORS["ddpgfd"], "linestyle": "-", "label": LABELS["ddpgfd"]}
+
+
+def _fig5_panel(ax: Any, sel: pd.DataFrame, view: str, lo: float, hi: float,
+                band_until: float | None, light: bool = False,
+                variants: Sequence[str] | None = None, banded: Sequence[str] | None = None
+                ) -> None:
+    """DDPG variants of one task over [lo, hi] (``variants``; default all but ``bc``): the
+    ratio over the seeds whose runs reach each point, drawn while at least half of them do,
+    and for ``banded`` variants (default all) its band over [lo, ``band_until``] (a range
+    every seed covers)."""
+    names = [v for v in dict.fromkeys(sel.variant) if v != "bc"] if variants is None \
+        else list(variants)
+    for variant in names:
+        g = sel[sel.variant == variant]
+        xs = np.unique(np.concatenate([success_curve(r, view)[0] for _, r in g.iterrows()]))
+        grid = np.unique(np.concatenate([[lo, hi], xs[(xs >= lo) & (xs <= hi)]]))
+        cur = success_ratio(g, grid, view)
+        kw = _fig5_style(variant)
+        if band_until is not None and (banded is None or variant in banded):
+            inside = (cur.x <= band_until).to_numpy()
+            ax.fill_between(cur.x[inside], cur.low[inside], cur.high[inside], step="post",
+                            color=kw["color"], alpha=0.15, linewidth=0)
+        ratio = np.where(cur.seeds >= math.ceil(len(g) / 2), cur.ratio, np.nan)
+        ax.step(cur.x, ratio, where="post", alpha=0.55 if light else 1.0,
+                lw=1.1 if light else 1.5, **kw)
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(-0.03, 1.03)
+    if light:
+        ax.set_facecolor("0.965")
+
+
+def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
+    """Fig. 5, two rows per task. Top: over the episodes every variant covers (the range
+    C5-C7 are judged on), one panel per DDPG-from-scratch noise against DDPG from our
+    exploration data (charged its exploration episodes), and one for the data with its
+    successes removed (C7) with behaviour cloning's final ratio (C8); each curve is the ratio
+    of seeds whose policy succeeds with a Wilson 95% band over seeds. Bottom: lighter, the
+    episodes beyond that range over the seeds whose runs go on (DDPGfD's successful episodes
+    end early, so its runs cover more episodes in the same env steps); and every variant
+    against env steps (the exploration data's + training's), where they cover about the same
+    range. Drawn from ``fig5_runs`` / ``fig5_demos`` only; a table without per-evaluation env
+    steps leaves the env-steps panel with a note."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from .plotting import rc_context
 
     tasks = sorted(runs.task.unique())
     with rc_context():
-        fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
-        for ax, task in zip(axes[0], tasks, strict=True):
-            for variant, g in runs[runs.task == task].groupby("variant", sort=False):
-                if variant == "bc":
-                    ratio = float((g.final_success_rate >= 0.5).mean())
-                    ax.axhline(ratio, color="0.3", lw=1, ls=(0, (1, 3)),
-                               label="behaviour cloning on the data")
-                    continue
-                curves = [success_curve(r) for _, r in g.iterrows()]
-                n = min(len(c[0]) for c in curves)
-                x = curves[0][0][:n]
-                ratio = np.mean([c[1][:n] for c in curves], axis=0)
-                if variant.startswith("scratch"):
-                    kw = style(variant.split(" ", 1)[1].split("_")[0], from_scratch=True)
-                    kw["label"] = f"DDPG {variant.split(' ', 1)[1]}"
-                else:
-                    kw = style("ours", from_scratch=False)
-                    kw["label"] = "DDPG + our exploration" + (
-                        " (no successes)" if "no-success" in variant else "")
-                    if "no-success" in variant:
-                        kw["linestyle"] = "-."
-                ax.step(x, ratio, where="post", **kw)
+        fig = plt.figure(figsize=(13.0, 5.6 * len(tasks) + 0.6), layout="constrained")
+        for sub, task in zip(fig.subfigures(len(tasks), 1, squeeze=False)[:, 0], tasks,
+                             strict=True):
+            sel = runs[runs.task == task]
+            ddpg = sel[sel.variant != "bc"]
+            variants = list(dict.fromkeys(ddpg.variant))
+            scratch = [v for v in variants if v.startswith("scratch")]
+            fds = [v for v in variants if not v.startswith("scratch")]
+            seeds = int(ddpg.groupby("variant").size().min())
+            h = fig5_horizon(runs, task)
             d = demos[demos.task == task].iloc[0]
-            ax.axvline(int(d.demo_episodes), color="0.6", lw=0.8, ls=":",
-                       label="end of the exploration episodes")
-            ax.axvline(fig5_horizon(runs, task), color="0.5", lw=0.8, ls="--",
-                       label="range of the comparison (C5-C7)")
-            ax.set_title(f"Task {task}")
-            ax.set_xlabel("episode (exploration + training)")
-            ax.set_ylabel("ratio of successful policies")
-            ax.set_ylim(-0.03, 1.03)
-        handles, labels = axes[0][0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
-        fig.tight_layout(rect=(0, 0.1, 1, 1))
+            ncol = max(1, len(scratch) + (len(fds) > 1))
+            gs = sub.add_gridspec(2, 2 * ncol)
+            tops = [sub.add_subplot(gs[0, 2 * i:2 * i + 2]) for i in range(ncol)]
+            sub.suptitle(f"Task {task} ({seeds} seeds per variant)", fontsize=11)
+            pairs = [(f"C5: vs {_fig5_style(v)['label'].split(', ', 1)[1]}", [*fds[:1], v])
+                     for v in scratch]
+            if len(fds) > 1:
+                pairs.append(("C7: the data without its successes; C8", fds))
+            for i, (ax, (title, names)) in enumerate(zip(tops, pairs, strict=False)):
+                _fig5_panel(ax, sel, "episodes", 0, h, band_until=h, variants=names,
+                            banded=names if i < len(scratch) else names[1:])
+                ax.axvline(int(d.demo_episodes), color="0.5", lw=0.8, ls=":",
+                           label="end of the exploration episodes")
+                ax.set_title(title, fontsize=9)
+                ax.set_xlabel(f"episode (exploration + training), 0-{h}")
+                if i == 0:
+                    ax.set_ylabel("ratio of successful policies")
+                else:
+                    ax.tick_params(labelleft=False)
+            bc = sel[sel.variant == "bc"]
+            if len(bc) and len(tops) > len(scratch):
+                tops[-1].axhline(float((bc.final_success_rate >= 0.5).mean()), color="0.2",
+                                 lw=1, ls=(0, (1, 2)),
+                                 label="behaviour cloning on the data (final, C8)")
+            half = max(1, ncol - ncol // 2)
+            rest = sub.add_subplot(gs[1, :2 * half - 1])
+            steps = sub.add_subplot(gs[1, 2 * half - 1:])
+            end = max(success_curve(r)[0][-1] for _, r in ddpg.iterrows())
+            if end > h:
+                _fig5_panel(rest, sel, "episodes", h, end, band_until=None, light=True)
+                rest.set_title(f"beyond episode {h}: the seeds still running", fontsize=9,
+                               color="0.35")
+                rest.set_xlabel("episode", color="0.35")
+                rest.set_ylabel("ratio of successful policies", color="0.35")
+                rest.tick_params(colors="0.35")
+            else:
+                rest.set_axis_off()
+            if all(has_env_steps(r) for _, r in ddpg.iterrows()):
+                hs = fig5_horizon(runs, task, "env_steps")
+                ends = max(success_curve(r, "env_steps")[0][-1] for _, r in ddpg.iterrows())
+                _fig5_panel(steps, sel, "env_steps", 0, ends, band_until=hs, banded=fds[:1])
+                fd = ddpg[ddpg.variant == fds[0]] if fds else ddpg.iloc[:0]
+                if len(fd):
+                    steps.axvline(int(fd.offset_env_steps.iloc[0]), color="0.5", lw=0.8,
+                                  ls=(0, (1, 3)), label="end of the exploration data's steps")
+                steps.axvline(hs, color="0.5", lw=0.8, ls="--",
+                              label="end of the env steps every variant covers")
+                steps.set_title("every variant against env steps (samples)", fontsize=9)
+                steps.set_xlabel("env steps (exploration data + training)")
+                steps.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
+                steps.tick_params(labelleft=False)
+            else:
+                steps.text(0.5, 0.5, "env steps per evaluation are not in this table\n"
+                           "(fig5_runs.csv predates them: re-summarising the runs\nadds "
+                           "eval_env_steps and offset_env_steps)", ha="center", va="center",
+                           transform=steps.transAxes, fontsize=8, color="0.35")
+                steps.set_xticks([])
+                steps.set_yticks([])
+                steps.set_title("env steps", fontsize=9, color="0.35")
+        handles: list[Any] = []
+        labels: list[str] = []
+        for ax in fig.axes:
+            for hh, ll in zip(*ax.get_legend_handles_labels(), strict=True):
+                if ll not in labels:
+                    handles.append(hh)
+                    labels.append(ll)
+        handles.append(Patch(color="0.5", alpha=0.3, linewidth=0))
+        labels.append("Wilson 95% interval over seeds (ratio of seeds)")
+        fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7.5,
+                   frameon=False)
     return fig
 
 

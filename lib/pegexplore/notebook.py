@@ -4,7 +4,9 @@ What ``make figures`` calls for each notebook. Before any cell runs, the paramet
 (:class:`NotebookConfig`; an unknown profile or a parameter of the wrong type fails here, so no
 run starts). A failing cell fails the command with the notebook and the cell named on one line;
 a cell that exceeds ``timeout_s`` is reported the same way (papermill does not mark it).
-The executed notebook goes to a build folder that is not committed.
+The executed notebook goes to a build folder that is not committed
+(``build/<profile>/notebooks/``), and an HTML copy of it to ``build/<profile>/html/`` so the
+results can be browsed without starting Jupyter.
 """
 
 from __future__ import annotations
@@ -84,9 +86,40 @@ def execute(notebook: str | Path, cfg: NotebookConfig) -> Path:
             os.environ.pop("MPLBACKEND", None)
         else:
             os.environ["MPLBACKEND"] = env_before
-    print(f"{nb.name}: ok in {time.perf_counter() - t0:.1f} s ({cfg.profile}) -> {out}",
+    html = export_html(out, html_path(out, bool(cfg.out)))
+    print(f"{nb.name}: ok in {time.perf_counter() - t0:.1f} s ({cfg.profile}) -> {out}, {html}",
           file=sys.stderr)
     return out
+
+
+def html_path(executed: str | Path, custom: bool = False) -> Path:
+    """Where the HTML copy of an executed notebook goes: ``build/<profile>/html/<name>.html``
+    beside ``build/<profile>/notebooks/``; for a notebook written elsewhere (``custom``, the
+    ``out`` parameter), next to it."""
+    p = Path(executed)
+    if custom or p.parent.name != "notebooks":
+        return p.with_suffix(".html")
+    return p.parent.parent / "html" / f"{p.stem}.html"
+
+
+def export_html(executed: str | Path, target: str | Path) -> Path:
+    """Write an executed notebook as one self-contained HTML file (nbconvert's lab
+    template, images embedded), atomically; a failure is a :class:`UserError` naming it."""
+    import nbconvert
+    import nbformat
+
+    from .io import atomic_write_text
+
+    src, dst = Path(executed), Path(target)
+    try:
+        body, _ = nbconvert.HTMLExporter(embed_images=True).from_notebook_node(
+            nbformat.read(src, as_version=4))
+    except Exception as e:  # nbformat/nbconvert/jinja raise many kinds; name the file
+        raise UserError(f"cannot export {src} to HTML: {type(e).__name__}: "
+                        f"{_first_line(str(e))}") from None
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(dst, body)
+    return dst
 
 
 def _first_line(text: str) -> str:

@@ -56,10 +56,11 @@ COLORS: dict[str, str] = {  # Okabe-Ito palette: distinguishable with colour-vis
     "ucb-greedy": "#009E73",
     "qnet-greedy": "#CC79A7",
     "random": "#E69F00",
-    "normal": "#56B4E9",
+    "normal": "#E69F00",
     "ou": "#882255",
     "adaptive-param": "#117733",
     "ddpgfd": "#0072B2",
+    "ddpgfd-no-success": "#332288",
 }
 """Line colour per method / noise; ``ddpgfd`` (DDPG from our exploration data) shares ours'."""
 
@@ -73,6 +74,7 @@ LABELS: dict[str, str] = {
     "ou": "DDPG, OU noise",
     "adaptive-param": "DDPG, parameter noise",
     "ddpgfd": "DDPG + exploration data (ours)",
+    "ddpgfd-no-success": "DDPG + exploration data, successes removed (C7)",
 }
 """Legend label per key."""
 

@@ -55,6 +55,7 @@ __all__ = [
     "probability_of_superiority",
     "verdict",
     "verdict_table",
+    "wilson_interval",
 ]
 
 Statistic = Callable[..., Any]
@@ -92,6 +93,24 @@ def mean_sem(curves: Any) -> tuple[np.ndarray, np.ndarray]:
     if c.shape[0] < 2:
         return mean, np.full_like(mean, np.nan)
     return mean, c.std(axis=0, ddof=1) / math.sqrt(c.shape[0])
+
+
+def wilson_interval(successes: Any, n: Any, confidence: float = 0.95
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Wilson score interval of a binomial proportion ``successes / n``, elementwise (Fig. 5's
+    band: the ratio of seeds whose policy succeeds, seeds as independent trials). Where
+    ``n == 0`` both bounds are NaN. Equals ``scipy.stats.binomtest(k, n).proportion_ci(
+    confidence, method="wilson")``."""
+    k = np.asarray(successes, dtype=np.float64)
+    m = np.asarray(n, dtype=np.float64)
+    if np.any(k < 0) or np.any(k > m):
+        raise ValueError("successes must lie in [0, n]")
+    z = float(st.norm.ppf(0.5 + confidence / 2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = k / m
+        centre = (p + z * z / (2 * m)) / (1 + z * z / m)
+        half = z / (1 + z * z / m) * np.sqrt(p * (1 - p) / m + z * z / (4 * m * m))
+    return np.clip(centre - half, 0.0, 1.0), np.clip(centre + half, 0.0, 1.0)
 
 
 def cumulative_successes(success: Any) -> np.ndarray:

@@ -29,7 +29,7 @@ from .sweep import SweepConfig, SweepSpec, expand, run_sweeps
 __all__ = ["TEXT_COLUMNS", "Workbook"]
 
 TEXT_COLUMNS = {c: str for c in ("hash", "point", "success", "eval_episode", "eval_success",
-                                 "eval_success_rate")}
+                                 "eval_success_rate", "eval_env_steps")}
 """Columns of the compact tables that are strings (0/1 or number lists), never numbers."""
 
 

@@ -1,0 +1,147 @@
+"""The workbook's figures, declared once: what draws each, from which tables, judging which claims.
+
+One :class:`Figure` per figure (showyourwork's rule: a figure names the script that makes it and
+the data it depends on). :data:`FIGURES` is the single list; the figure index
+(:func:`pegexplore.report.write_figure_index`, ``figures/README.md``) is written from it, and it
+is meant to be what the redraw check, the report and the provenance read as well, so that
+adding a figure is one entry here.
+
+A figure's files are ``<figures folder>/<stem>.<format>`` for each of its ``formats``; its
+tables are files of the profile's data folder (``data/`` or ``data/<profile>/``); its notebook
+(under ``notebooks/``) records it in ``manifest.json`` under its stem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+__all__ = ["FIGURES", "Figure", "by_stem", "claims_line"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Figure:
+    """One figure of the workbook."""
+
+    stem: str
+    """File name without extension, and the figure's key in ``manifest.json``."""
+    title: str
+    """Short title (the index's heading for the figure)."""
+    notebook: str
+    """The notebook that draws and records it (``notebooks/<notebook>.ipynb``); empty for a
+    figure that a ``make`` target draws outside the notebooks (``made_by``)."""
+    plot: str
+    """The library function that draws it (``module.function`` under ``pegexplore``)."""
+    tables: tuple[str, ...]
+    """The files of the profile's data folder it is drawn from (empty: drawn from a fresh
+    run, not from a table)."""
+    caption: str
+    """What to look at, in one line."""
+    claims: tuple[str, ...] = ()
+    """The claims (REPLICATION_SPEC §6: ``C1``..``C12``) this figure shows evidence for."""
+    judges: str = ""
+    """How the figure bears on ``claims``, in a few words (the caption's second line)."""
+    formats: tuple[str, ...] = ("png", "pdf")
+    """The files written, by extension; the first is the thumbnail."""
+    made_by: str = ""
+    """For a figure outside the notebooks: the command that draws it."""
+    profiles: tuple[str, ...] = ()
+    """The profiles that draw it; empty = every profile."""
+
+    def files(self) -> tuple[str, ...]:
+        """The figure's file names (``stem.format``), thumbnail first."""
+        return tuple(f"{self.stem}.{fmt}" for fmt in self.formats)
+
+    def drawn_for(self, profile: str) -> bool:
+        """Whether ``profile`` draws this figure."""
+        return not self.profiles or profile in self.profiles
+
+
+def claims_line(fig: Figure) -> str:
+    """The caption's second line: which claims the figure judges, and how."""
+    if not fig.claims:
+        return "Judges no claim: " + (fig.judges or "an illustration of the method.")
+    return f"Judges {', '.join(fig.claims)}: {fig.judges}"
+
+
+FIGURES: tuple[Figure, ...] = (
+    Figure(
+        stem="tour_tasks", title="The three tasks", notebook="00_tour",
+        plot="experiments.plot_tasks", tables=(),
+        caption="Task A (rigid pegs), task B (dangling pegs) and the robot scale, each at one "
+        "pose: the green object with its two holes, the blue bar with its two pegs.",
+        judges="the simulator the claims are judged in (Sec. V).",
+    ),
+    Figure(
+        stem="tour_rollout", title="One exploration episode, animated", notebook="00_tour",
+        plot="experiments.tour_run", tables=(), formats=("gif",),
+        caption="The last episode of an 8-episode run of `ours` on task A, frame by frame: "
+        "the bar steered toward the planned waypoints.",
+        judges="how exploration moves (Sec. IV).",
+    ),
+    Figure(
+        stem="tour_ucb", title="The UCB landscape after the tour", notebook="00_tour",
+        plot="experiments.plot_ucb_landscape", tables=(),
+        caption="max_a UCB_A(s, a) over scaled (x, y) at theta = 0 after the tour's run, "
+        "with the last plan's waypoints and the goal.",
+        judges="what the planner maximises (the advantage UCB, Sec. IV).",
+    ),
+    Figure(
+        stem="fig3_ablation", title="Fig. 3: exploration methods", notebook="01_ablation",
+        plot="experiments.plot_fig3", tables=("fig3_runs.csv",),
+        caption="Cumulative successful episodes per method (mean ± s.e. over seeds, best "
+        "learning rate): look at the end of each curve and where the curves part.",
+        claims=("C1",),
+        judges="ours against Q-net and UCB-greedy on tasks A and B (successful episodes).",
+    ),
+    Figure(
+        stem="fig4_steering", title="Fig. 4: corrupted steering", notebook="02_steering_robustness",
+        plot="experiments.plot_fig4", tables=("fig4_runs.csv", "fig3_runs.csv"),
+        caption="Cumulative successful episodes of ours on task A under each steering "
+        "perturbation, against the undisturbed band and the best Fig. 3 baseline.",
+        claims=("C2", "C3", "C4"),
+        judges="each condition against the undisturbed run and the best baseline.",
+    ),
+    Figure(
+        stem="fig5_policy_learning", title="Fig. 5: DDPG from scratch vs from exploration data",
+        notebook="03_policy_learning", plot="experiments.plot_fig5",
+        tables=("fig5_runs.csv", "fig5_demos.csv"),
+        caption="Ratio of seeds whose DDPG policy succeeds (Wilson 95% band over seeds): top "
+        "row, DDPGfD against each noise from scratch over the episodes every variant covers; "
+        "below, the episodes beyond (lighter) and env steps.",
+        claims=("C5", "C6", "C7", "C8"),
+        judges="the area under each top-row curve, in episodes (C5-C7); behaviour cloning's "
+        "final ratio (C8).",
+    ),
+    Figure(
+        stem="robot_log", title="The robot experiment (emulated): one run",
+        notebook="04_robot_log", plot="experiments.plot_robot_log",
+        tables=("robot_log_emulated.csv",),
+        caption="Peg-tip visitation, the force-torque guard and the successes of one emulated "
+        "robot run, in the robot log's schema.",
+        claims=("C11",),
+        judges="whether both pegs go in within 1,200 steps (one run).",
+    ),
+    Figure(
+        stem="robot_abort_sensitivity", title="The robot experiment (emulated): abort threshold",
+        notebook="04_robot_log", plot="experiments.plot_robot_abort",
+        tables=("robot_abort_runs.csv",),
+        caption="Per abort threshold: cumulative successes, the share of seeds with both pegs "
+        "in by each step, and how often the guard aborts.",
+        claims=("C11",),
+        judges="the share of seeds with both pegs in within 1,200 steps, per threshold.",
+    ),
+    Figure(
+        stem="bench_ddpg", title="Our DDPG against stable-baselines3", notebook="",
+        plot="benchmarks.ddpg.run", tables=("bench_ddpg.json",), formats=("png",),
+        made_by="make bench-ddpg", profiles=("default",),
+        caption="Pendulum-v1 learning curves of our DDPG and of stable-baselines3's with the "
+        "same settings, per seed.",
+        judges="a check of the DDPG that Fig. 5 uses (README, Benchmarks).",
+    ),
+)
+"""Every figure, in reading order (the notebooks' order)."""
+
+
+def by_stem() -> dict[str, Figure]:
+    """Stem -> figure."""
+    return {f.stem: f for f in FIGURES}

@@ -1,0 +1,106 @@
+"""The figure registry and the figure index (figures/README.md) written from it."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from pegexplore import report
+from pegexplore.figures import FIGURES, by_stem, claims_line
+from pegexplore.paths import ROOT, for_profile
+from pegexplore.profiles import PROFILE_NAMES
+from pegexplore.workbook import Workbook
+
+LINK = re.compile(r"\]\(([^)\s]+)\)|(?:href|src)=\"([^\"]+)\"")
+
+
+def _saved_stems() -> set[str]:
+    """The stems the notebooks save (wb.save_figure / wb.save_gif calls)."""
+    stems = set()
+    for nb in (ROOT / "notebooks").glob("*.ipynb"):
+        for cell in json.loads(nb.read_text())["cells"]:
+            src = "".join(cell["source"])
+            stems |= set(re.findall(r"save_(?:figure|gif)\([^,]+,\s*\"([\w-]+)\"", src))
+    return stems
+
+
+def test_registry_declares_every_figure_once() -> None:
+    stems = [f.stem for f in FIGURES]
+    assert len(stems) == len(set(stems))
+    assert _saved_stems() <= set(stems), "a notebook saves a figure the registry lacks"
+    for fig in FIGURES:
+        if fig.notebook:
+            assert (ROOT / "notebooks" / f"{fig.notebook}.ipynb").is_file(), fig.stem
+        else:
+            assert fig.made_by, f"{fig.stem}: no notebook and no make target"
+        assert fig.caption and "\n" not in fig.caption and "\n" not in claims_line(fig)
+        assert all(re.fullmatch(r"C\d+", c) for c in fig.claims), fig.stem
+    assert by_stem()["fig5_policy_learning"].tables == ("fig5_runs.csv", "fig5_demos.csv")
+
+
+def test_redrawn_figures_are_declared_with_their_tables(tmp_path) -> None:
+    """Every figure ``experiments.redraw`` draws is in the registry, which names a table."""
+    from pegexplore import experiments as ex
+
+    wb = Workbook.open("smoke", root=tmp_path)
+    for name in ("fig3_runs", "fig5_runs", "fig5_demos"):
+        assert not (wb.paths.data / f"{name}.csv").exists()
+    assert ex.redraw(wb) == {}
+    for stem in ("fig3_ablation", "fig4_steering", "fig5_policy_learning", "robot_log",
+                 "robot_abort_sensitivity"):
+        assert by_stem()[stem].tables, stem
+
+
+def _committed_profiles() -> list[str]:
+    return [p for p in PROFILE_NAMES if p != "smoke" and
+            (for_profile(p, ROOT).figures / "manifest.json").is_file()]
+
+
+def _links(md: str) -> list[str]:
+    return [a or b for a, b in LINK.findall(md)]
+
+
+@pytest.mark.parametrize("profile", _committed_profiles())
+def test_committed_figure_index_is_current_and_its_links_resolve(profile) -> None:
+    """figures/README.md (figures/<profile>/README.md) exists, regenerating it gives the
+    committed bytes, every figure file of the folder is in it and every link resolves."""
+    wb = Workbook.open(profile)
+    path = wb.paths.figures / report.INDEX_NAME
+    assert path.is_file(), f"{path} is missing: run notebooks/05_replication_report.ipynb"
+    text = path.read_text()
+    assert report.figure_index(wb) == text, f"{path} is stale: rerun the report notebook"
+    links = _links(text)
+    assert links
+    for target in links:
+        assert not re.match(r"[a-z]+://", target), target
+        assert (path.parent / target).exists(), f"{path}: broken link {target}"
+    known = {f for fig in FIGURES if fig.drawn_for(profile) for f in fig.files()}
+    on_disk = {p.name for p in wb.paths.figures.iterdir()
+               if p.suffix in {".png", ".pdf", ".gif"}}
+    assert on_disk <= known, f"figures not in the registry: {sorted(on_disk - known)}"
+    for name in on_disk:
+        assert name in links, f"{name} is not linked from {path}"
+
+
+def test_index_links_only_what_exists(tmp_path) -> None:
+    """A profile with one figure and one of its tables: that figure is linked with its runs'
+    hashes, the missing table and the undrawn figures are named without links."""
+    wb = Workbook.open("smoke", root=tmp_path)
+    figs = wb.paths.figures
+    (figs / "fig4_steering.png").write_bytes(b"png")
+    (wb.paths.data / "fig4_runs.csv").write_text("hash\n")
+    (figs / "manifest.json").write_text(json.dumps({"fig4_steering": {
+        "notebook": "notebooks/02_steering_robustness.ipynb", "commit": "abc", "seeds": [0, 1],
+        "config_hashes": ["h1", "h2"], "runs_wall_s": 12.0}}))
+    md = report.figure_index(wb)
+    for target in _links(md):
+        if "notebooks/" not in target:  # the notebooks are the checkout's, not tmp_path's
+            assert (figs / target).exists(), target
+    assert "`fig3_runs.csv` (not written yet)" in md
+    assert "`h1` `h2`" in md and "2 runs, seeds 0, 1" in md
+    assert "## Not drawn yet" in md and "`fig3_ablation`" in md
+    assert "fig3_ablation.png" not in _links(md)
+    out = report.write_figure_index(wb)
+    assert out == figs / "README.md" and out.read_text() == md
