@@ -438,7 +438,7 @@ def exploration_steps(run_dirs: Sequence[str | Path], episodes: int) -> int:
     total = 0
     for d in run_dirs:
         ep = load_npz(Path(d) / "transitions.npz")["episode"]
-        numbers = np.unique(ep)[:episodes]
+        numbers = np.unique(ep)[:episodes or None]  # 0 = all, as load_exploration
         total += int(np.isin(ep, numbers).sum())
     return total
 
@@ -603,7 +603,8 @@ def _fig5_panel(ax: Any, sel: pd.DataFrame, view: str, lo: float, hi: float,
     for variant in names:
         g = sel[sel.variant == variant]
         xs = np.unique(np.concatenate([success_curve(r, view)[0] for _, r in g.iterrows()]))
-        grid = np.unique(np.concatenate([[lo, hi], xs[(xs >= lo) & (xs <= hi)]]))
+        ends = [lo, hi] if band_until is None else [lo, hi, min(band_until, hi)]
+        grid = np.unique(np.concatenate([ends, xs[(xs >= lo) & (xs <= hi)]]))
         cur = success_ratio(g, grid, view)
         kw = _fig5_style(variant)
         if band_until is not None and (banded is None or variant in banded):

@@ -56,7 +56,7 @@ COLORS: dict[str, str] = {  # Okabe-Ito palette: distinguishable with colour-vis
     "ucb-greedy": "#009E73",
     "qnet-greedy": "#CC79A7",
     "random": "#E69F00",
-    "normal": "#E69F00",
+    "normal": "#999933",
     "ou": "#882255",
     "adaptive-param": "#117733",
     "ddpgfd": "#0072B2",
