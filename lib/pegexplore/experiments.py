@@ -699,7 +699,10 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
                 steps.set_title("every variant against env steps (samples)", fontsize=9)
                 steps.set_xlabel("env steps (exploration data + training)")
                 steps.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
-                steps.tick_params(labelleft=False)
+                if end > h:  # the panel beyond carries the row's y labels
+                    steps.tick_params(labelleft=False)
+                else:
+                    steps.set_ylabel("ratio of successful policies")
             else:
                 steps.text(0.5, 0.5, "env steps per evaluation are not in this table\n"
                            "(fig5_runs.csv predates them: re-summarising the runs\nadds "
