@@ -275,7 +275,7 @@ def test_fig4_on_a_fresh_machine_reuses_fig3_rows_and_reproduces_its_table(tmp_p
     shutil.rmtree(wb.paths.runs)
     (wb.paths.data / "fig4_runs.csv").unlink()
     again = ex.run_fig4(wb)
-    timing = ["wall_s", "sim_s", "update_s", "plan_s", "act_s"]
+    timing = ["wall_s", "sim_s", "update_s", "plan_s", "act_s", "health_s"]
     pd.testing.assert_frame_equal(first.drop(columns=timing), again.drop(columns=timing))
     und = again[again.condition == "undisturbed"]
     assert set(und.hash) == set(ex.best_runs(fig3, "A", "ours").hash)

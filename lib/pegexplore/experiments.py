@@ -33,10 +33,12 @@ __all__ = [
     "HOLE_RADIUS",
     "ROBOT_STEPS",
     "best_configs",
+    "best_runs",
     "design_ablation_table",
     "exploration_summary",
     "fig4_summary",
     "first_success_steps",
+    "has_selected",
     "hole_focus",
     "plot_fig3",
     "plot_fig4",
@@ -47,7 +49,12 @@ __all__ = [
     "run_fig4",
     "run_robot_abort",
     "save_partial_tables",
+    "with_preset",
 ]
+
+LITERAL, SELECTED = "literal", "selected"
+"""Values of ``learner_preset`` (:mod:`pegexplore.presets`): the paper's equations, or each
+method's configuration selected by the screening study."""
 
 PAPER_METHODS = ("ours", "qnet", "ucb-greedy")
 """The methods Fig. 3 compares; the others are extra lines."""
@@ -66,23 +73,26 @@ def exploration_spec(wb: Workbook, name: str, fields: Mapping[str, Any],
                      grid: Mapping[str, list[Any]] | None = None,
                      seeds: Sequence[int] | None = None) -> SweepSpec:
     """A sweep of exploration runs: the profile's shared fields, then ``fields`` (dotted keys
-    allowed), over ``grid`` and the profile's seeds."""
+    allowed), over ``grid`` and the profile's seeds. The learner is the paper's literal one
+    (``learner_preset="literal"``, the committed tables' configs) unless ``fields`` sets
+    ``learner_preset="selected"``."""
     base: dict[str, Any] = {}
-    for k, v in {**wb.profile.base, **fields}.items():
+    for k, v in {"learner_preset": "literal", **wb.profile.base, **fields}.items():
         set_dotted(base, k, v)
     return SweepSpec(name=name, kind="explore", base=base, grid=dict(grid or {}),
                      seeds=list(seeds if seeds is not None else wb.profile.seeds))
 
 
 def _labels(specs: Sequence[SweepSpec]) -> dict[str, dict[str, str]]:
-    """config hash -> {sweep, point} for every run of ``specs``."""
+    """config hash -> {sweep, point, learner_preset} for every run of ``specs``."""
     out: dict[str, dict[str, str]] = {}
     for spec in specs:
         keys = list(spec.grid)
         for cfg in expand(spec):
             flat = flatten_table(cfg.to_dict())
             out[cfg.hash()] = {"sweep": spec.name,
-                               "point": _point_label({k: flat[k] for k in keys})}
+                               "point": _point_label({k: flat[k] for k in keys}),
+                               "learner_preset": str(getattr(cfg, "learner_preset", LITERAL))}
     return out
 
 
@@ -144,8 +154,8 @@ def _relabel(specs: Sequence[SweepSpec]) -> Callable[[pd.DataFrame], pd.DataFram
     labels = _labels(specs)
 
     def relabel(rows: pd.DataFrame) -> pd.DataFrame:
-        return rows.assign(sweep=[labels[h]["sweep"] for h in rows["hash"]],
-                           point=[labels[h]["point"] for h in rows["hash"]])
+        return rows.assign(**{k: [labels[h][k] for h in rows["hash"]]
+                              for k in ("sweep", "point", "learner_preset")})
 
     return relabel
 
@@ -176,69 +186,128 @@ def success_matrix(runs: pd.DataFrame) -> np.ndarray:
 
 # ---- Fig. 3 ---------------------------------------------------------------------------------
 def fig3_specs(wb: Workbook) -> list[SweepSpec]:
-    """One sweep per (task, method): the method's grid times the profile's seeds."""
+    """One sweep per (task, method): the method's grid times the profile's seeds, with the
+    paper's literal learner; when the profile lists ``fig3`` in ``selected_figures``, also
+    one sweep ``fig3-<task>-<method>-selected`` per task of ``selected_tasks`` and method
+    with a selected learner configuration (:mod:`pegexplore.presets`; the same grid)."""
     p = wb.profile
-    return [exploration_spec(wb, f"fig3-{task}-{m}",
-                             {"task": task, "method": m, "episodes": p.episodes[task]},
-                             grid=p.grid.get(m, {}))
-            for task in p.tasks for m in p.methods]
+    specs = [exploration_spec(wb, f"fig3-{task}-{m}",
+                              {"task": task, "method": m, "episodes": p.episodes[task]},
+                              grid=p.grid.get(m, {}))
+             for task in p.tasks for m in p.methods]
+    if "fig3" in p.selected_figures:
+        specs += [exploration_spec(wb, f"fig3-{task}-{m}-selected",
+                                   {"task": task, "method": m, "episodes": p.episodes[task],
+                                    "learner_preset": "selected"}, grid=p.grid.get(m, {}))
+                  for task in p.tasks if task in p.selected_tasks
+                  for m in p.methods if _has_selection(m)]
+    return specs
+
+
+def _has_selection(method: str) -> bool:
+    """Whether ``method``'s selected learner differs from the literal one."""
+    from .runner import ExplorationConfig
+
+    return ExplorationConfig(method=method).learner_preset == "selected"
 
 
 def run_fig3(wb: Workbook) -> pd.DataFrame:
-    """Fig. 3's runs (cached) summarised into ``data/fig3_runs.csv``."""
+    """Fig. 3's runs (cached) summarised into ``data/fig3_runs.csv``; rows already in that
+    table are kept (adding the selected sweeps runs only those)."""
     specs = fig3_specs(wb)
-    return wb.table("fig3_runs", specs, _summarise(specs))
+    return wb.table("fig3_runs", specs, _summarise(specs), reuse=["fig3_runs"],
+                    relabel=_relabel(specs))
+
+
+def with_preset(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` with a ``learner_preset`` column (``literal`` for tables written before the
+    selected configurations existed)."""
+    if "learner_preset" in runs:
+        return runs.assign(learner_preset=runs["learner_preset"].fillna(LITERAL))
+    return runs.assign(learner_preset=LITERAL)
+
+
+def has_selected(runs: pd.DataFrame, task: str | None = None) -> bool:
+    """Whether the table holds selected-configuration rows (on ``task``)."""
+    r = with_preset(runs)
+    sel = r["learner_preset"] == SELECTED
+    if task is not None:
+        sel &= r["task"] == task
+    return bool(sel.any())
 
 
 def best_configs(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per (task, method) the grid point with the best mean number of successful episodes
-    over seeds (Sec. V-A: 'only the set with best performance on average'); ties go to the
-    first point in grid order."""
-    g = (runs.groupby(["task", "method", "sweep", "point"], sort=False)
+    """Per (task, method, learner preset) the grid point with the best mean number of
+    successful episodes over seeds (Sec. V-A: 'only the set with best performance on
+    average'); ties go to the first point in grid order."""
+    g = (with_preset(runs).groupby(["task", "method", "learner_preset", "sweep", "point"],
+                                   sort=False)
          .agg(mean_successes=("successes", "mean"), sem=("successes", "sem"),
               seeds=("seed", "nunique"), hole_focus=("hole_focus", "mean"),
               wall_s=("wall_s", "mean"))
          .reset_index())
-    idx = g.groupby(["task", "method"], sort=False)["mean_successes"].idxmax()
+    idx = g.groupby(["task", "method", "learner_preset"], sort=False)["mean_successes"].idxmax()
     return g.loc[idx].reset_index(drop=True)
 
 
-def best_runs(runs: pd.DataFrame, task: str, method: str) -> pd.DataFrame:
-    """The runs (one per seed) of the best configuration of ``method`` on ``task``."""
+def best_runs(runs: pd.DataFrame, task: str, method: str,
+              preset: str = LITERAL) -> pd.DataFrame:
+    """The runs (one per seed) of the best configuration of ``method`` on ``task`` with the
+    ``preset`` learner. ``selected`` falls back to the literal rows for a method without
+    selected rows (no selection, or its selection is the literal configuration)."""
+    runs = with_preset(runs)
     best = best_configs(runs)
-    row = best[(best.task == task) & (best.method == method)]
+    mine = best[(best.task == task) & (best.method == method)]
+    row = mine[mine.learner_preset == preset]
+    if row.empty and preset == SELECTED:
+        preset, row = LITERAL, mine[mine.learner_preset == LITERAL]
     if row.empty:
         raise KeyError(f"no runs of method {method!r} on task {task!r}")
-    sel = (runs.task == task) & (runs.method == method) & (runs.point == row.iloc[0].point)
+    sel = ((runs.task == task) & (runs.method == method) & (runs.learner_preset == preset)
+           & (runs.point == row.iloc[0].point))
     return runs[sel].sort_values("seed")
 
 
 def best_point(runs: pd.DataFrame, task: str, method: str) -> dict[str, Any]:
-    """The grid values (dotted keys) of the best configuration of ``method`` on ``task``."""
+    """The grid values (dotted keys) of the best literal configuration of ``method`` on
+    ``task`` (the later figures run it until they are rerun with the selected ones)."""
     return json.loads(best_runs(runs, task, method).iloc[0]["point"])
 
 
 def plot_fig3(runs: pd.DataFrame) -> Any:
     """Fig. 3: mean cumulative successful episodes vs episode, one standard error shaded,
-    for the best configuration of each method, one panel per task."""
+    for the best configuration of each method, one panel per task. On a task with selected
+    configurations (issue 10) each method is drawn at its selection (solid) and, where that
+    differs, at the paper's literal learner (lighter, dashed)."""
     import matplotlib.pyplot as plt
 
     from .plotting import plot_mean_sem, rc_context
 
+    runs = with_preset(runs)
     tasks = sorted(runs.task.unique())
     with rc_context():
         fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
         for ax, task in zip(axes[0], tasks, strict=True):
-            for method in _method_order(runs[runs.task == task].method.unique()):
-                sel = best_runs(runs, task, method)
+            mine = runs[runs.task == task]
+            both = has_selected(mine)
+            for method in _method_order(mine.method.unique()):
+                sel = best_runs(mine, task, method, SELECTED if both else LITERAL)
                 curves = np.cumsum(success_matrix(sel), axis=1)
                 x = np.arange(1, curves.shape[1] + 1)
-                plot_mean_sem(ax, x, curves, key=method,
-                              label=f"{method} (n={len(sel)})")
-            ax.set_title(f"Task {task}")
+                own = both and (sel.learner_preset == SELECTED).all()
+                tag = " selected" if own else (" literal" if both else "")
+                plot_mean_sem(ax, x, curves, key=method, label=f"{method}{tag} (n={len(sel)})")
+                if own:
+                    lit = best_runs(mine, task, method)
+                    lc = np.cumsum(success_matrix(lit), axis=1)
+                    plot_mean_sem(ax, np.arange(1, lc.shape[1] + 1), lc, key=method,
+                                  label=f"{method} literal (n={len(lit)})", alpha=0.08,
+                                  linestyle="--", linewidth=1.0, zorder=1)
+            ax.set_title(f"Task {task}" + (" (solid: selected learner; dashed: literal)"
+                                           if both else ""))
             ax.set_xlabel("episode")
             ax.set_ylabel("cumulative successful episodes")
-            ax.legend(loc="upper left", fontsize=8)
+            ax.legend(loc="upper left", fontsize=7 if both else 8)
         fig.tight_layout()
     return fig
 

@@ -46,6 +46,7 @@ from .exploration import METHODS, STEP_KEYS, TIMERS, EpisodeLog, Explorer
 from .health import HEALTH_COLUMNS
 from .io import atomic_savez, atomic_write_csv, load_npz
 from .learner import LearnerConfig
+from .presets import resolve_preset
 from .rundir import is_complete, mark_complete, prepare, run_dir
 
 __all__ = ["COMMAND", "ExplorationConfig", "ExplorationResult", "load_exploration",
@@ -110,6 +111,15 @@ class ExplorationConfig(Config):
     """Extra keyword arguments of the environment (pegexplore.envs.make_env)."""
     learner: LearnerConfig = dataclasses.field(default_factory=LearnerConfig)
     """The learner: networks, replay, updates, UCB (kappa, spread, n_samples)."""
+    learner_preset: Literal["selected", "literal"] = legacy_field("selected", legacy="literal")
+    """``selected``: the method's learner configuration chosen by the screening study (issue
+    10; ``lib/pegexplore/selected.toml``, :mod:`pegexplore.presets`) is applied to the learner
+    fields left at LearnerConfig's defaults. Caveat: a field set explicitly to its default
+    value cannot be told from an unset one and is overridden too; set
+    ``learner_preset="literal"`` to run exactly the learner you give. ``literal``: the paper's
+    equations (Sec. IV) with LearnerConfig's defaults, what the committed tables ran. A method
+    without a selection (or whose selection is the literal configuration) resolves to
+    ``literal``, so its config hash is the literal one."""
 
     def __post_init__(self) -> None:
         learner = self.learner
@@ -120,6 +130,9 @@ class ExplorationConfig(Config):
                 and isinstance(learner, LearnerConfig)
                 and learner.network != method.network and learner.network == _DEFAULT_NETWORK):
             learner = learner.replace(network=method.network)  # the method picks the network
+        if isinstance(learner, LearnerConfig) and isinstance(self.method, str):
+            learner, preset = resolve_preset(self.method, learner, self.learner_preset)
+            object.__setattr__(self, "learner_preset", preset)
         object.__setattr__(self, "learner", learner)
         if self.random_episodes is None:
             object.__setattr__(self, "random_episodes", 2 if self.task == "robot" else 10)

@@ -40,6 +40,8 @@ __all__ = [
     "screening_specs",
     "screening_table",
     "select_configs",
+    "selection_entries",
+    "write_selection",
 ]
 
 DEAD_HEADS_MAX = 1
@@ -139,6 +141,66 @@ def select_configs(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def selection_entries(selection: pd.DataFrame, base: dict[str, Any],
+                      keep_grid: set[str] = frozenset()) -> dict[str, dict[str, Any]]:
+    """Per method, the entry of the selection file (:mod:`pegexplore.presets`): its label,
+    task, mean successes, health medians and ``overrides`` (learner field -> value): the
+    selected point's fields plus the screening base's learner fields (e.g. ``update_impl =
+    "fused"``, the path the screening ran on) except those in ``keep_grid`` (the figures'
+    grid, e.g. ``learner.lr``, stays searched). No overrides when the selection is the
+    literal configuration or no configuration is healthy."""
+    out: dict[str, dict[str, Any]] = {}
+    for _, row in selection.iterrows():
+        point = json.loads(row["point"]) if row["point"] else {}
+        overrides: dict[str, Any] = {}
+        if row["selection"] == "healthy" and int(row["changes"]) > 0:
+            fields = {**{k: v for k, v in base.items() if k not in keep_grid}, **point}
+            bad = sorted(k for k in fields if not k.startswith("learner."))
+            if bad:
+                raise ValueError(f"selected point of {row['method']} sets non-learner "
+                                 f"field(s) {', '.join(bad)}")
+            overrides = {k.removeprefix("learner."): v for k, v in sorted(fields.items())}
+        out[str(row["method"])] = {
+            "selection": str(row["selection"]), "task": str(row["task"]),
+            "point": str(row["point"]), "seeds": int(row["seeds"]),
+            "mean_successes": float(row["mean_successes"]),
+            "dead_heads": float(row["dead_heads"]), "ucb_range": float(row["ucb_range"]),
+            "novelty_ratio": float(row["novelty_ratio"]), "overrides": overrides}
+    return out
+
+
+def write_selection(wb: Workbook, runs: pd.DataFrame, path: Path | None = None) -> Path:
+    """Write the screening's selection (:func:`select_configs` of the complete table
+    ``runs``) as the selected learner presets: for the default profile into the library's
+    :data:`pegexplore.presets.SELECTION_FILE` (then ``learner_preset="selected"``, the
+    default, runs it), for other profiles into ``<data>/screening_selected.toml`` unless
+    ``path`` is given. Provenance: the table's path and SHA-256, profile, runs, commit."""
+    import hashlib
+
+    from .paths import ROOT
+    from .presets import SELECTION_FILE, write_selection_file
+    from .rundir import git_commit
+
+    sc = wb.profile.screening
+    base = {k: v for k, v in sc.get("base", {}).items() if k.startswith("learner.")}
+    keep = {k for g in wb.profile.grid.values() for k in g}
+    entries = selection_entries(select_configs(runs), base, keep)
+    table = wb.paths.data / "screening_runs.csv"
+    if path is None:
+        path = SELECTION_FILE if wb.profile.name == "default" else \
+            wb.paths.data / "screening_selected.toml"
+    provenance = {
+        "table": str(table.relative_to(ROOT)) if table.is_relative_to(ROOT) else str(table),
+        "table_sha256": hashlib.sha256(table.read_bytes()).hexdigest() if table.is_file()
+        else "", "profile": wb.profile.name, "runs": len(runs), "commit": git_commit(),
+        "rule": "README, Learner health and the screening study (pre-registered)"}
+    header = ("# The selected learner settings of each method (issue 10), written by\n"
+              "# pegexplore.screening.write_selection (`pegexplore screen`) from the table in\n"
+              "# [provenance]; do not edit by hand. learner_preset=\"selected\" (the default)\n"
+              "# applies a method's overrides to the learner fields left at their defaults.\n")
+    return write_selection_file(provenance, entries, path, header=header)
+
+
 # ---- the command line ---------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class ScreenConfig(Config):
@@ -162,6 +224,7 @@ def _screen(cfg: ScreenConfig, args: Any) -> int:
     runs = run_screening(wb)
     selection = select_configs(runs)
     wb.write_table("screening_selection", selection)
+    written = write_selection(wb, runs)
     cols = ["method", "point", "seeds", "mean_successes", "sem", "dead_heads", "ucb_range",
             "novelty_ratio", "healthy"]
     with pd.option_context("display.width", 200, "display.max_colwidth", 90):
@@ -169,7 +232,8 @@ def _screen(cfg: ScreenConfig, args: Any) -> int:
         print()
         print(selection[[*cols[:-1], "selection"]].to_string(index=False))
     print(f"{len(runs)} runs, {runs['wall_s'].sum():.0f} s of run time; tables in "
-          f"{wb.paths.data}/screening_runs.csv and screening_selection.csv")
+          f"{wb.paths.data}/screening_runs.csv and screening_selection.csv; selected presets "
+          f"in {written}")
     return 0
 
 

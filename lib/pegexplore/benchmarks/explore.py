@@ -35,7 +35,8 @@ def run(cfg: Any) -> dict[str, Any]:
     for impl in IMPLS.values():  # lazy imports and first-call costs, outside the clock
         run_exploration(ExplorationConfig(
             task="A", method="ours", seed=cfg.seed, episodes=2, random_episodes=1,
-            episode_steps=30, planner_max_evals=10, learner=LearnerConfig(update_impl=impl)))
+            episode_steps=30, planner_max_evals=10, learner=LearnerConfig(update_impl=impl),
+            learner_preset="literal"))
     out: dict[str, Any] = {}
     for prefix, impl in IMPLS.items():
         out.update({prefix + k: v for k, v in _one(cfg.seed, episodes, impl).items()})
@@ -51,7 +52,7 @@ def run(cfg: Any) -> dict[str, Any]:
 def _one(seed: int, episodes: int, impl: str) -> dict[str, Any]:
     """One ``ours`` run on task A with ``learner.update_impl=impl``."""
     ecfg = ExplorationConfig(task="A", method="ours", seed=seed, episodes=episodes,
-                             learner=LearnerConfig(update_impl=impl))
+                             learner=LearnerConfig(update_impl=impl), learner_preset="literal")
     t0, c0 = time.perf_counter(), time.process_time()
     res = run_exploration(ecfg)  # one torch thread
     total, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -20,6 +20,8 @@ from typing import Any
 from ..config import Config, ConfigError, from_mapping, load_toml, require
 
 PROFILE_DIR = Path(__file__).resolve().parent
+SELECTED_FIGURES = ("fig3",)
+"""Figures that can run the selected learner configurations (``selected_figures``)."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
 """The profiles that exist (one TOML file each)."""
 
@@ -75,6 +77,13 @@ class Profile(Config):
     """C11's sensitivity to the force-torque guard: the robot emulation is also run over all
     seeds with the abort thresholds (1.5 N, 0.03 N m) multiplied by each of these factors."""
 
+    selected_figures: list[str] = dataclasses.field(default_factory=list)
+    """Figures that also run every method at its selected learner configuration (issue 10,
+    ``learner_preset="selected"``; :mod:`pegexplore.presets`) beside the literal one. Only
+    ``fig3`` so far: the later figures read their literal tables until they are rerun."""
+    selected_tasks: list[str] = dataclasses.field(default_factory=lambda: ["A", "B"])
+    """Tasks (of ``tasks``) on which the selected configurations are run."""
+
     screening: dict[str, Any] = dataclasses.field(default_factory=dict)
     """The pre-registered screening study (:mod:`pegexplore.screening`; README, "Learner
     health and the screening study"): ``task``, ``seeds``, ``episodes``, ``base`` (fields
@@ -107,6 +116,11 @@ class Profile(Config):
                 and all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
                         for v in scales) and len(set(scales)) == len(scales),
                 "robot_abort_scales", "a non-empty list of distinct positive numbers", scales)
+        require(set(self.selected_figures) <= set(SELECTED_FIGURES), "selected_figures",
+                "a subset of " + ", ".join(SELECTED_FIGURES) + " (the later figures keep their "
+                "literal tables until they are rerun)", self.selected_figures)
+        require(set(self.selected_tasks) <= {"A", "B"}, "selected_tasks", "a subset of A, B",
+                self.selected_tasks)
         sc = self.screening
         if sc:
             require(set(sc) <= {"task", "seeds", "episodes", "base", "grid"}, "screening",

@@ -1,0 +1,40 @@
+"""Shared fixtures: every test runs against an empty learner selection (no overrides, so
+``learner_preset="selected"`` resolves to the literal learner) unless it plants its own with
+``plant_selection``; the committed ``lib/pegexplore/selected.toml`` changes when the
+screening is written, and the tests must not depend on it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from pegexplore import presets
+
+
+@pytest.fixture(autouse=True)
+def _empty_selection(tmp_path_factory: pytest.TempPathFactory,
+                     monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path_factory.mktemp("selection") / "selected.toml"
+    presets.write_selection_file({"table": ""}, {}, path)
+    monkeypatch.setattr(presets, "SELECTION_FILE", path)
+
+
+@pytest.fixture
+def plant_selection(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                    ) -> Callable[[dict[str, dict[str, Any]]], Path]:
+    """``plant_selection({"ours": {"advantage_output": "neg_softplus", ...}})`` makes these
+    the selected overrides (label ``healthy``) for the rest of the test."""
+
+    def plant(overrides: dict[str, dict[str, Any]],
+              labels: dict[str, str] | None = None) -> Path:
+        entries = {m: {"selection": (labels or {}).get(m, "healthy"), "overrides": o}
+                   for m, o in overrides.items()}
+        path = presets.write_selection_file({"table": "planted"}, entries,
+                                            tmp_path / "planted_selected.toml")
+        monkeypatch.setattr(presets, "SELECTION_FILE", path)
+        return path
+
+    return plant
