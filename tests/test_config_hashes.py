@@ -14,7 +14,7 @@ from pegexplore.config import Config, config_hash, legacy_field
 from pegexplore.paths import ROOT
 from pegexplore.runner import ExplorationConfig
 from pegexplore.sweep import expand
-from pegexplore.workbook import Workbook
+from pegexplore.workbook import TEXT_COLUMNS, Workbook
 
 PINNED = {
     # (task, method, seed, learner.lr) -> hash, as committed in data/fig3_runs.csv
@@ -23,21 +23,85 @@ PINNED = {
 }
 
 
+SELECTION = {"ours": {"advantage_output": "neg_softplus", "tau": 0.01, "update_impl": "fused"},
+             "ucb-greedy": {"value_target": "greedy", "update_impl": "fused"},
+             "qnet": {"tau": 0.01, "update_impl": "fused"}}
+"""A planted selection: the literal configs must keep their hashes whatever is selected."""
+
+
+@pytest.mark.parametrize("planted", [False, True])
 @pytest.mark.parametrize(("key", "expected"), sorted(PINNED.items()))
-def test_pinned_hashes_of_the_committed_fig3_table(key, expected) -> None:
+def test_pinned_hashes_of_the_committed_fig3_table(key, expected, planted,
+                                                   plant_selection) -> None:
     task, method, seed, lr = key
+    if planted:
+        plant_selection(SELECTION)
     cfg = ExplorationConfig(task=task, method=method, seed=seed, episodes=100,
-                            learner={"lr": lr})
+                            learner={"lr": lr}, learner_preset="literal")
     assert cfg.hash() == expected
+    default = ExplorationConfig(task=task, method=method, seed=seed, episodes=100,
+                                learner={"lr": lr})
+    assert (default.hash() == expected) is not planted  # the default runs the selection
 
 
-def test_every_committed_fig3_hash_is_a_config_of_the_default_profile() -> None:
+@pytest.mark.parametrize("planted", [False, True])
+def test_every_committed_fig3_hash_is_a_config_of_the_default_profile(
+        planted, plant_selection) -> None:
+    if planted:
+        plant_selection(SELECTION)
     table = pd.read_csv(ROOT / "data" / "fig3_runs.csv", dtype={"hash": str})
     wb = Workbook.open("default")
-    hashes = {cfg.hash() for spec in experiments.fig3_specs(wb)
-              for cfg in expand(spec)}
-    assert set(table["hash"]) <= hashes
+    specs = experiments.fig3_specs(wb)
+    literal = {cfg.hash() for spec in specs if not spec.name.endswith("-selected")
+               for cfg in expand(spec)}
+    selected = {cfg.hash() for spec in specs if spec.name.endswith("-selected")
+                for cfg in expand(spec)}
+    assert set(table["hash"]) == literal
     assert len(table) == len(set(table["hash"]))
+    # the selected sweeps: task A only (selected_tasks), each method with a selection
+    names = sorted(s.name for s in specs if s.name.endswith("-selected"))
+    assert names == ([f"fig3-A-{m}-selected" for m in ("ours", "qnet", "ucb-greedy")]
+                     if planted else [])
+    assert not selected & literal
+
+
+def _with_selected_rows(table: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 3's committed table plus selected rows for every paper method on task A, far
+    better than the literal ones (a later figure that picked them would change hashes)."""
+    sel = table[(table.task == "A") & table.method.isin(["ours", "qnet", "ucb-greedy"])]
+    sel = sel.assign(hash=sel["hash"] + "s", sweep=sel["sweep"] + "-selected",
+                     learner_preset="selected", successes=sel["successes"] + 50)
+    return pd.concat([table.assign(learner_preset="literal"), sel], ignore_index=True)
+
+
+def test_the_later_figures_keep_their_committed_tables(plant_selection, monkeypatch) -> None:
+    """With a selection and Fig. 3's selected rows, Fig. 4, C9/C10, Fig. 5's demonstrations
+    and the emulated robot resolve to exactly their committed tables' configs, so `make
+    figures` reuses those tables and starts no run for them."""
+    plant_selection(SELECTION)
+    data = ROOT / "data"
+    read = {n: pd.read_csv(data / f"{n}.csv", dtype=TEXT_COLUMNS)
+            for n in ("fig3_runs", "fig4_runs", "fig3_design", "fig5_demos",
+                      "robot_abort_runs", "robot_log_emulated")}
+    fig3 = _with_selected_rows(read["fig3_runs"])
+    wb = Workbook.open("default")
+    monkeypatch.setattr(wb, "fig3_runs", lambda: fig3)
+    written: dict[str, pd.DataFrame] = {}
+    monkeypatch.setattr(wb, "write_table", lambda name, df: written.setdefault(name, df))
+
+    def hashes(specs) -> set[str]:
+        return {cfg.hash() for spec in specs for cfg in expand(spec)}
+
+    assert hashes(experiments.fig4_specs(wb, fig3)) == set(read["fig4_runs"]["hash"])
+    assert hashes(experiments.design_specs(wb, fig3)) == set(read["fig3_design"]["hash"])
+    assert hashes(experiments.robot_abort_specs(wb)) == set(read["robot_abort_runs"]["hash"])
+    assert hashes([experiments.robot_spec(wb)]) == \
+        set(read["robot_log_emulated"]["config_hash"])
+    demos = experiments.fig5_demos(wb)
+    cols = ["task", "seed", "hash", "demo_episodes"]
+    pd.testing.assert_frame_equal(demos[cols].reset_index(drop=True),
+                                  read["fig5_demos"][cols].reset_index(drop=True),
+                                  check_dtype=False)
 
 
 @dataclasses.dataclass(frozen=True)

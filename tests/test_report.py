@@ -130,3 +130,63 @@ def test_a_partly_run_profile_is_judged_on_what_it_has(tmp_path) -> None:
     md = report.write_report(wb, claims, notebook="05_replication_report")
     assert "**Not yet judged**" in md and "`fig4_runs.csv` not written yet" in md
     assert "5 groups of claims not yet judged" in md
+
+
+def _selected(rows: list) -> list:
+    return [{**r, "hash": r["hash"] + "sel", "sweep": r["sweep"] + "-selected",
+             "learner_preset": "selected"} for r in rows]
+
+
+def test_c1_and_c12_are_judged_on_the_selected_rows_with_the_literal_ones_kept(
+        tmp_path, plant_selection) -> None:
+    # literal: ours loses to qnet; selected (task A only): ours wins; ucb-greedy has no
+    # selected rows (its selection is the literal configuration): its literal rows stand in
+    plant_selection({"ours": {"tau": 0.01}, "qnet": {"tau": 0.01}})
+    wb = Workbook.open("smoke", root=tmp_path)
+    _write(wb)
+    fig3 = wb.fig3_runs()
+    fig3 = fig3[fig3.method != "ours"]
+    lit = []
+    for task in ("A", "B"):
+        lit += _fig3(task, "ours", [0, 0, 1, 0, 0], 0.05)
+    sel = _selected(_fig3("A", "ours", [9, 9, 8, 9, 9], 0.4) + _fig3("A", "qnet", [1, 2, 1, 0, 2],
+                                                                      0.1))
+    wb.write_table("fig3_runs", pd.concat([fig3, pd.DataFrame(lit + sel)], ignore_index=True))
+    claims = report.evaluate_claims(wb).set_index("claim")
+    v = claims["verdict"]
+    assert v["C1 task A: ours > qnet (successful episodes)"] == "supported"
+    assert v["C1 task A (literal equations): ours > qnet (successful episodes)"] == \
+        "not supported"
+    # selected ours (mean 8.8) against ucb-greedy's literal rows (mean 8.2)
+    assert claims.loc["C1 task A: ours > ucb-greedy (successful episodes)", "effect"] == "0.6"
+    assert v["C12 task A: ours visits near the holes more than qnet (share of visited "
+             "states)"] == "supported"
+    # task B has no selected rows: only its literal rows, tagged as such
+    assert "C1 task B (literal equations): ours > qnet (successful episodes)" in v.index
+    assert "C1 task B: ours > qnet (successful episodes)" not in v.index
+    assert "Fig. 4 is not rerun" in claims.loc["C4 normal-0.3 beats the best baseline "
+                                                "(ucb-greedy)", "detail"]
+
+
+def test_without_selected_rows_the_labels_are_those_of_the_literal_table(tmp_path) -> None:
+    wb = Workbook.open("smoke", root=tmp_path)
+    _write(wb)
+    claims = report.evaluate_claims(wb)
+    assert not any("literal equations" in c for c in claims["claim"])
+    assert not any("Fig. 4 is not rerun" in d for d in claims["detail"])
+
+
+def test_a_method_without_a_healthy_configuration_carries_the_label(
+        tmp_path, plant_selection) -> None:
+    plant_selection({"ours": {}, "qnet": {"tau": 0.01}},
+                    labels={"ours": "no healthy configuration"})
+    wb = Workbook.open("smoke", root=tmp_path)
+    _write(wb)
+    fig3 = wb.fig3_runs()
+    sel = _selected(_fig3("A", "qnet", [5, 6, 5, 6, 5], 0.1))
+    wb.write_table("fig3_runs", pd.concat([fig3, pd.DataFrame(sel)], ignore_index=True))
+    claims = report.evaluate_claims(wb).set_index("claim")
+    row = claims.loc["C1 task A: ours > qnet (successful episodes)"]
+    assert "ours: no healthy configuration" in row["detail"]
+    assert "no healthy" not in claims.loc["C1 task A (literal equations): ours > qnet "
+                                          "(successful episodes)", "detail"]

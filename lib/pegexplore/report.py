@@ -12,6 +12,7 @@ are judged on (as the paper does); the report says so.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from typing import Any
@@ -20,6 +21,8 @@ import numpy as np
 import pandas as pd
 
 from . import experiments as ex
+from .presets import selection_label
+from .screening import NO_HEALTHY
 from .stats import Verdict, decide, verdict, verdict_table
 from .workbook import Workbook
 
@@ -43,24 +46,48 @@ def _succ(df: pd.DataFrame) -> np.ndarray:
     return df["successes"].to_numpy(np.float64)
 
 
-def _fig3_claims(fig3: pd.DataFrame) -> list[Verdict]:
+def _views(fig3: pd.DataFrame, task: str) -> list[tuple[str, str]]:
+    """(learner preset, label tag) of the C1/C12 rows of ``task``: the selected
+    configurations labelled as before plus the literal ones "(literal equations)" when the
+    task has selected rows; the literal ones alone otherwise (tagged only when another task
+    has selected rows, so today's committed table keeps its labels)."""
+    lit = " (literal equations)"
+    if ex.has_selected(fig3, task):
+        return [(ex.SELECTED, ""), (ex.LITERAL, lit)]
+    return [(ex.LITERAL, lit if ex.has_selected(fig3) else "")]
+
+
+def _label_detail(v: Verdict, preset: str, methods: tuple[str, ...],
+                  labels: dict[str, str]) -> Verdict:
+    """Add the selection labels of ``methods`` to a selected-view verdict's detail (a method
+    with no healthy configuration is judged on its literal learner, and says so)."""
+    if preset != ex.SELECTED:
+        return v
+    notes = [f"{m}: {labels[m]} (literal learner)" for m in methods
+             if labels.get(m) == NO_HEALTHY]
+    return dataclasses.replace(v, detail=v.detail + "".join(f"; {n}" for n in notes)) \
+        if notes else v
+
+
+def _fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None) -> list[Verdict]:
+    """C1 and C12 per task, on the selected configurations where the table has them
+    (:func:`_views`); ``labels``: method -> selection label (:mod:`pegexplore.presets`)."""
+    labels = labels or {}
     out = []
-    for task in sorted(fig3.task.unique()):
-        ours = _succ(ex.best_runs(fig3, task, "ours"))
-        for base in ("qnet", "ucb-greedy"):
-            if base not in set(fig3[fig3.task == task].method):
-                continue
-            other = _succ(ex.best_runs(fig3, task, base))
-            out.append(verdict(f"C1 task {task}: ours > {base} (successful episodes)", ours,
-                               other, direction="greater", threshold=0.0))
-    for task in sorted(fig3.task.unique()):
-        ours = ex.best_runs(fig3, task, "ours")["hole_focus"].to_numpy(np.float64)
-        for base in ("qnet", "ucb-greedy"):
-            if base not in set(fig3[fig3.task == task].method):
-                continue
-            other = ex.best_runs(fig3, task, base)["hole_focus"].to_numpy(np.float64)
-            out.append(verdict(f"C12 task {task}: ours visits near the holes more than {base} "
-                               "(share of visited states)", ours, other, direction="greater"))
+    for col, claim in (("successes", "C1 task {task}{tag}: ours > {base} (successful "
+                        "episodes)"),
+                       ("hole_focus", "C12 task {task}{tag}: ours visits near the holes more "
+                        "than {base} (share of visited states)")):
+        for task in sorted(fig3.task.unique()):
+            for preset, tag in _views(fig3, task):
+                ours = ex.best_runs(fig3, task, "ours", preset)[col].to_numpy(np.float64)
+                for base in ("qnet", "ucb-greedy"):
+                    if base not in set(fig3[fig3.task == task].method):
+                        continue
+                    other = ex.best_runs(fig3, task, base, preset)[col].to_numpy(np.float64)
+                    v = verdict(claim.format(task=task, tag=tag, base=base), ours, other,
+                                direction="greater", threshold=0.0)
+                    out.append(_label_detail(v, preset, ("ours", base), labels))
     return out
 
 
@@ -89,8 +116,13 @@ def _fig4_claims(fig4: pd.DataFrame, fig3: pd.DataFrame) -> list[Verdict]:
         if c == "30 deg 3D":
             continue
         x = _succ(fig4[fig4.condition == c])
-        out.append(verdict(f"C4 {c} beats the best baseline ({base})", x, base_succ,
-                           direction="greater", threshold=0.0))
+        v = verdict(f"C4 {c} beats the best baseline ({base})", x, base_succ,
+                    direction="greater", threshold=0.0)
+        if ex.has_selected(fig3, "A"):
+            v = dataclasses.replace(v, detail=v.detail + "; literal learner (ours' and the "
+                                    "baseline's): Fig. 4 is not rerun with the selected ones "
+                                    "yet")
+        out.append(v)
     return out
 
 
@@ -197,7 +229,7 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     :func:`pending_claims`)."""
     data = wb.paths.data
     fig3 = wb.fig3_runs()
-    verdicts = _fig3_claims(fig3)
+    verdicts = _fig3_claims(fig3, {m: selection_label(m) for m in ex.PAPER_METHODS})
     if (data / "fig3_design.csv").is_file():
         verdicts += _design_claims(fig3, wb.read_table("fig3_design"))
     if (data / "fig4_runs.csv").is_file():
