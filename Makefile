@@ -89,6 +89,21 @@ DEPS := $(LIB_SRC) environment.txt $(STAMP)
 notebook = $(PEGEXPLORE) notebook $< --set profile=$(PROFILE) --set workers=$(WORKERS) \
 	--set ray_address='"$(RAY_ADDRESS)"' || { rm -f $(1); exit 1; }
 
+# Learner health and the screening study (issue 10): the screening's table is made once by
+# `pegexplore screen` (cached runs; for the default profile it also writes the selected
+# presets, lib/pegexplore/selected.toml); the notebook only reads it. Profiles without a
+# [screening] section (paper) skip it.
+SCREENING_PROFILES := smoke quick default
+HEALTH := $(FIG)/learner_health.png $(FIG)/learner_health.pdf $(FIG)/screening.png \
+	$(FIG)/screening.pdf $(DAT)/screening_selection.csv
+ifneq ($(filter $(PROFILE),$(SCREENING_PROFILES)),)
+figures: $(HEALTH)
+endif
+$(DAT)/screening_runs.csv:
+	$(PEGEXPLORE) screen --set profile=$(PROFILE) --set workers=$(WORKERS)
+$(HEALTH) &: notebooks/06_learner_health.ipynb $(DAT)/screening_runs.csv $(DEPS)
+	$(call notebook,$(HEALTH))
+
 TOUR := $(FIG)/tour_tasks.png $(FIG)/tour_rollout.gif $(FIG)/tour_ucb.png
 FIG3 := $(FIG)/fig3_ablation.png $(FIG)/fig3_ablation.pdf $(DAT)/fig3_runs.csv
 FIG4 := $(FIG)/fig4_steering.png $(FIG)/fig4_steering.pdf $(DAT)/fig4_runs.csv

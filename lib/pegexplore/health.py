@@ -276,7 +276,8 @@ def _range(x: Sequence[float] | np.ndarray) -> float:
 SUMMARY_MEASURES = ("dead_heads", "ucb_range", "ucb_spread", "novelty_ratio", "mean_range",
                     "v_bias", "v_corr", "plan_vs_random", "waypoint_goal_dist")
 """Measures summarised as ``health_<name>`` columns of the compact tables."""
-SERIES_MEASURES = ("dead_heads", "ucb_range", "ucb_spread", "novelty_ratio", "mean_range")
+SERIES_MEASURES = ("dead_heads", "ucb_range", "ucb_spread", "novelty_ratio", "mean_range",
+                   "v_bias")
 """Measures kept per row in the ``health_series`` column (for plotting over episodes)."""
 
 

@@ -26,7 +26,9 @@ from .screening import NO_HEALTHY
 from .stats import Verdict, decide, verdict, verdict_table
 from .workbook import Workbook
 
-__all__ = ["MARGIN", "VERDICT_RULE", "evaluate_claims", "pending_claims", "write_report"]
+__all__ = ["HEALTH_MARKERS", "MARGIN", "VERDICT_RULE", "collapse_table", "evaluate_claims",
+           "health_block", "pending_claims", "replace_block", "screening_markdown",
+           "update_readme_health", "write_report"]
 
 MARGIN = 0.10
 """Relative margin for claims of no harm (C2, C3) or no gain (C10)."""
@@ -278,3 +280,123 @@ def _update_readme(wb: Workbook, table: str) -> None:
         pre, rest = text.split(start, 1)
         _, post = rest.split(end, 1)
         atomic_write_text(readme, f"{pre}{start}\n{table}{end}{post}")
+
+
+# ---- the README's "Why ours collapsed, and what changes it" (issue 10) --------------------------
+HEALTH_MARKERS = ("<!-- health:start -->", "<!-- health:end -->")
+"""The README block :func:`update_readme_health` regenerates."""
+COLLAPSE_EPISODES = (20, 40, 60, 80, 100)
+"""Episodes (done) of :func:`collapse_table`'s rows (issue 10's first table)."""
+
+
+def _md(df: pd.DataFrame) -> str:
+    """A DataFrame as a GitHub markdown table (strings as they are, floats to 3 digits)."""
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return "NaN" if not np.isfinite(v) else f"{v:.3g}"
+        return str(v).replace("|", "\\|")
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |",
+             "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |"
+              for row in df.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
+
+
+def collapse_table(runs: pd.DataFrame, method: str = "ours",
+                   episodes: tuple[int, ...] | None = None) -> pd.DataFrame:
+    """Issue 10's first table from the literal runs of ``method`` (``changes == 0`` of the
+    screening's table) and their ``health_series``: per episode (done), the mean successes so
+    far and the medians over seeds of dead heads, max_a mean range (``mean_range``) and
+    kappa * spread at the UCB's argmax (``ucb_spread``). ``episodes``: default
+    :data:`COLLAPSE_EPISODES`, or every probed episode when the runs reach none of them (the
+    smoke profile's)."""
+    from .screening import series_matrix
+
+    rows = runs[(runs.method == method) & (runs["changes"] == 0)]
+    out = []
+    cols = {}
+    for m in ("dead_heads", "mean_range", "ucb_spread", "ucb_range"):
+        x, v = series_matrix(rows, m)
+        cols[m] = dict(zip(x.tolist(), v.T, strict=True)) if x.size else {}
+    if episodes is None:
+        episodes = tuple(e for e in COLLAPSE_EPISODES if e in cols["dead_heads"]) or \
+            tuple(cols["dead_heads"])
+    for e in episodes:
+        if e not in cols["dead_heads"]:
+            continue
+        so_far = [str(s)[:e].count("1") for s in rows["success"]]
+        out.append({"episode": e, "seeds": len(rows),
+                    "successes so far (mean)": float(np.mean(so_far)),
+                    **{label: float(np.nanmedian(cols[m][e])) if e in cols[m] else np.nan
+                       for m, label in (("dead_heads", "dead heads (median)"),
+                                        ("mean_range", "max_a mean range (median)"),
+                                        ("ucb_spread", "kappa * spread at argmax (median)"),
+                                        ("ucb_range", "UCB range (median)"))}})
+    return pd.DataFrame(out)
+
+
+def screening_markdown(runs: pd.DataFrame) -> str:
+    """The screening's per-configuration table and each method's selection as markdown."""
+    from .screening import screening_table, select_configs
+
+    table = screening_table(runs)
+    sel = select_configs(runs)
+
+    def point(p: str) -> str:
+        d = json.loads(p) if p else {}
+        return ", ".join(f"{k.removeprefix('learner.')}={v}" for k, v in d.items()) or "-"
+
+    per = pd.DataFrame({
+        "method": table["method"], "configuration": [point(p) for p in table["point"]],
+        "seeds": table["seeds"],
+        "successes (mean ± s.e.)": [f"{m:.1f} ± {e:.1f}" if np.isfinite(e) else f"{m:.1f}"
+                                    for m, e in zip(table["mean_successes"], table["sem"],
+                                                    strict=True)],
+        "dead heads": table["dead_heads"], "UCB range": table["ucb_range"],
+        "novelty ratio": table["novelty_ratio"],
+        "healthy": ["yes" if h else "no" for h in table["healthy"]]})
+    chosen = pd.DataFrame({
+        "method": sel["method"], "selected configuration": [point(p) for p in sel["point"]],
+        "selection": sel["selection"], "successes (mean)": sel["mean_successes"]})
+    return ("Per configuration (medians over seeds of the per-run medians after the random "
+            "episodes):\n\n" + _md(per) + "\nSelection:\n\n" + _md(chosen))
+
+
+def health_block(runs: pd.DataFrame, source: str = "data/screening_runs.csv") -> str:
+    """The README's generated block: issue 10's collapse table reproduced from the literal
+    ``ours`` runs of the screening, then the screening's table and selection."""
+    seeds = ", ".join(str(s) for s in sorted(runs["seed"].unique()))
+    return (f"*Generated by `pegexplore.report.health_block` from `{source}` ({len(runs)} "
+            f"runs; seeds {seeds}); do not edit.*\n\n"
+            "Literal `ours` (the paper's equations) over its episodes:\n\n" +
+            _md(collapse_table(runs)) + "\n" + screening_markdown(runs))
+
+
+def replace_block(text: str, markers: tuple[str, str], block: str) -> str:
+    """``text`` with what lies between the two markers replaced by ``block`` (unchanged when
+    a marker is missing)."""
+    start, end = markers
+    if start not in text or end not in text:
+        return text
+    pre, rest = text.split(start, 1)
+    _, post = rest.split(end, 1)
+    return f"{pre}{start}\n{block}{end}{post}"
+
+
+def update_readme_health(wb: Workbook) -> str | None:
+    """For the default profile, regenerate the README's health block from
+    ``data/screening_runs.csv``; the block's markdown (None without the table)."""
+    from .io import atomic_write_text
+    from .paths import ROOT
+
+    path = wb.paths.data / "screening_runs.csv"
+    if not path.is_file():
+        return None
+    block = health_block(wb.read_table("screening_runs"))
+    if wb.profile.name == "default":
+        readme = ROOT / "README.md"
+        text = readme.read_text()
+        new = replace_block(text, HEALTH_MARKERS, block)
+        if new != text:
+            atomic_write_text(readme, new)
+    return block
