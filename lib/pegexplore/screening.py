@@ -231,11 +231,16 @@ def series_matrix(rows: pd.DataFrame, measure: str) -> tuple[np.ndarray, np.ndar
 
 
 def _nan_mean_sem(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and s.e. over runs (axis 0) of the finite values; NaN where fewer than 1 / 2."""
+    import warnings
+
     n = np.isfinite(v).sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.nanmean(np.where(np.isfinite(v), v, np.nan), axis=0) if v.size else v
+    v = np.where(np.isfinite(v), v, np.nan)
+    with warnings.catch_warnings():  # all-NaN columns: NaN, as documented
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(v, axis=0)
         sd = np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else np.full(v.shape[1], np.nan)
-        return mean, np.where(n > 1, sd / np.sqrt(np.maximum(n, 1)), np.nan)
+    return mean, np.where(n > 1, sd / np.sqrt(np.maximum(n, 1)), np.nan)
 
 
 def _literal_and_selected(runs: pd.DataFrame, selection: pd.DataFrame, method: str

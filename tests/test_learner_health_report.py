@@ -1,0 +1,134 @@
+"""Issue 10's figures and README block: the health plots and the generated tables from
+hand-made screening tables, Fig. 3 with and without selected rows, and the README's block
+regenerating from data/."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pegexplore import experiments as ex
+from pegexplore import report, screening
+from pegexplore.paths import ROOT
+from pegexplore.workbook import TEXT_COLUMNS
+
+
+def _series(episodes: list[int], dead: float, rng: float) -> str:
+    n = len(episodes)
+    return json.dumps({"episode": episodes, "dead_heads": [dead] * n,
+                       "ucb_range": [rng] * n, "ucb_spread": [0.1 * rng] * n,
+                       "novelty_ratio": [1.5] * (n - 1) + [None], "mean_range": [rng] * n,
+                       "v_bias": [-1.0] * n})
+
+
+def _screening_runs() -> pd.DataFrame:
+    """ours: literal collapsed (3 dead heads, flat UCB), softplus healthy and better; qnet:
+    only the literal configuration is healthy."""
+    eps = [4, 9, 14, 19, 24, 29, 34, 39]
+    rows = []
+    configs = [("ours", {"learner.advantage_output": "neg_relu"}, 0, 3, 0.001, 5),
+               ("ours", {"learner.advantage_output": "neg_softplus"}, 1, 0, 2.0, 12),
+               ("qnet", {"learner.tau": 0.05}, 0, 0, 3.0, 20),
+               ("qnet", {"learner.tau": 0.01}, 1, 0, 0.01, 25)]
+    for method, point, changes, dead, rng, succ in configs:
+        for seed in (100, 101, 102):
+            rows.append({"hash": f"{method}{changes}{seed}", "task": "A", "method": method,
+                         "seed": seed, "point": json.dumps(point, sort_keys=True),
+                         "changes": changes, "successes": succ + seed % 2,
+                         "success": "01" * 20, "health_dead_heads": dead,
+                         "health_ucb_range": rng, "health_novelty_ratio": 1.5,
+                         "health_series": _series(eps, dead, rng)})
+    return pd.DataFrame(rows)
+
+
+def test_the_health_plots_draw_from_a_hand_made_table() -> None:
+    runs = _screening_runs()
+    fig = screening.plot_learner_health(runs)
+    axes = fig.axes
+    assert len(axes) == 6 * 2  # six measures x (ours, qnet)
+    ours_dead = axes[0]
+    labels = [line.get_label() for line in ours_dead.get_lines()]
+    assert any(lb.startswith("literal (n=3)") for lb in labels)
+    assert any(lb.startswith("selected (n=3)") for lb in labels)
+    literal = next(line for line in ours_dead.get_lines() if line.get_label().startswith("lit"))
+    assert np.allclose(literal.get_ydata(), 3.0) and literal.get_xdata()[0] == 5
+    qnet_dead = axes[1]  # qnet's selection is its literal configuration: one line
+    assert any("literal = selection" in line.get_label() for line in qnet_dead.get_lines())
+    fig2 = screening.plot_screening(runs)
+    assert len(fig2.axes) == 4
+
+
+def test_the_health_plot_draws_the_smoke_screening_table() -> None:
+    path = ROOT / "build" / "smoke" / "data" / "screening_runs.csv"
+    if not path.is_file():
+        pytest.skip("no smoke screening table (pegexplore screen --set profile=smoke)")
+    runs = pd.read_csv(path, dtype=TEXT_COLUMNS)
+    assert screening.plot_learner_health(runs).axes
+    assert screening.plot_screening(runs).axes
+
+
+def test_collapse_table_reproduces_the_literal_runs_probes() -> None:
+    table = report.collapse_table(_screening_runs())
+    assert list(table["episode"]) == [20, 40]
+    row = table.iloc[1]
+    assert row["seeds"] == 3 and row["successes so far (mean)"] == 20
+    assert row["dead heads (median)"] == 3 and row["max_a mean range (median)"] == 0.001
+    block = report.health_block(_screening_runs())
+    assert "no healthy" not in block and "advantage_output=neg_softplus" in block
+
+
+def test_replace_block_only_touches_the_marked_part() -> None:
+    text = "a\n<!-- health:start -->\nold\n<!-- health:end -->\nb\n"
+    new = report.replace_block(text, report.HEALTH_MARKERS, "new\n")
+    assert new == "a\n<!-- health:start -->\nnew\n<!-- health:end -->\nb\n"
+    assert report.replace_block("no markers", report.HEALTH_MARKERS, "x") == "no markers"
+
+
+def test_the_readme_block_regenerates_from_data() -> None:
+    path = ROOT / "data" / "screening_runs.csv"
+    if not path.is_file():
+        pytest.skip("data/screening_runs.csv is not written yet (pegexplore screen)")
+    text = (ROOT / "README.md").read_text()
+    block = report.health_block(pd.read_csv(path, dtype=TEXT_COLUMNS))
+    assert report.replace_block(text, report.HEALTH_MARKERS, block) == text
+
+
+def _fig3_runs(selected: bool) -> pd.DataFrame:
+    rows = []
+    for preset in ("literal", "selected") if selected else ("literal",):
+        for method, base in (("ours", 2), ("qnet", 5), ("random", 1)):
+            if preset == "selected" and method == "random":
+                continue
+            for seed in range(3):
+                s = base + (6 if preset == "selected" and method == "ours" else 0)
+                rows.append({"hash": f"{preset}{method}{seed}", "task": "A", "method": method,
+                             "seed": seed, "learner_preset": preset, "point": "{}",
+                             "sweep": f"fig3-A-{method}" + ("-selected" if preset ==
+                                                             "selected" else ""),
+                             "successes": s, "hole_focus": 0.1, "wall_s": 1.0,
+                             "success": "1" * s + "0" * (10 - s)})
+    df = pd.DataFrame(rows)
+    return df if selected else df.drop(columns="learner_preset")
+
+
+def test_fig3_draws_the_selected_rows_with_the_literal_ones_dashed() -> None:
+    fig = ex.plot_fig3(_fig3_runs(selected=True))
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert "ours selected (n=3)" in labels and "ours literal (n=3)" in labels
+    assert "random (n=3)" not in labels and "random literal (n=3)" in labels
+    dashed = [line for line in fig.axes[0].get_lines() if line.get_label() == "ours literal (n=3)"]
+    assert dashed[0].get_linestyle() == "--"
+    best = ex.best_configs(_fig3_runs(selected=True))
+    assert len(best) == 5 and set(best["learner_preset"]) == {"literal", "selected"}
+    assert ex.best_runs(_fig3_runs(selected=True), "A", "ours", "selected")["successes"].iloc[0] \
+        == 8
+    assert ex.best_runs(_fig3_runs(selected=True), "A", "ours")["successes"].iloc[0] == 2
+
+
+def test_fig3_without_selected_rows_is_drawn_as_before() -> None:
+    fig = ex.plot_fig3(_fig3_runs(selected=False))
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert labels[:3] == ["ours (n=3)", "qnet (n=3)", "random (n=3)"]
