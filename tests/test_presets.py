@@ -102,3 +102,13 @@ def test_write_selection_from_a_screening_table(tmp_path, monkeypatch) -> None:
                                                     "batch_size": 2}
     monkeypatch.setattr(presets, "SELECTION_FILE", path)
     assert ExplorationConfig(method="ours").learner.advantage_output == "neg_softplus"
+
+
+def test_the_hash_is_the_learner_run_not_how_it_was_asked_for(plant_selection) -> None:
+    plant_selection({"ours": OURS})
+    cfg = ExplorationConfig(method="ours")
+    explicit = ExplorationConfig(method="ours", learner=OURS, learner_preset="literal")
+    assert cfg.hash() == explicit.hash()
+    plant_selection({})  # e.g. a sweep's worker, or config.json read after a new selection
+    rebuilt = from_mapping(ExplorationConfig, cfg.to_dict())
+    assert rebuilt.learner == cfg.learner and rebuilt.hash() == cfg.hash()

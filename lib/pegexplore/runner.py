@@ -36,7 +36,7 @@ import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -61,6 +61,11 @@ _DEFAULT_NETWORK = LearnerConfig().network
 @dataclasses.dataclass(frozen=True)
 class ExplorationConfig(Config):
     """One exploration run: task, method, seed and every knob of Sec. IV's exploration."""
+
+    _hash_exclude: ClassVar[tuple[str, ...]] = ("learner_preset",)
+    """The preset is resolved into the learner's fields, which the hash covers: a run is
+    identified by the learner it ran, however it was asked for (so a config read back from
+    its config.json, or rebuilt in a sweep's worker, keeps its hash)."""
 
     task: Literal["A", "B", "robot"] = "A"
     """Simulated task: A (rigid pegs), B (dangling pegs) or robot (task B at the robot's
