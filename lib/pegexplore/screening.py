@@ -298,6 +298,7 @@ def plot_learner_health(runs: pd.DataFrame, selection: pd.DataFrame | None = Non
                                label="healthy threshold")
                 if measure in ("ucb_range", "ucb_spread", "mean_range"):
                     ax.set_yscale("symlog", linthresh=1e-2)
+                    ax.set_ylim(bottom=0)  # ranges and bonuses are >= 0
                 ax.set_ylabel(measure)
                 if i == 0:
                     ax.set_title(LABELS.get(method, method))
