@@ -12,6 +12,7 @@ are judged on (as the paper does); the report says so.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -22,11 +23,14 @@ import numpy as np
 import pandas as pd
 
 from . import experiments as ex
+from .presets import selection_label
+from .screening import NO_HEALTHY
 from .stats import Verdict, decide, verdict, verdict_table
 from .workbook import Workbook
 
-__all__ = ["MARGIN", "VERDICT_RULE", "evaluate_claims", "figure_index", "pending_claims",
-           "write_figure_index", "write_report"]
+__all__ = ["HEALTH_MARKERS", "MARGIN", "VERDICT_RULE", "collapse_table", "evaluate_claims",
+           "figure_index", "health_block", "pending_claims", "replace_block",
+           "screening_markdown", "update_readme_health", "write_figure_index", "write_report"]
 
 MARGIN = 0.10
 """Relative margin for claims of no harm (C2, C3) or no gain (C10)."""
@@ -46,24 +50,48 @@ def _succ(df: pd.DataFrame) -> np.ndarray:
     return df["successes"].to_numpy(np.float64)
 
 
-def _fig3_claims(fig3: pd.DataFrame) -> list[Verdict]:
+def _views(fig3: pd.DataFrame, task: str) -> list[tuple[str, str]]:
+    """(learner preset, label tag) of the C1/C12 rows of ``task``: the selected
+    configurations labelled as before plus the literal ones "(literal equations)" when the
+    task has selected rows; the literal ones alone otherwise (tagged only when another task
+    has selected rows, so today's committed table keeps its labels)."""
+    lit = " (literal equations)"
+    if ex.has_selected(fig3, task):
+        return [(ex.SELECTED, ""), (ex.LITERAL, lit)]
+    return [(ex.LITERAL, lit if ex.has_selected(fig3) else "")]
+
+
+def _label_detail(v: Verdict, preset: str, methods: tuple[str, ...],
+                  labels: dict[str, str]) -> Verdict:
+    """Add the selection labels of ``methods`` to a selected-view verdict's detail (a method
+    with no healthy configuration is judged on its literal learner, and says so)."""
+    if preset != ex.SELECTED:
+        return v
+    notes = [f"{m}: {labels[m]} (literal learner)" for m in methods
+             if labels.get(m) == NO_HEALTHY]
+    return dataclasses.replace(v, detail=v.detail + "".join(f"; {n}" for n in notes)) \
+        if notes else v
+
+
+def _fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None) -> list[Verdict]:
+    """C1 and C12 per task, on the selected configurations where the table has them
+    (:func:`_views`); ``labels``: method -> selection label (:mod:`pegexplore.presets`)."""
+    labels = labels or {}
     out = []
-    for task in sorted(fig3.task.unique()):
-        ours = _succ(ex.best_runs(fig3, task, "ours"))
-        for base in ("qnet", "ucb-greedy"):
-            if base not in set(fig3[fig3.task == task].method):
-                continue
-            other = _succ(ex.best_runs(fig3, task, base))
-            out.append(verdict(f"C1 task {task}: ours > {base} (successful episodes)", ours,
-                               other, direction="greater", threshold=0.0))
-    for task in sorted(fig3.task.unique()):
-        ours = ex.best_runs(fig3, task, "ours")["hole_focus"].to_numpy(np.float64)
-        for base in ("qnet", "ucb-greedy"):
-            if base not in set(fig3[fig3.task == task].method):
-                continue
-            other = ex.best_runs(fig3, task, base)["hole_focus"].to_numpy(np.float64)
-            out.append(verdict(f"C12 task {task}: ours visits near the holes more than {base} "
-                               "(share of visited states)", ours, other, direction="greater"))
+    for col, claim in (("successes", "C1 task {task}{tag}: ours > {base} (successful "
+                        "episodes)"),
+                       ("hole_focus", "C12 task {task}{tag}: ours visits near the holes more "
+                        "than {base} (share of visited states)")):
+        for task in sorted(fig3.task.unique()):
+            for preset, tag in _views(fig3, task):
+                ours = ex.best_runs(fig3, task, "ours", preset)[col].to_numpy(np.float64)
+                for base in ("qnet", "ucb-greedy"):
+                    if base not in set(fig3[fig3.task == task].method):
+                        continue
+                    other = ex.best_runs(fig3, task, base, preset)[col].to_numpy(np.float64)
+                    v = verdict(claim.format(task=task, tag=tag, base=base), ours, other,
+                                direction="greater", threshold=0.0)
+                    out.append(_label_detail(v, preset, ("ours", base), labels))
     return out
 
 
@@ -92,8 +120,13 @@ def _fig4_claims(fig4: pd.DataFrame, fig3: pd.DataFrame) -> list[Verdict]:
         if c == "30 deg 3D":
             continue
         x = _succ(fig4[fig4.condition == c])
-        out.append(verdict(f"C4 {c} beats the best baseline ({base})", x, base_succ,
-                           direction="greater", threshold=0.0))
+        v = verdict(f"C4 {c} beats the best baseline ({base})", x, base_succ,
+                    direction="greater", threshold=0.0)
+        if ex.has_selected(fig3, "A"):
+            v = dataclasses.replace(v, detail=v.detail + "; literal learner (ours' and the "
+                                    "baseline's): Fig. 4 is not rerun with the selected ones "
+                                    "yet")
+        out.append(v)
     return out
 
 
@@ -200,7 +233,7 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     :func:`pending_claims`)."""
     data = wb.paths.data
     fig3 = wb.fig3_runs()
-    verdicts = _fig3_claims(fig3)
+    verdicts = _fig3_claims(fig3, {m: selection_label(m) for m in ex.PAPER_METHODS})
     if (data / "fig3_design.csv").is_file():
         verdicts += _design_claims(fig3, wb.read_table("fig3_design"))
     if (data / "fig4_runs.csv").is_file():
@@ -355,3 +388,123 @@ def write_figure_index(wb: Workbook) -> Path:
     reader goes from a picture to the runs behind it. Deterministic: the same figures,
     tables and manifest give the same bytes."""
     return wb.write_text(INDEX_NAME, figure_index(wb))
+
+
+# ---- the README's "Why ours collapsed, and what changes it" (issue 10) --------------------------
+HEALTH_MARKERS = ("<!-- health:start -->", "<!-- health:end -->")
+"""The README block :func:`update_readme_health` regenerates."""
+COLLAPSE_EPISODES = (20, 40, 60, 80, 100)
+"""Episodes (done) of :func:`collapse_table`'s rows (issue 10's first table)."""
+
+
+def _md(df: pd.DataFrame) -> str:
+    """A DataFrame as a GitHub markdown table (strings as they are, floats to 3 digits)."""
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return "NaN" if not np.isfinite(v) else f"{v:.3g}"
+        return str(v).replace("|", "\\|")
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |",
+             "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |"
+              for row in df.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
+
+
+def collapse_table(runs: pd.DataFrame, method: str = "ours",
+                   episodes: tuple[int, ...] | None = None) -> pd.DataFrame:
+    """Issue 10's first table from the literal runs of ``method`` (``changes == 0`` of the
+    screening's table) and their ``health_series``: per episode (done), the mean successes so
+    far and the medians over seeds of dead heads, max_a mean range (``mean_range``) and
+    kappa * spread at the UCB's argmax (``ucb_spread``). ``episodes``: default
+    :data:`COLLAPSE_EPISODES`, or every probed episode when the runs reach none of them (the
+    smoke profile's)."""
+    from .screening import series_matrix
+
+    rows = runs[(runs.method == method) & (runs["changes"] == 0)]
+    out = []
+    cols = {}
+    for m in ("dead_heads", "mean_range", "ucb_spread", "ucb_range"):
+        x, v = series_matrix(rows, m)
+        cols[m] = dict(zip(x.tolist(), v.T, strict=True)) if x.size else {}
+    if episodes is None:
+        episodes = tuple(e for e in COLLAPSE_EPISODES if e in cols["dead_heads"]) or \
+            tuple(cols["dead_heads"])
+    for e in episodes:
+        if e not in cols["dead_heads"]:
+            continue
+        so_far = [str(s)[:e].count("1") for s in rows["success"]]
+        out.append({"episode": e, "seeds": len(rows),
+                    "successes so far (mean)": float(np.mean(so_far)),
+                    **{label: float(np.nanmedian(cols[m][e])) if e in cols[m] else np.nan
+                       for m, label in (("dead_heads", "dead heads (median)"),
+                                        ("mean_range", "max_a mean range (median)"),
+                                        ("ucb_spread", "kappa * spread at argmax (median)"),
+                                        ("ucb_range", "UCB range (median)"))}})
+    return pd.DataFrame(out)
+
+
+def screening_markdown(runs: pd.DataFrame) -> str:
+    """The screening's per-configuration table and each method's selection as markdown."""
+    from .screening import screening_table, select_configs
+
+    table = screening_table(runs)
+    sel = select_configs(runs)
+
+    def point(p: str) -> str:
+        d = json.loads(p) if p else {}
+        return ", ".join(f"{k.removeprefix('learner.')}={v}" for k, v in d.items()) or "-"
+
+    per = pd.DataFrame({
+        "method": table["method"], "configuration": [point(p) for p in table["point"]],
+        "seeds": table["seeds"],
+        "successes (mean ± s.e.)": [f"{m:.1f} ± {e:.1f}" if np.isfinite(e) else f"{m:.1f}"
+                                    for m, e in zip(table["mean_successes"], table["sem"],
+                                                    strict=True)],
+        "dead heads": table["dead_heads"], "UCB range": table["ucb_range"],
+        "novelty ratio": table["novelty_ratio"],
+        "healthy": ["yes" if h else "no" for h in table["healthy"]]})
+    chosen = pd.DataFrame({
+        "method": sel["method"], "selected configuration": [point(p) for p in sel["point"]],
+        "selection": sel["selection"], "successes (mean)": sel["mean_successes"]})
+    return ("Per configuration (medians over seeds of the per-run medians after the random "
+            "episodes):\n\n" + _md(per) + "\nSelection:\n\n" + _md(chosen))
+
+
+def health_block(runs: pd.DataFrame, source: str = "data/screening_runs.csv") -> str:
+    """The README's generated block: issue 10's collapse table reproduced from the literal
+    ``ours`` runs of the screening, then the screening's table and selection."""
+    seeds = ", ".join(str(s) for s in sorted(runs["seed"].unique()))
+    return (f"*Generated by `pegexplore.report.health_block` from `{source}` ({len(runs)} "
+            f"runs; seeds {seeds}); do not edit.*\n\n"
+            "Literal `ours` (the paper's equations) over its episodes:\n\n" +
+            _md(collapse_table(runs)) + "\n" + screening_markdown(runs))
+
+
+def replace_block(text: str, markers: tuple[str, str], block: str) -> str:
+    """``text`` with what lies between the two markers replaced by ``block`` (unchanged when
+    a marker is missing)."""
+    start, end = markers
+    if start not in text or end not in text:
+        return text
+    pre, rest = text.split(start, 1)
+    _, post = rest.split(end, 1)
+    return f"{pre}{start}\n{block}{end}{post}"
+
+
+def update_readme_health(wb: Workbook) -> str | None:
+    """For the default profile, regenerate the README's health block from
+    ``data/screening_runs.csv``; the block's markdown (None without the table)."""
+    from .io import atomic_write_text
+    from .paths import ROOT
+
+    path = wb.paths.data / "screening_runs.csv"
+    if not path.is_file():
+        return None
+    block = health_block(wb.read_table("screening_runs"))
+    if wb.profile.name == "default":
+        readme = ROOT / "README.md"
+        text = readme.read_text()
+        new = replace_block(text, HEALTH_MARKERS, block)
+        if new != text:
+            atomic_write_text(readme, new)
+    return block
