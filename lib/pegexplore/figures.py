@@ -131,6 +131,23 @@ FIGURES: tuple[Figure, ...] = (
         judges="the share of seeds with both pegs in within 1,200 steps, per threshold.",
     ),
     Figure(
+        stem="learner_health", title="Learner health over a run", notebook="06_learner_health",
+        plot="screening.plot_learner_health", tables=("screening_runs.csv",),
+        caption="The screening's health measures over episodes (dead heads, UCB range and "
+        "spread, novelty ratio, mean range), mean +- s.e. over seeds, literal vs selected.",
+        claims=("C1",),
+        judges="whether each method's uncertainty signal works in the configuration it is "
+        "judged on.",
+    ),
+    Figure(
+        stem="screening", title="The pre-registered screening study", notebook="06_learner_health",
+        plot="screening.plot_screening", tables=("screening_runs.csv",),
+        caption="Per configuration of the screening grid: successful episodes and the three "
+        "health medians against their thresholds; the selection marked.",
+        claims=("C1",),
+        judges="which configuration each method is judged on (selection rule, README).",
+    ),
+    Figure(
         stem="bench_ddpg", title="Our DDPG against stable-baselines3", notebook="",
         plot="benchmarks.ddpg.run", tables=("bench_ddpg.json",), formats=("png",),
         made_by="make bench-ddpg", profiles=("default",),
