@@ -12,11 +12,13 @@ PEGEXPLORE := $(VENV)/bin/pegexplore
 STAMP := $(VENV)/.installed
 KERNEL := pegexplore
 PROFILE ?= default
+# Headless targets draw with Agg; `make lab` removes it from its environment (its kernel shows
+# figures inline).
 export MPLBACKEND := Agg
 # One BLAS/torch thread per process; sweeps parallelise over processes instead.
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: help setup test test-all figures lab bench bench-ddpg lint clean
+.PHONY: help setup git-filter test test-all figures lab bench bench-ddpg lint clean
 
 help:
 	@echo "make test       set up .venv if needed, run the fast tests and the smoke figures"
@@ -25,7 +27,8 @@ help:
 	@echo "make test-all   every test, including the slow ones"
 	@echo "make bench      simulator / network / exploration / sweep benchmarks (data/bench.json)"
 	@echo "make bench-ddpg our DDPG against the reference implementation (minutes)"
-	@echo "make lab        JupyterLab on the workbook's kernel"
+	@echo "make lab        JupyterLab on the workbook's kernel (LAB_PORT=8888, LAB_IP=localhost;"
+	@echo "                LAB_IP=0.0.0.0 inside a container); prints the URL to open"
 	@echo "make lint       ruff"
 	@echo "make clean      remove build outputs (keeps .venv, data/runs and committed results)"
 
@@ -39,7 +42,22 @@ $(STAMP): environment.txt pyproject.toml
 	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "pegexplore" >/dev/null
 	touch $@
 
-setup: $(STAMP)
+setup: $(STAMP) git-filter
+
+# Notebooks are committed without outputs. `make lab` saves them stripped (a pre-save hook), and
+# a git filter (nbstripout, .gitattributes) strips any notebook git reads, whatever saved it.
+# Cell ids are kept; papermill's metadata and language_info are dropped too
+# (pegexplore.notebook.STRIP_KEYS).
+git-filter:
+	@if git rev-parse --git-dir >/dev/null 2>&1; then \
+	  keys=$$($(PY) -c 'from pegexplore.notebook import STRIP_KEYS; print(*STRIP_KEYS)') && \
+	  git config filter.nbstripout.clean '"$(abspath $(PY))" -m nbstripout --keep-id' && \
+	  git config filter.nbstripout.smudge cat && \
+	  git config filter.nbstripout.required true && \
+	  git config filter.nbstripout.extrakeys "$$keys" && \
+	  git config diff.ipynb.textconv '"$(abspath $(PY))" -m nbstripout --keep-id -t' && \
+	  echo "git filter nbstripout installed (see .gitattributes)"; \
+	else echo "not a git checkout: no nbstripout filter installed"; fi
 
 # ---- tests ----------------------------------------------------------------------------------
 test: $(STAMP)
@@ -115,8 +133,20 @@ $(REPORT) &: notebooks/05_replication_report.ipynb $(DAT)/fig3_runs.csv $(DAT)/f
 		$(DAT)/fig5_runs.csv $(DAT)/robot_log_summary.json $(DAT)/robot_abort_runs.csv $(DEPS)
 	$(call notebook,$(REPORT))
 
+# JupyterLab without MPLBACKEND=Agg (figures display inline), --allow-root for root (the usual
+# user in a container), a fixed port (no silent move to another one) and a token made here, so
+# the URL printed first is the one to open; notebooks are saved without outputs.
+LAB_PORT ?= 8888
+LAB_IP ?= localhost
+LAB_ARGS ?=
+ALLOW_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root)
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab --notebook-dir=notebooks
+	@token=$${JUPYTER_TOKEN:-$$($(PY) -c 'import secrets; print(secrets.token_hex(24))')}; \
+	host=$(if $(filter 0.0.0.0,$(LAB_IP)),localhost,$(LAB_IP)); \
+	echo "JupyterLab (kernel $(KERNEL), notebooks/): open http://$$host:$(LAB_PORT)/lab?token=$$token"; \
+	JUPYTER_TOKEN=$$token exec env -u MPLBACKEND $(VENV)/bin/jupyter lab --notebook-dir=notebooks \
+	  --ip=$(LAB_IP) --port=$(LAB_PORT) --ServerApp.port_retries=0 $(ALLOW_ROOT) \
+	  --FileContentsManager.pre_save_hook=pegexplore.notebook.strip_before_save $(LAB_ARGS)
 
 clean:
 	rm -rf build .pytest_cache .ruff_cache

@@ -834,12 +834,45 @@ def tour_run(wb: Workbook, episodes: int = 8, random_episodes: int = 3, seed: in
     cfg = from_mapping(ExplorationConfig, merge(base, {
         "task": "A", "method": "ours", "episodes": episodes, "random_episodes": random_episodes,
         "seed": seed, "env_kwargs": {"render_mode": "rgb_array"}}))
-    explorer = Explorer(cfg)
-    logs = [explorer.run_episode() for _ in range(episodes - 1)]
-    explorer.env = RenderCollection(explorer.env)  # record the last episode only (rendering
-    logs.append(explorer.run_episode())            # does not touch the physics)
-    frames = explorer.env.render()
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as every run: the same numbers (and figures) on any machine
+    try:
+        explorer = Explorer(cfg)
+        logs = [explorer.run_episode() for _ in range(episodes - 1)]
+        explorer.env = RenderCollection(explorer.env)  # record the last episode only
+        logs.append(explorer.run_episode())            # (rendering does not touch the physics)
+        frames = explorer.env.render()
+    finally:
+        torch.set_num_threads(threads)
     return Tour(explorer, logs, frames[:: max(1, len(frames) // 80)])
+
+
+def tour_note(wb: Workbook, tour: Tour) -> str:
+    """One markdown sentence on the tour's outcome: how many of its episodes succeeded and,
+    from Fig. 3's table when it is here, when the profile's full runs of ``ours`` on task A
+    first succeed (so a reader knows whether a few episodes are expected to)."""
+    s = tour.summary
+    n, won = len(s), int(s["success"].astype(int).sum())
+    rand = int(tour.explorer.cfg.random_episodes)
+    text = (f"{won} of the tour's {n} episodes ({rand} of them random) ended with both pegs "
+            "in.")
+    if (wb.paths.data / "fig3_runs.csv").is_file():
+        fig3 = wb.fig3_runs()
+        runs = best_runs(fig3, "A", "ours") if "A" in set(fig3.task) else fig3.iloc[:0]
+        first = runs["first_success_episode"].to_numpy(np.float64) if len(runs) else []
+        found = [f for f in first if f >= 0]
+        if len(runs):
+            med = float(np.median(found)) if found else float("nan")
+            late = sum(f >= n for f in found) + len(first) - len(found)
+            expect = "so a tour this short is not expected to succeed" if late > len(first) / 2 \
+                else "so a tour this short may succeed"
+            text += (f" In the {wb.profile.name} profile's full runs of `ours` on task A (best "
+                     f"configuration, {len(first)} seeds), the first success comes at median "
+                     f"episode {med:g} (counting from 0), and {late} of {len(first)} seeds have "
+                     f"none within the first {n} episodes: {expect}.")
+    return text
 
 
 def plot_ucb_landscape(tour: Tour, n: int = 61) -> Any:
@@ -888,18 +921,25 @@ def grid_table(wb: Workbook) -> pd.DataFrame:
 
 
 # ---- redrawing from the committed tables --------------------------------------------------------
-def redraw(wb: Workbook) -> dict[str, Any]:
+def redraw(wb: Workbook, tour: bool = True) -> dict[str, Any]:
     """Every table-backed figure of ``wb``'s profile whose tables are here, drawn again from
     those tables only (no run): what CI compares with the committed figures. A profile whose
-    later notebooks have not run yet (their tables absent) redraws the figures it has. The
-    tour is not table-backed."""
+    later notebooks have not run yet (their tables absent) redraws the figures it has.
+    ``tour``: also the tour's figures (a short in-memory run, deterministic: seconds), with
+    ``tour_rollout`` as the GIF's bytes."""
     from .robot_log import load_robot_log
+    from .workbook import gif_bytes
 
     data = wb.paths.data
     names = ("fig3_runs", "fig4_runs", "fig5_runs", "fig5_demos", "robot_log_emulated",
              "robot_abort_runs")
     have = {name for name in names if (data / f"{name}.csv").is_file()}
     out: dict[str, Any] = {}
+    if tour:
+        out["tour_tasks"] = plot_tasks(wb)
+        run = tour_run(wb)
+        out["tour_rollout"] = gif_bytes(run.frames)
+        out["tour_ucb"] = plot_ucb_landscape(run)
     if "fig3_runs" not in have:
         return out
     fig3 = wb.fig3_runs()

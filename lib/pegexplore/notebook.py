@@ -96,24 +96,56 @@ def _first_line(text: str) -> str:
     return ""
 
 
+STRIP_KEYS = ("metadata.papermill", "cell.metadata.papermill", "metadata.language_info")
+"""Metadata removed from committed notebooks besides nbstripout's defaults (cell timings,
+widgets, ...): papermill's timings and the kernel's language_info (its Python version). The
+git filter of ``make git-filter`` and the save hook of ``make lab`` both use these."""
+
+
+def strip_notebook(nb: dict) -> dict:
+    """``nb`` (a notebook dict, changed in place) as committed: nbstripout's stripping (no
+    outputs, no execution counts, its default metadata keys and :data:`STRIP_KEYS`), cell
+    ids kept."""
+    import nbformat
+    from nbstripout._utils import strip_output
+
+    node = nbformat.from_dict(nb)
+    stripped = strip_output(node, keep_output=False, keep_count=False, keep_id=True,
+                            extra_keys=_nbstripout_keys())
+    nb.clear()
+    nb.update(stripped)
+    return nb
+
+
+def _nbstripout_keys() -> list[str]:
+    return ["metadata.signature", "metadata.widgets", "cell.metadata.collapsed",
+            "cell.metadata.ExecuteTime", "cell.metadata.execution",
+            "cell.metadata.heading_collapsed", "cell.metadata.hidden",
+            "cell.metadata.scrolled", *STRIP_KEYS]
+
+
+def strip_before_save(model: dict, **kwargs: object) -> None:
+    """Jupyter's ``FileContentsManager.pre_save_hook`` (set by ``make lab``): a notebook is
+    saved stripped, so Run All + save in JupyterLab leaves the committed file as it was (a git
+    clean filter alone cannot: git reports a file whose size changed as modified)."""
+    if model.get("type") == "notebook" and isinstance(model.get("content"), dict):
+        strip_notebook(model["content"])
+
+
 def strip_outputs(path: str | Path) -> bool:
-    """Remove outputs, execution counts and papermill metadata; True if the file changed."""
+    """Strip the notebook at ``path`` as committed (:func:`strip_notebook`); True if the file
+    changed."""
+    import nbformat
+
     from .io import atomic_write_text
 
     p = Path(path)
-    nb = json.loads(p.read_text())
-    before = json.dumps(nb, sort_keys=True)
-    nb.get("metadata", {}).pop("papermill", None)
-    for cell in nb.get("cells", []):
-        cell.get("metadata", {}).pop("papermill", None)
-        cell.get("metadata", {}).pop("execution", None)
-        if cell.get("cell_type") == "code":
-            cell["outputs"] = []
-            cell["execution_count"] = None
-    changed = json.dumps(nb, sort_keys=True) != before
-    if changed:
-        atomic_write_text(p, json.dumps(nb, indent=1, ensure_ascii=False) + "\n")
-    return changed
+    text = p.read_text()
+    nb = strip_notebook(json.loads(text))
+    new = nbformat.writes(nbformat.from_dict(nb)) + "\n"
+    if new != text:
+        atomic_write_text(p, new)
+    return new != text
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:

@@ -99,9 +99,20 @@ REFERENCE_GREY = "0.75"
 
 @contextlib.contextmanager
 def rc_context() -> Iterator[None]:
-    """``with rc_context(): ...`` builds figures in the workbook's style, then restores rcParams."""
-    with mpl.rc_context(RC):
+    """``with rc_context(): ...`` builds figures in the workbook's style, then restores the
+    rcParams of :data:`RC` (and only those).
+
+    Everything else stays as the block left it: when pyplot loads its backend for the first
+    time inside the block (a Jupyter kernel's inline backend turns interactive mode on then),
+    restoring all rcParams, as ``matplotlib.rc_context`` does, would turn it off again, and no
+    later figure of the session would display.
+    """
+    saved = {k: mpl.rcParams[k] for k in RC}
+    try:
+        mpl.rcParams.update(RC)
         yield
+    finally:
+        mpl.rcParams.update(saved)
 
 
 def style(key: str, from_scratch: bool | None = None) -> dict[str, Any]:

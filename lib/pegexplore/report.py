@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,7 +24,8 @@ from . import experiments as ex
 from .stats import Verdict, decide, verdict, verdict_table
 from .workbook import Workbook
 
-__all__ = ["MARGIN", "VERDICT_RULE", "evaluate_claims", "pending_claims", "write_report"]
+__all__ = ["MARGIN", "VERDICT_RULE", "evaluate_claims", "pending_claims", "verdicts_for",
+           "write_report"]
 
 MARGIN = 0.10
 """Relative margin for claims of no harm (C2, C3) or no gain (C10)."""
@@ -211,6 +213,23 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     order = {f"C{i}": i for i in range(1, 13)}
     verdicts.sort(key=lambda v: order.get(v.claim.split()[0], 99))
     return pd.DataFrame([{**v.to_row(), "_verdict": v} for v in verdicts])
+
+
+def verdicts_for(wb: Workbook, claims: Sequence[str]) -> pd.DataFrame:
+    """The verdicts of the claims ``claims`` (ids such as ``"C1"``), as :func:`evaluate_claims`
+    computes them from ``wb``'s tables: one row per verdict (claim, verdict, effect, 95% CI,
+    n, detail), in claim order; an id with no verdict yet (its table is not written) gets
+    one row saying so. What each notebook ends with."""
+    ids = list(dict.fromkeys(claims))
+    table = evaluate_claims(wb).drop(columns="_verdict")
+    first = table["claim"].str.split().str[0]
+    rows = [table[first == c] for c in ids]
+    missing = [c for c, r in zip(ids, rows, strict=True) if r.empty]
+    pending = pd.DataFrame([{"claim": c, "verdict": "not yet judged",
+                             "detail": "the table it is judged on is not written yet"}
+                            for c in missing])
+    out = pd.concat([r for r in rows if not r.empty] + [pending], ignore_index=True)
+    return out.fillna("")
 
 
 def write_report(wb: Workbook, claims: pd.DataFrame, notebook: str) -> str:

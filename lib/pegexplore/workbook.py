@@ -3,34 +3,153 @@
 A notebook opens a :class:`Workbook` for its profile, asks it to run sweeps (cached by config
 hash in ``data/runs/``) and to summarise them into compact tables (``data/*.csv``), and saves
 figures through it, which records each one in ``manifest.json`` (notebook, profile, config
-hashes, seeds, git commit, wall time). A table is reused without any run when it already holds
-exactly the runs the profile asks for (same config hashes), so a fresh clone redraws every
-figure from the committed tables in seconds.
+hashes, seeds, and the provenance of the runs: git commit and wall time). A table is reused
+without any run when it already holds exactly the runs the profile asks for (same config
+hashes), so a fresh clone redraws every figure from the committed tables in seconds; such a
+redraw leaves ``manifest.json`` as it was (the redraw's own commit and time go to
+``build/<profile>/redraws.json``, not committed). A committed table is validated when it is
+read (:func:`read_csv_table`): a damaged one stops with an error naming its file and line,
+instead of being taken for missing runs; and before any sweep starts, the number of runs and
+their estimated core-seconds are printed.
 """
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
+import math
+import re
+import sys
 import time
 from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .config import ConfigError
 from .io import atomic_write_bytes, atomic_write_json, atomic_write_text
-from .paths import Paths, for_profile
+from .paths import ROOT, Paths, for_profile
 from .profiles import Profile, load_profile
 from .rundir import git_commit, is_complete, run_dir
 from .sweep import SweepConfig, SweepSpec, expand, run_sweeps
 
-__all__ = ["TEXT_COLUMNS", "Workbook"]
+__all__ = ["PROVENANCE", "TEXT_COLUMNS", "SavedFigure", "TableError", "Workbook", "gif_bytes",
+           "read_csv_table"]
 
 TEXT_COLUMNS = {c: str for c in ("hash", "point", "success", "eval_episode", "eval_success",
                                  "eval_success_rate")}
 """Columns of the compact tables that are strings (0/1 or number lists), never numbers."""
+
+_TEXT_FORMATS = {  # what a cell of these columns may hold (empty allowed)
+    "success": re.compile(r"[01]*"),
+    "eval_success": re.compile(r"[01]*"),
+    "eval_episode": re.compile(r"\d+( \d+)*"),
+    "eval_success_rate": re.compile(r"[-+0-9.eE]+( [-+0-9.eE]+)*"),
+}
+
+PROVENANCE = ("commit", "notebook_wall_s")
+"""Fields of a manifest entry that say when and by which commit its runs were made: kept as
+they are while the rest of the entry (notebook, profile, config hashes, seeds, the runs'
+measured wall time) stays the same, so a redraw does not overwrite them."""
+
+
+class TableError(ValueError):
+    """A committed table is damaged (truncated, a row with missing fields, a wrong type)."""
+
+
+def _where(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(ROOT.resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def read_csv_table(path: Path) -> pd.DataFrame:
+    """Read a compact table after checking that it is whole: it ends with a line end, every
+    row has the header's fields, ``hash`` values are unique config hashes, the 0/1 and
+    number-list columns have their format, and a column of numbers holds only numbers.
+
+    A damaged table raises :class:`TableError` on one line naming the file, the line and how
+    to restore the committed copy (``git checkout -- FILE``).
+    """
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    where = _where(path)
+
+    def fail(line: int, problem: str) -> TableError:
+        return TableError(f"{where} line {line}: {problem}; the table is damaged: restore the "
+                          f"committed copy with `git checkout -- {where}` (or delete the file "
+                          "to recompute it)")
+
+    lines = text.count("\n")
+    if not text.strip():
+        raise fail(1, "the file is empty")
+    if not text.endswith("\n"):
+        raise fail(lines + 1, "the last line is cut off (no line end)")
+    reader = csv.reader(text.splitlines())
+    header = next(reader)
+    if len(set(header)) != len(header) or not all(header):
+        raise fail(1, "the header has empty or repeated column names")
+    numeric: dict[str, tuple[bool, int]] = {}  # column -> (numbers?, line of its first value)
+    seen: dict[str, int] = {}
+    for row in reader:
+        n = reader.line_num
+        if len(row) != len(header):
+            raise fail(n, f"{len(row)} fields where the header has {len(header)}")
+        for name, cell in zip(header, row, strict=True):
+            if cell == "" and name == "hash":
+                raise fail(n, "the config hash is empty")
+            if cell == "":
+                continue
+            fmt = _TEXT_FORMATS.get(name)
+            if fmt is not None:
+                if not fmt.fullmatch(cell):
+                    raise fail(n, f"column {name!r} holds {cell[:40]!r}")
+            elif name not in TEXT_COLUMNS:
+                is_num = _is_number(cell)
+                first = numeric.setdefault(name, (is_num, n))
+                if first[0] != is_num:
+                    kind = "numbers" if first[0] else "text"
+                    raise fail(n, f"column {name!r} holds {cell[:40]!r} where line {first[1]} "
+                                  f"and the rows before hold {kind}")
+        if "hash" in header:
+            h = row[header.index("hash")]
+            if h in seen:
+                raise fail(n, f"config hash {h} repeats line {seen[h]}")
+            seen[h] = n
+    return pd.read_csv(path, dtype=TEXT_COLUMNS)
+
+
+class SavedFigure(list):  # type: ignore[type-arg]
+    """The paths :meth:`Workbook.save_figure` wrote; shown in a notebook as the saved PNG."""
+
+    def _repr_png_(self) -> bytes | None:
+        png = [p for p in self if Path(p).suffix == ".png"]
+        return Path(png[0]).read_bytes() if png else None
+
+
+def gif_bytes(frames: Sequence[Any], fps: int = 8) -> bytes:
+    """RGB frames as an animated GIF (Pillow; the same frames give the same bytes)."""
+    import io
+
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    buf = io.BytesIO()
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
+                   duration=int(1000 / fps), loop=0)
+    return buf.getvalue()
 
 
 @dataclasses.dataclass
@@ -84,8 +203,18 @@ class Workbook:
         """Run every incomplete run of ``specs`` (one pool for all of them) except those
         whose config hash is in ``skip``; their run directories, in order.
 
-        A failed run fails the notebook (after the others finished), naming it.
+        A failed run fails the notebook (after the others finished), naming it. Before any
+        run starts, the number of runs to do and their estimated core-seconds are printed
+        (:meth:`estimate`).
         """
+        todo: dict[str, tuple[str, Any]] = {}
+        for spec in specs:
+            for c in expand(spec):
+                h = c.hash()
+                if h not in skip and not is_complete(run_dir(self.paths.runs, spec.kind, c)):
+                    todo.setdefault(h, (spec.name, c))
+        if todo:
+            print(self.estimate(todo), file=sys.stderr, flush=True)
         paths: list[Path] = []
         results = run_sweeps(specs, self.paths.runs, self.sweep_options(), skip=skip)
         for spec, res in zip(specs, results, strict=True):
@@ -95,6 +224,47 @@ class Workbook:
                                    f"first: {f['error']} (config {json.dumps(f['config'])})")
             paths.extend(res.runs)
         return paths
+
+    def estimate(self, todo: dict[str, tuple[str, Any]]) -> str:
+        """One line: how many runs ``todo`` (config hash -> (sweep name, config)) holds and
+        their core-seconds, estimated from the measured ``wall_s`` of the tables in this
+        profile's ``data/``: a run's own row if a table has it, else the mean of the rows of
+        its sweep."""
+        by_hash: dict[str, float] = {}
+        by_sweep: dict[str, list[float]] = {}
+        sources: set[str] = set()
+        for path in sorted(self.paths.data.glob("*.csv")):
+            with path.open(encoding="utf-8") as f:
+                header = next(csv.reader([f.readline()]), [])
+            if not {"hash", "wall_s"} <= set(header):
+                continue
+            try:
+                df = read_csv_table(path)
+            except TableError:
+                continue
+            for h, w, sw in zip(df["hash"], df["wall_s"],
+                                df["sweep"] if "sweep" in df else [None] * len(df), strict=True):
+                if isinstance(w, int | float) and math.isfinite(w):
+                    by_hash[str(h)] = float(w)
+                    by_sweep.setdefault(str(sw), []).append(float(w))
+                    sources.add(path.name)
+        total, measured = 0.0, 0
+        for h, (sweep, _) in todo.items():
+            if h in by_hash:
+                total, measured = total + by_hash[h], measured + 1
+            elif by_sweep.get(sweep):
+                total, measured = total + float(np.mean(by_sweep[sweep])), measured + 1
+        n = len(todo)
+        line = f"{self.profile.name}: {n} run(s) to do"
+        if not measured:
+            return line + " (no measured time of runs like them in the tables: cost unknown)"
+        if measured < n:
+            total *= n / measured  # the runs without a measured time cost the average
+        workers = 1 if self.ray_address else self.workers
+        hours = total / 3600 / min(workers, n)
+        return (f"{line}, estimated {total:,.0f} core-seconds (about {hours:.1f} h on "
+                f"{min(workers, n)} worker(s)), from measured times of {measured} of them in "
+                f"{', '.join(sorted(sources))}")
 
     def table(self, name: str, specs: Sequence[SweepSpec],
               summarise: Callable[[list[Path]], pd.DataFrame],
@@ -116,7 +286,7 @@ class Workbook:
         order = list(dict.fromkeys(c.hash() for _, c in pairs))
         local = {c.hash() for kind, c in pairs if is_complete(run_dir(self.paths.runs, kind, c))}
         if len(local) < len(order) and path.is_file():
-            cached = pd.read_csv(path, dtype=TEXT_COLUMNS)
+            cached = read_csv_table(path)
             if "hash" in cached and set(cached["hash"]) == set(order):
                 return cached
         known = self._known_rows(name, set(order) - local, reuse, relabel)
@@ -161,7 +331,7 @@ class Workbook:
         for src, fix in sources:
             if not hashes or not src.is_file():
                 continue
-            rows = pd.read_csv(src, dtype=TEXT_COLUMNS)
+            rows = read_csv_table(src)
             rows = rows[rows["hash"].isin(hashes)].drop_duplicates("hash")
             if len(rows):
                 parts.append(fix(rows) if fix else rows)
@@ -180,7 +350,7 @@ class Workbook:
         if not path.is_file():
             raise FileNotFoundError(f"{path} is missing: run the notebook that writes {name} "
                                     "first (make figures runs them in order)")
-        return pd.read_csv(path, dtype=TEXT_COLUMNS)
+        return read_csv_table(path)
 
     def fig3_runs(self) -> pd.DataFrame:
         """Fig. 3's per-run table (written by 01_ablation)."""
@@ -188,46 +358,61 @@ class Workbook:
 
     # ---- outputs -----------------------------------------------------------------------------
     def save_figure(self, fig: Any, stem: str, notebook: str,
-                    runs: pd.DataFrame | None = None) -> list[Path]:
-        """Save ``fig`` as ``figures/<stem>.png`` and ``.pdf`` and record it in the manifest."""
+                    runs: pd.DataFrame | None = None) -> SavedFigure:
+        """Save ``fig`` as ``figures/<stem>.png`` and ``.pdf``, record it in the manifest and
+        close it; the returned paths display as the saved PNG in a notebook (so a cell that
+        ends with this call shows the figure once, with any matplotlib backend)."""
+        import matplotlib.pyplot as plt
+
         from .plotting import savefig_atomic
 
         paths = savefig_atomic(fig, self.paths.figures / stem)
+        plt.close(fig)
         self.record(stem, notebook, runs)
-        return paths
+        return SavedFigure(paths)
 
     def save_gif(self, frames: Sequence[Any], stem: str, notebook: str, fps: int = 8) -> Path:
         """Save RGB frames as ``figures/<stem>.gif`` (Pillow) and record it."""
-        import io
-
-        from PIL import Image
-
-        images = [Image.fromarray(f) for f in frames]
-        buf = io.BytesIO()
-        images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
-                       duration=int(1000 / fps), loop=0)
         path = self.paths.figures / f"{stem}.gif"
-        atomic_write_bytes(path, buf.getvalue())
+        atomic_write_bytes(path, gif_bytes(frames, fps))
         self.record(stem, notebook, None)
         return path
 
     def record(self, stem: str, notebook: str, runs: pd.DataFrame | None) -> None:
-        """Add or replace ``stem``'s entry of ``figures/manifest.json``."""
+        """Add or update ``stem``'s entry of ``figures/manifest.json``.
+
+        The entry's :data:`PROVENANCE` (commit, notebook wall time) is the runs': it is kept
+        while the rest of the entry is unchanged (a redraw from the same tables), and set
+        anew when the runs changed (other config hashes or seeds, other measured wall times).
+        The file is written only when its content changes; the redraw's own commit and time
+        go to ``build/<profile>/redraws.json`` (not committed).
+        """
         path = self.paths.figures / "manifest.json"
-        manifest = json.loads(path.read_text()) if path.is_file() else {}
+        old_text = path.read_text() if path.is_file() else ""
+        manifest = json.loads(old_text) if old_text else {}
         entry: dict[str, Any] = {
             "notebook": f"notebooks/{notebook}.ipynb", "profile": self.profile.name,
-            "commit": git_commit(),
-            "notebook_wall_s": round(time.perf_counter() - self.started, 1),
         }
         if runs is not None and "hash" in runs:
             entry["config_hashes"] = sorted(set(map(str, runs["hash"])))
             entry["seeds"] = sorted({int(s) for s in runs["seed"]}) if "seed" in runs else []
             if "wall_s" in runs:  # compute time of the runs themselves (cached or not)
                 entry["runs_wall_s"] = round(float(runs["wall_s"].sum()), 1)
+        now = {"commit": git_commit(),
+               "notebook_wall_s": round(time.perf_counter() - self.started, 1)}
+        old = manifest.get(stem, {})
+        same = {k: v for k, v in old.items() if k not in PROVENANCE} == entry and \
+            all(k in old for k in PROVENANCE)
+        entry.update({k: old[k] for k in PROVENANCE} if same else now)
         manifest[stem] = entry
-        atomic_write_json(path, manifest)
-
+        text = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+        if text != old_text:
+            atomic_write_text(path, text)
+        log = self.paths.build / "redraws.json"
+        redraws = json.loads(log.read_text()) if log.is_file() else {}
+        redraws[stem] = {**now, "notebook": entry["notebook"], "runs_provenance_kept": same,
+                         "at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        atomic_write_json(log, redraws)
     def write_text(self, name: str, text: str) -> Path:
         """Write ``figures/<name>`` atomically."""
         path = self.paths.figures / name
