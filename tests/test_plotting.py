@@ -117,3 +117,23 @@ def test_savefig_failure_leaves_old_files(tmp_path):
     assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["fig.pdf", "fig.png"]
     with pytest.raises(ValueError, match="without an extension"):
         plotting.savefig_atomic(fig, tmp_path / "fig.png")
+
+
+def test_rc_context_keeps_what_a_backend_set_inside_it() -> None:
+    """A Jupyter kernel's inline backend, loaded by the first figure (inside rc_context),
+    turns interactive mode on; leaving the context must not turn it off again (else no later
+    figure of the session displays), while the workbook's own rcParams are restored."""
+    import matplotlib as mpl
+
+    from pegexplore.plotting import RC, rc_context
+
+    was, size = mpl.is_interactive(), mpl.rcParams["font.size"]
+    try:
+        mpl.interactive(False)
+        with rc_context():
+            assert mpl.rcParams["font.size"] == RC["font.size"]
+            mpl.interactive(True)  # what IPython's activate_matplotlib does
+        assert mpl.is_interactive()
+        assert mpl.rcParams["font.size"] == size
+    finally:
+        mpl.interactive(was)
