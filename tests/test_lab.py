@@ -134,15 +134,18 @@ def run_notebook(lab: Lab, path: Path) -> nbformat.NotebookNode:
 
     nb = nbformat.read(path, as_version=4)
     kernel = lab.api("POST", "/api/kernels", {"name": "pegexplore", "path": path.name})
-    deadline = time.monotonic() + 120  # connect once it is up (its heartbeat answers)
-    while lab.api("GET", f"/api/kernels/{kernel['id']}")["execution_state"] == "starting" \
-            and time.monotonic() < deadline:
-        time.sleep(0.5)
     kc = BlockingKernelClient(connection_file=str(lab.runtime / f"kernel-{kernel['id']}.json"))
     kc.load_connection_file()
     kc.start_channels()
     try:
-        kc.wait_for_ready(timeout=120)
+        for attempt in range(60):  # without a kernel manager, a heartbeat not yet answering
+            try:                   # reads as "kernel died": try again
+                kc.wait_for_ready(timeout=120)
+                break
+            except RuntimeError:
+                if attempt == 59:
+                    raise
+                time.sleep(1)
         info = kc.kernel_info(reply=True)["content"]
         nb.metadata["language_info"] = info["language_info"]
         for cell in nb.cells:
@@ -154,7 +157,11 @@ def run_notebook(lab: Lab, path: Path) -> nbformat.NotebookNode:
                 if msg["msg_type"] in ("stream", "display_data", "execute_result", "error"):
                     outputs.append(nbformat.v4.output_from_msg(msg))
 
+            t0 = time.perf_counter()
             reply = kc.execute_interactive(cell.source, output_hook=hook, timeout=600)
+            if time.perf_counter() - t0 > 10:
+                print(f"  {path.name} cell {reply['content'].get('execution_count')}: "
+                      f"{time.perf_counter() - t0:.0f} s")
             cell.outputs = outputs
             cell.execution_count = reply["content"].get("execution_count")
             cell.metadata["execution"] = {"iopub.status.idle": "2026-01-01T00:00:00Z"}

@@ -16,6 +16,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import TextIO
 
 from .cli import Command, UserError
 from .config import Config, require
@@ -70,6 +71,7 @@ def execute(notebook: str | Path, cfg: NotebookConfig) -> Path:
         pm.execute_notebook(
             str(nb), str(out), parameters=params, kernel_name=cfg.kernel, cwd=str(nb.parent),
             progress_bar=sys.stderr.isatty(), execution_timeout=cfg.timeout_s,
+            stderr_file=_CostLines(sys.stderr),
         )
     except PapermillExecutionError as e:
         raise UserError(
@@ -87,6 +89,25 @@ def execute(notebook: str | Path, cfg: NotebookConfig) -> Path:
     print(f"{nb.name}: ok in {time.perf_counter() - t0:.1f} s ({cfg.profile}) -> {out}",
           file=sys.stderr)
     return out
+
+
+class _CostLines:
+    """A stream for papermill's ``stderr_file``: passes on the lines of the notebook's stderr
+    that say what a sweep is about to cost (``Workbook.run``'s estimate, ``run_sweeps``' plan),
+    so that ``make figures`` shows them before the runs start; the rest (progress bars) stays
+    in the executed notebook."""
+
+    def __init__(self, out: TextIO):
+        self.out = out
+
+    def write(self, text: str) -> int:
+        for line in str(text).splitlines():
+            if "run(s) to do" in line or (line.startswith("sweep ") and "to run" in line):
+                self.out.write(line.strip() + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        self.out.flush()
 
 
 def _first_line(text: str) -> str:
