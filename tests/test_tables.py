@@ -129,4 +129,5 @@ def test_saved_figure_displays_as_its_png(tmp_path) -> None:
     saved = wb.save_figure(fig, "toy", notebook="00_tour")
     assert [p.name for p in saved] == ["toy.png", "toy.pdf"]
     assert saved._repr_png_() == (wb.paths.figures / "toy.png").read_bytes()
+    assert repr(saved).startswith("saved ") and "PosixPath" not in repr(saved)
     assert not plt.fignum_exists(fig.number)  # closed: the inline backend does not show it again

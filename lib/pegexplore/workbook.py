@@ -134,6 +134,9 @@ def read_csv_table(path: Path) -> pd.DataFrame:
 class SavedFigure(list):  # type: ignore[type-arg]
     """The paths :meth:`Workbook.save_figure` wrote; shown in a notebook as the saved PNG."""
 
+    def __repr__(self) -> str:
+        return "saved " + ", ".join(_where(Path(p)) for p in self)
+
     def _repr_png_(self) -> bytes | None:
         png = [p for p in self if Path(p).suffix == ".png"]
         return Path(png[0]).read_bytes() if png else None
