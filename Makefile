@@ -42,7 +42,8 @@ $(STAMP): environment.txt pyproject.toml
 	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "pegexplore" >/dev/null
 	touch $@
 
-setup: $(STAMP) git-filter
+setup: $(STAMP)
+	@$(MAKE) --no-print-directory git-filter
 
 # Notebooks are committed without outputs. `make lab` saves them stripped (a pre-save hook), and
 # a git filter (nbstripout, .gitattributes) strips any notebook git reads, whatever saved it.
