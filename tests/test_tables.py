@@ -131,3 +131,20 @@ def test_saved_figure_displays_as_its_png(tmp_path) -> None:
     assert saved._repr_png_() == (wb.paths.figures / "toy.png").read_bytes()
     assert repr(saved).startswith("saved ") and "PosixPath" not in repr(saved)
     assert not plt.fignum_exists(fig.number)  # closed: the inline backend does not show it again
+
+
+def test_make_figures_shows_the_cost_lines_of_a_notebook() -> None:
+    """`pegexplore notebook` passes the kernel's cost lines (not its progress bars) on to
+    the terminal through papermill's stderr_file."""
+    import io
+
+    from pegexplore.notebook import _CostLines
+
+    out = io.StringIO()
+    stream = _CostLines(out)
+    stream.write("explore A/ours:  10%|#  | 1/10\r")
+    stream.write("default: 4 run(s) to do, estimated 455 core-seconds (about 0.1 h on 2 "
+                 "worker(s))\nsweep fig3-A-ours: 20 runs, 16 already complete, 4 to run\n")
+    assert out.getvalue().splitlines() == [
+        "default: 4 run(s) to do, estimated 455 core-seconds (about 0.1 h on 2 worker(s))",
+        "sweep fig3-A-ours: 20 runs, 16 already complete, 4 to run"]
