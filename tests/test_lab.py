@@ -127,9 +127,17 @@ class Lab:
                 self.proc.wait()
 
 
+PROBE = """import matplotlib
+import matplotlib.pyplot as plt
+print(matplotlib.get_backend(), matplotlib.is_interactive())
+plt.figure(); plt.plot([1, 2]);"""
+"""Typed into the kernel after the notebook: a plain pyplot figure must still display."""
+
+
 def run_notebook(lab: Lab, path: Path) -> nbformat.NotebookNode:
     """Run All: every code cell of ``path`` in a fresh `pegexplore` kernel of ``lab``; the
-    notebook with its outputs, as JupyterLab would save it."""
+    notebook with its outputs, as JupyterLab would save it; then :data:`PROBE` in the same
+    kernel (its outputs in ``metadata.probe``)."""
     from jupyter_client import BlockingKernelClient
 
     nb = nbformat.read(path, as_version=4)
@@ -165,9 +173,14 @@ def run_notebook(lab: Lab, path: Path) -> nbformat.NotebookNode:
             cell.outputs = outputs
             cell.execution_count = reply["content"].get("execution_count")
             cell.metadata["execution"] = {"iopub.status.idle": "2026-01-01T00:00:00Z"}
+        probe: list[Any] = []
+        kc.execute_interactive(PROBE, timeout=120, output_hook=lambda m: probe.append(
+            nbformat.v4.output_from_msg(m)) if m["msg_type"] in ("stream", "display_data",
+                                                                 "execute_result") else None)
     finally:
         kc.stop_channels()
         lab.api("DELETE", f"/api/kernels/{kernel['id']}")
+    nb.metadata["probe"] = probe
     return nb
 
 
@@ -183,8 +196,10 @@ def lab_run(tmp_path_factory):
         for name in NOTEBOOKS:
             t0 = time.perf_counter()
             executed[name] = nb = run_notebook(lab, checkout / "notebooks" / name)
+            probe = nb.metadata.pop("probe")
             lab.api("PUT", f"/api/contents/{name}",  # JupyterLab's save
                     {"type": "notebook", "format": "json", "content": nb})
+            nb.metadata["probe"] = probe
             print(f"{name}: run all + save in {time.perf_counter() - t0:.1f} s")
     finally:
         lab.close()
@@ -208,6 +223,16 @@ def test_notebook_displays_every_figure_it_saves(lab_run, name) -> None:
     assert sum("image/gif" in o.get("data", {}) for o in _outputs(nb)) == gifs, name
     texts = [o.get("data", {}).get("text/plain", "") for o in _outputs(nb)]
     assert not any("PosixPath(" in t for t in texts), f"{name} prints paths, not figures"
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_the_kernel_draws_inline_after_the_notebook(lab_run, name) -> None:
+    """make lab's kernel has the inline backend (no MPLBACKEND=Agg) and interactive mode is
+    still on after the notebook's figures: a plain ``plt.plot`` displays."""
+    probe = lab_run[1][name].metadata["probe"]
+    text = "".join(o.get("text", "") for o in probe if o.output_type == "stream")
+    assert "matplotlib_inline" in text and "True" in text, (name, text)
+    assert sum("image/png" in o.get("data", {}) for o in probe) == 1, name
 
 
 def test_every_notebook_ends_with_its_verdicts(lab_run) -> None:
