@@ -32,9 +32,14 @@ REPO = Path(__file__).resolve().parents[1]
 PY = REPO / ".venv" / "bin" / "python"
 NOTEBOOKS = sorted(p.name for p in (REPO / "notebooks").glob("*.ipynb"))
 
-pytestmark = pytest.mark.skipif(not PY.is_file() or shutil.which("git") is None
-                                or shutil.which("make") is None,
-                                reason="needs the workbook's .venv, git and make")
+pytestmark = [
+    pytest.mark.skipif(not PY.is_file() or shutil.which("git") is None
+                       or shutil.which("make") is None,
+                       reason="needs the workbook's .venv, git and make"),
+    # one module fixture runs all six notebooks (about 2 minutes on a quiet 2-core machine;
+    # the first test's timeout includes it, so give a loaded machine room)
+    pytest.mark.timeout(1800),
+]
 
 
 def _free_port() -> int:
