@@ -134,8 +134,8 @@ class Lab:
 
 PROBE = """import matplotlib
 import matplotlib.pyplot as plt
-print(matplotlib.get_backend(), matplotlib.is_interactive())
-plt.figure(); plt.plot([1, 2]);"""
+plt.figure(); plt.plot([1, 2])
+print(matplotlib.get_backend(), matplotlib.is_interactive())"""
 """Typed into the kernel after the notebook: a plain pyplot figure must still display."""
 
 
