@@ -16,6 +16,7 @@ import dataclasses
 import json
 import os
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,8 @@ from .workbook import Workbook
 
 __all__ = ["HEALTH_MARKERS", "MARGIN", "VERDICT_RULE", "collapse_table", "evaluate_claims",
            "figure_index", "health_block", "pending_claims", "replace_block",
-           "screening_markdown", "update_readme_health", "write_figure_index", "write_report"]
+           "screening_markdown", "update_readme_health", "verdicts_for", "write_figure_index",
+           "write_report"]
 
 MARGIN = 0.10
 """Relative margin for claims of no harm (C2, C3) or no gain (C10)."""
@@ -247,6 +249,23 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     order = {f"C{i}": i for i in range(1, 13)}
     verdicts.sort(key=lambda v: order.get(v.claim.split()[0], 99))
     return pd.DataFrame([{**v.to_row(), "_verdict": v} for v in verdicts])
+
+
+def verdicts_for(wb: Workbook, claims: Sequence[str]) -> pd.DataFrame:
+    """The verdicts of the claims ``claims`` (ids such as ``"C1"``), as :func:`evaluate_claims`
+    computes them from ``wb``'s tables: one row per verdict (claim, verdict, effect, 95% CI,
+    n, detail), in claim order; an id with no verdict yet (its table is not written) gets
+    one row saying so. What each notebook ends with."""
+    ids = list(dict.fromkeys(claims))
+    table = evaluate_claims(wb).drop(columns="_verdict")
+    first = table["claim"].str.split().str[0]
+    rows = [table[first == c] for c in ids]
+    missing = [c for c, r in zip(ids, rows, strict=True) if r.empty]
+    pending = pd.DataFrame([{"claim": c, "verdict": "not yet judged",
+                             "detail": "the table it is judged on is not written yet"}
+                            for c in missing])
+    out = pd.concat([r for r in rows if not r.empty] + [pending], ignore_index=True)
+    return out.fillna("")
 
 
 def write_report(wb: Workbook, claims: pd.DataFrame, notebook: str) -> str:
