@@ -1074,7 +1074,10 @@ def tour_run(wb: Workbook, episodes: int = 8, random_episodes: int = 3, seed: in
         set_dotted(base, k, v)
     cfg = from_mapping(ExplorationConfig, merge(base, {
         "task": "A", "method": "ours", "episodes": episodes, "random_episodes": random_episodes,
-        "seed": seed, "env_kwargs": {"render_mode": "rgb_array"}}))
+        "seed": seed, "env_kwargs": {"render_mode": "rgb_array"},
+        # the committed figures are the literal learner's until their reruns with the
+        # selected one (README, "Why ours collapsed"): the tour shows the same learner
+        "learner_preset": "literal"}))
     import torch
 
     threads = torch.get_num_threads()
