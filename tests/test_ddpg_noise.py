@@ -104,6 +104,34 @@ def test_param_noise_adaptation_on_the_agent():
     assert d < 0.2 and agent.param_noise.current_std == pytest.approx(1e-6 * 1.01)
 
 
+def _behaviour_distance(agent: DDPGAgent, obs: np.ndarray) -> float:
+    """RMS distance between the acting (perturbed) actor and the deterministic policy."""
+    return float(np.sqrt(np.mean([(agent.act(o) - agent.act(o, explore=False)) ** 2
+                                  for o in obs])))
+
+
+def test_the_acting_actor_is_perturbed_with_the_adapted_std():
+    """After adaptation the behaviour actor's distance from the policy follows
+    ``current_std``: an agent adapted from 0.2 down to 0.05 acts exactly as one that starts
+    at 0.05 (one seed: the same noise draws), and less far from its policy than at 0.2."""
+    obs = np.random.default_rng(0).normal(size=(32, 3))
+
+    def agent(std: float) -> DDPGAgent:
+        return DDPGAgent(DDPGConfig(noise=f"adaptive-param_{std:g}", seed=3,
+                                    param_noise_adoption_coefficient=2.0), 3, 2)
+
+    initial, adapted, fresh = agent(0.2), agent(0.2), agent(0.05)
+    for _ in range(3):
+        adapted.param_noise.adapt(1e9)  # the perturbation acts too strongly: std / 2
+    adapted.param_noise.adapt(0.0)  # ... too weakly: std * 2
+    assert adapted.param_noise_std == pytest.approx(0.05)
+    for a in (initial, adapted, fresh):
+        a.reset()
+    d_initial, d_adapted = _behaviour_distance(initial, obs), _behaviour_distance(adapted, obs)
+    assert d_adapted == pytest.approx(_behaviour_distance(fresh, obs), rel=1e-9)
+    assert 0 < d_adapted < 0.6 * d_initial
+
+
 def _actor(layer_norm=True, seed=0, obs=3, act=2):
     return Actor(obs, act, [16, 16], layer_norm, 3e-3, torch_generator(seed, "a"))
 

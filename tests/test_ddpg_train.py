@@ -269,7 +269,6 @@ def test_training_leaves_torch_with_one_thread():
     assert torch.get_num_threads() == 1
 
 
-@pytest.mark.slow
 def test_ddpg_learns_pendulum():
     res = train_ddpg(DDPGConfig(env="Pendulum-v1", noise="normal_0.1", seed=0,
                                 total_steps=12_000, eval_every=20, eval_episodes=5))

@@ -1,5 +1,6 @@
-"""Difficulty of the tasks on larger samples (slow): a uniformly random policy rarely succeeds,
-the contact strategy solves task B from (almost) every start, straight lines mostly fail on B."""
+"""Difficulty of the tasks on larger samples (a few seconds each, run by `make test`): a
+uniformly random policy rarely succeeds, the contact strategy solves task B from (almost) every
+start, straight lines mostly fail on B."""
 
 from __future__ import annotations
 
@@ -27,7 +28,6 @@ def _episodes(task, policy_for):
     return successes
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("task", ["A", "B"])
 def test_uniform_random_policy_rarely_succeeds(task):
     def random_policy(env, seed):
@@ -37,7 +37,6 @@ def test_uniform_random_policy_rarely_succeeds(task):
     assert _episodes(task, random_policy) <= EPISODES // 10
 
 
-@pytest.mark.slow
 def test_task_b_contact_strategy_and_straight_lines_on_many_starts():
     def script(env, seed):
         policy = ContactInsertion(env)

@@ -32,7 +32,8 @@ def test_gymnasium_check_env(task):
 
 @pytest.mark.parametrize("task", TASKS)
 def test_stable_baselines3_check_env(task):
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    from stable_baselines3.common import env_checker as sb3_checker  # a pinned test dependency
+
     env = make_env(task)
     sb3_checker.check_env(env, warn=True)
 

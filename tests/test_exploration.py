@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from pegexplore.config import from_mapping
 from pegexplore.exploration import (
@@ -115,6 +117,38 @@ def test_tolerance_decides_when_a_waypoint_counts_as_reached(tolerance: float) -
     trace, _ = follow(w, np.zeros(3), 10, tolerance=tolerance, random_steps=0)
     steer_steps = runs(trace)[0][2]
     assert steer_steps == (5 if tolerance == 0.02 else 3)
+
+
+def test_progress_resets_the_stall_count() -> None:
+    """Stall, progress, stall with patience 2: never two consecutive stalls, so the waypoint
+    stays; a second stall in a row then drops it."""
+    f = WaypointFollower(np.array([[1.0, 0, 0]]), tolerance=0.01, random_steps=0,
+                         progress_min=0.1, patience=2)
+    trace = [f.next(np.array([1.0 - d, 0, 0])) for d in (0.9, 0.9, 0.7, 0.7, 0.7)]
+    assert trace == [(Phase.STEER, 0)] * 4 + [(Phase.GREEDY, -1)]
+    assert list(f.status) == [WAYPOINT_STATUS["dropped"]]
+
+
+@given(moves=st.lists(st.sampled_from(["progress", "stall", "creep"]), min_size=1,
+                      max_size=30), patience=st.integers(1, 4))
+def test_a_waypoint_is_dropped_after_patience_consecutive_stalls(moves, patience) -> None:
+    """Any mix of progress (the distance drops by 0.3 > progress_min), stalls (no change)
+    and creeping (0.02 < progress_min: no progress either): the waypoint is dropped exactly
+    at the first run of ``patience`` consecutive non-progress steps."""
+    f = WaypointFollower(np.array([[20.0, 0, 0]]), tolerance=0.01, random_steps=0,
+                         progress_min=0.1, patience=patience)
+    d, run, dropped_at = 15.0, 0, None
+    for i, m in enumerate(moves):
+        d -= {"progress": 0.3, "stall": 0.0, "creep": 0.02}[m]
+        run = 0 if (i == 0 or m == "progress") else run + 1  # the first state is progress
+        phase, _ = f.next(np.array([20.0 - d, 0, 0]))
+        if run >= patience:
+            dropped_at = i
+            assert phase == Phase.GREEDY
+            break
+        assert phase == Phase.STEER
+    expected = "dropped" if dropped_at is not None else "open"
+    assert list(f.status) == [WAYPOINT_STATUS[expected]]
 
 
 # -- instrumented real runs -------------------------------------------------------------------

@@ -415,3 +415,27 @@ def test_every_option_trains_and_changes_the_result(change):
         assert any(not torch.equal(v, params(other)[k]) for k, v in params(base).items())
     if change.get("target_network") == "none":
         assert other.target is other.net
+
+
+@pytest.mark.parametrize("network", ["advantage", "q"])
+def test_act_picks_a_top_scoring_action(network):
+    """``act`` is the argmax over its ``act_samples`` (20) candidates: its score beats the
+    median of 2,000 uniform actions (the argmax of 20 misses with probability 2^-20; a
+    non-argmax candidate misses half the time, at 3 states x 2 criteria)."""
+    cfg = LearnerConfig(network=network, **SMALL)
+    learner = filled(cfg)
+    for _ in range(20):
+        learner.update()
+    rand = torch.as_tensor(np.random.default_rng(5).uniform(-1, 1, (2000, A)), dtype=torch.float32)
+    for s in np.random.default_rng(6).uniform(-1, 1, (3, S)):
+        rep = torch.as_tensor(s, dtype=torch.float32).expand(2000, S)
+        for criterion in ("ucb", "mean"):
+            a = torch.as_tensor(learner.act(s, criterion))[None]
+            with torch.no_grad():
+                if criterion == "ucb":
+                    score = learner.net.ucb(rep, rand, cfg.kappa, cfg.spread)
+                    mine = learner.net.ucb(rep[:1], a, cfg.kappa, cfg.spread)
+                else:
+                    score = learner.net.advantage(rep, rand).mean(0)
+                    mine = learner.net.advantage(rep[:1], a).mean(0)
+            assert float(mine) >= float(torch.quantile(score, 0.5)), criterion

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
+from hypothesis import given
+from hypothesis import strategies as st
 
 from pegexplore.networks import (
     AdvantageEnsemble,
@@ -112,10 +115,8 @@ def test_best_action_is_the_best_sampled_one(net, criterion):
         heads = net.advantage(rep, cands)
         values = heads.mean(0) if criterion == "mean" else net.ucb(rep, cands)
         assert torch.allclose(score[i], values.max(), atol=1e-5)
-        best = int(values.argmax())
-        assert torch.allclose(acts[i], cands[best]) or torch.isclose(
-            values[best], values.max(), atol=1e-5
-        )
+        chosen = int(torch.nonzero((cands == acts[i]).all(1))[0, 0])  # which candidate it is
+        assert values[chosen] >= values.max() - 1e-5  # ... and it is a best one
 
 
 def test_best_action_with_a_fixed_candidate_set_is_deterministic(net):
@@ -168,8 +169,10 @@ def test_q_ensemble_value_is_the_greedy_mean_q():
     net = QEnsemble(S, A, H, HID, generator=gen())
     s = states(4)
     v = net.value(s, n_samples=50, generator=gen(3))
-    _, best = net.best_action(s, 50, "mean", generator=gen(3))
-    assert torch.equal(v, best)
+    cands = sample_actions(50, A, gen(3))  # the same draw as value's
+    for i in range(4):
+        scores = brute_force_scores(net, s[i], cands, "mean")
+        assert float(v[i]) == pytest.approx(scores.max(), abs=1e-5)
     assert (net.advantage(s, sample_actions(4, A, gen(1))) > 0).any()  # no sign constraint
 
 
@@ -188,3 +191,37 @@ def test_bad_input_raises(net):
         AdvantageEnsemble(S, A, 0, HID)
     with pytest.raises(ValueError, match="slope"):
         QEnsemble(S, A, H, HID, slope=1.5)
+
+
+def brute_force_scores(net, s: torch.Tensor, cands: torch.Tensor, criterion: str,
+                       kappa: float = 1.96, spread: str = "var") -> np.ndarray:
+    """Each candidate's mean or UCB at state ``s (S,)``, one network call per pair and the
+    statistics in numpy (independent of ``grid`` and ``ucb_from_heads``)."""
+    out = []
+    with torch.no_grad():
+        for a in cands:
+            heads = net.advantage(s[None], a[None])[:, 0].double().numpy()  # (H,)
+            mean, var = heads.mean(), ((heads - heads.mean()) ** 2).mean()
+            out.append(mean if criterion == "mean" else
+                       mean + kappa * (var if spread == "var" else np.sqrt(var)))
+    return np.array(out)
+
+
+@given(seed=st.integers(0, 2**16), n_states=st.integers(1, 4), n_cands=st.integers(1, 40),
+       network=st.sampled_from(["advantage", "q"]), criterion=st.sampled_from(["mean", "ucb"]),
+       kappa=st.floats(0.0, 5.0), spread=st.sampled_from(["var", "std"]))
+def test_best_action_is_the_brute_force_argmax(seed, n_states, n_cands, network, criterion,
+                                               kappa, spread):
+    torch.set_num_threads(1)
+    cls = AdvantageEnsemble if network == "advantage" else QEnsemble
+    net = cls(S, A, H, HID, generator=gen(seed))
+    s, cands = states(n_states, seed=seed + 1), sample_actions(n_cands, A, gen(seed + 2))
+    acts, score = net.best_action(s, criterion=criterion, kappa=kappa, spread=spread,
+                                  actions=cands)
+    for i in range(n_states):
+        scores = brute_force_scores(net, s[i], cands, criterion, kappa, spread)
+        matches = torch.nonzero((cands == acts[i]).all(1))
+        assert len(matches), "best_action returned an action that is not a candidate"
+        chosen = int(matches[0, 0])
+        assert scores[chosen] >= scores.max() - 1e-5
+        assert float(score[i]) == pytest.approx(scores.max(), abs=1e-5)

@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
+from pegexplore.config import from_mapping
+from pegexplore.exploration import Explorer
 from pegexplore.planner import plan_waypoints, ucb_objective
+from pegexplore.runner import ExplorationConfig
 
 
 def bumpy(w: np.ndarray) -> float:
@@ -79,3 +84,66 @@ def test_planner_rejects_bad_arguments() -> None:
         plan_waypoints(bumpy, 0, 3, np.random.default_rng(0), max_evals=10)
     with pytest.raises(ValueError):
         plan_waypoints(bumpy, 5, 3, np.random.default_rng(0), max_evals=0)
+
+
+PEAK = np.array([0.3, -0.5, 0.2])
+
+
+class LandscapeLearner:
+    """A known UCB landscape: ``UCB(s, a) = -||s - PEAK||^2 - 0.1 ||a - s||^2``, so
+    ``max_a UCB(s, a)`` is largest at ``s = PEAK`` (the best waypoint set puts every
+    waypoint there)."""
+
+    def max_ucb(self, states: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        assert actions is not None
+        s = np.asarray(states, np.float64)
+        a = np.asarray(actions, np.float64)
+        ucb = -((s - PEAK) ** 2).sum(-1)[:, None] - 0.1 * ((a[None] - s[:, None]) ** 2).sum(-1)
+        return ucb.max(axis=1)
+
+
+def true_objective(waypoints: np.ndarray, actions: np.ndarray) -> float:
+    """J computed here: the sum over waypoints of max_a UCB."""
+    return float(np.sum(LandscapeLearner().max_ucb(waypoints, actions)))
+
+
+@given(seed=st.integers(0, 2**16), h=st.integers(1, 6), n_actions=st.integers(1, 50))
+def test_ucb_objective_is_the_sum_of_max_ucb_over_waypoints(seed, h, n_actions) -> None:
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, (n_actions, 3))
+    waypoints = rng.uniform(-1, 1, (h, 3))
+    objective = ucb_objective(LandscapeLearner(), actions)
+    assert objective(waypoints) == pytest.approx(true_objective(waypoints, actions), abs=1e-5)
+
+
+def random_sets_best(actions: np.ndarray, seed: int, n: int = 200) -> float:
+    rng = np.random.default_rng(seed)
+    return max(true_objective(rng.uniform(-1, 1, (5, 3)), actions) for _ in range(n))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_plan_beats_random_waypoint_sets_on_a_known_landscape(seed: int) -> None:
+    actions = np.random.default_rng(100 + seed).uniform(-1, 1, (100, 3))
+    plan = plan_waypoints(ucb_objective(LandscapeLearner(), actions), 5, 3,
+                          np.random.default_rng(seed), max_evals=150)
+    score = true_objective(plan.waypoints, actions)
+    assert plan.objective == pytest.approx(score, abs=1e-5)
+    assert score >= random_sets_best(actions, seed)
+    assert np.allclose(plan.waypoints, PEAK, atol=0.1)
+
+
+def test_the_explorers_plan_maximises_the_learners_ucb() -> None:
+    """Explorer.plan (the planned episodes' planner) wired to a known landscape."""
+    cfg = from_mapping(ExplorationConfig, {"task": "A", "seed": 1, "method": "ours",
+                                           "planner_max_evals": 150,
+                                           "learner": {"n_heads": 3, "hidden": 16}})
+    ex = Explorer(cfg)
+    try:
+        ex.learner = LandscapeLearner()
+        plan = ex.plan()
+    finally:
+        ex.close()
+    grid = np.stack(np.meshgrid(*[np.linspace(-1, 1, 5)] * 3), -1).reshape(-1, 3)
+    score = true_objective(plan.waypoints, grid)  # any action set: the max is at a = s
+    assert score >= random_sets_best(grid, 0)
+    assert np.allclose(plan.waypoints, PEAK, atol=0.1)

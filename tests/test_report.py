@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pandas as pd
+import pytest
 
 from pegexplore import report
 from pegexplore.workbook import Workbook
@@ -130,3 +131,73 @@ def test_a_partly_run_profile_is_judged_on_what_it_has(tmp_path) -> None:
     md = report.write_report(wb, claims, notebook="05_replication_report")
     assert "**Not yet judged**" in md and "`fig4_runs.csv` not written yet" in md
     assert "5 groups of claims not yet judged" in md
+
+
+def _constant_tables(wb: Workbook) -> None:
+    """Tables with the same value on every seed (degenerate CIs: each verdict is exact).
+    Task A: ours 20 of 30, qnet 5, ucb-greedy 15 (the best baseline); undisturbed = ours."""
+    fig3 = (_fig3("A", "ours", [20] * 5, 0.3, 30) + _fig3("A", "qnet", [5] * 5, 0.1, 30)
+            + _fig3("A", "ucb-greedy", [15] * 5, 0.2, 30))
+    wb.write_table("fig3_runs", pd.DataFrame(fig3))
+    fig4 = []
+    for cond, succ in (("undisturbed", 20), ("5 deg 1D", 19), ("10 deg 1D", 19),
+                       ("30 deg 1D", 12), ("10 deg 3D", 19), ("30 deg 3D", 10)):
+        for r in _fig3("A", "ours", [succ] * 5, 0.3, 30):
+            fig4.append({**r, "hash": r["hash"] + cond, "sweep": f"fig4-{cond}"})
+    wb.write_table("fig4_runs", pd.DataFrame(fig4))
+    design = []
+    for sweep, succ in (("c9-bhat-same", 12), ("c10-300", 21), ("c10-1000", 23)):
+        design += [{**r, "hash": r["hash"] + sweep, "sweep": sweep}
+                   for r in _fig3("A", "ours", [succ] * 5, 0.3, 30)]
+    wb.write_table("fig3_design", pd.DataFrame(design))
+    fig5 = (_fig5("A", "scratch normal_0.2", "0000") + _fig5("A", "scratch ou_0.2", "0011")
+            + _fig5("A", "ddpgfd", "0111") + _fig5("A", "ddpgfd no-success", "0111")
+            + _fig5("A", "bc", "0"))
+    wb.write_table("fig5_runs", pd.DataFrame(fig5))
+
+
+def test_c3_tolerates_rotations_up_to_10_deg_1d_and_c4_leaves_out_30_deg_3d(tmp_path) -> None:
+    wb = Workbook.open("smoke", root=tmp_path)
+    _constant_tables(wb)
+    claims = report.evaluate_claims(wb).set_index("claim")
+    c3 = claims[claims.index.str.startswith("C3")]
+    tolerated = {c.split(" is tolerated")[0][3:] for c in c3.index if "is tolerated" in c}
+    lowers = {c.split(" lowers")[0][3:] for c in c3.index if "lowers performance" in c}
+    assert tolerated == {"5 deg 1D", "10 deg 1D"}  # the boundary: <= 10 deg, 1D only
+    assert lowers == {"30 deg 1D", "10 deg 3D", "30 deg 3D"}
+    # tolerated = does not hurt by more than 10% of the undisturbed mean (20): -1 passes
+    for cond in tolerated:
+        row = claims.loc[f"C3 {cond} is tolerated (vs undisturbed)"]
+        assert row["verdict"] == "supported" and float(row["effect"]) == -1.0
+        assert row["detail"].startswith("effect > -2;")
+    for cond in lowers:
+        row = claims.loc[f"C3 {cond} lowers performance (vs undisturbed)"]
+        assert row["verdict"] == "supported" and row["detail"].startswith("effect < 0;")
+    c4 = {c[3:].split(" beats")[0]: claims.loc[c, "verdict"] for c in claims.index
+          if c.startswith("C4")}
+    assert c4 == {"5 deg 1D": "supported", "10 deg 1D": "supported",
+                  "30 deg 1D": "not supported", "10 deg 3D": "supported"}  # no 30 deg 3D
+    assert all("best baseline (ucb-greedy)" in c for c in claims.index if c.startswith("C4"))
+
+
+def test_c9_c10_and_c7_follow_the_data(tmp_path) -> None:
+    wb = Workbook.open("smoke", root=tmp_path)
+    _constant_tables(wb)
+    claims = report.evaluate_claims(wb).set_index("claim")
+    c9 = claims.loc["C9 bhat = b lowers performance (task A)"]
+    assert c9["verdict"] == "supported" and float(c9["effect"]) == -8.0
+    # C10: "does not improve" = the gain stays below +10% of ours' mean (20): +1 yes, +3 no
+    c10 = "C10 {} sampled actions do not improve on 100 (task A)"
+    assert claims.loc[c10.format(300), "verdict"] == "supported"
+    assert claims.loc[c10.format(1000), "verdict"] == "not supported"
+    assert claims.loc[c10.format(300), "detail"].startswith("effect < 2;")
+    # C7 compares the data without successes with the best DDPG from scratch (ou_0.2 here)
+    c7 = claims.loc["C7 task A: data without successes still beats DDPG ou_0.2 (success AUC)"]
+    assert c7["verdict"] == "supported"
+    assert float(c7["effect"]) == pytest.approx(2 / 3 - 1 / 3, abs=1e-3)
+    fig5 = wb.read_table("fig5_runs")
+    fig5.loc[fig5.variant == "ddpgfd no-success", "eval_success"] = "0001"
+    wb.write_table("fig5_runs", fig5)
+    claims = report.evaluate_claims(wb).set_index("claim")
+    assert claims.loc["C7 task A: data without successes still beats DDPG ou_0.2 "
+                      "(success AUC)", "verdict"] == "not supported"

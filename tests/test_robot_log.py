@@ -335,7 +335,8 @@ def test_from_exploration_phase_mapping_either_way(tmp_path):
 
 
 def test_from_exploration_default_phase_names(tmp_path):
-    exploration = pytest.importorskip("pegexplore.exploration")
+    from pegexplore import exploration
+
     data = fake_transitions()
     data["phase"] = np.array([exploration.PHASES[k] for k in (
         "random_episode", "random_episode", "random_episode", "random_episode",

@@ -111,7 +111,6 @@ def test_default_kind_is_explore() -> None:
 
 
 def test_ddpg_kind_expands() -> None:
-    pytest.importorskip("pegexplore.ddpg.train")
     spec = sweep.parse_sweep({"kind": "ddpg", "seeds": [0, 1],
                               "grid": {"noise": ["normal_0.2", "ou_0.2"]}})
     configs = sweep.expand(spec)
