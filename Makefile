@@ -16,7 +16,7 @@ export MPLBACKEND := Agg
 # One BLAS/torch thread per process; sweeps parallelise over processes instead.
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: help setup test test-all figures lab bench bench-ddpg lint clean
+.PHONY: help setup test test-all figures lab bench bench-ddpg lint clean mutation
 
 help:
 	@echo "make test       set up .venv if needed, run the fast tests and the smoke figures"
@@ -27,6 +27,7 @@ help:
 	@echo "make bench-ddpg our DDPG against the reference implementation (minutes)"
 	@echo "make lab        JupyterLab on the workbook's kernel"
 	@echo "make lint       ruff"
+	@echo "make mutation   mutation score of the core modules (MUTATE=\"stats report\" for some; hours)"
 	@echo "make clean      remove build outputs (keeps .venv, data/runs and committed results)"
 
 # ---- set-up: the venv is rebuilt only when environment.txt or pyproject.toml change ---------
@@ -52,6 +53,13 @@ test-all: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check lib tests
+
+# ---- mutation testing (not in CI: hours on 2 cores) -------------------------------------------
+# One mutmut run per module against its own test files, one worker; scores in data/mutation.json
+# and the README (tools/mutation.py; equivalent mutants: tests/mutation_equivalents.md).
+MUTATE ?=
+mutation: $(STAMP)
+	$(PY) tools/mutation.py $(MUTATE)
 
 # ---- benchmarks -----------------------------------------------------------------------------
 bench: $(STAMP)

@@ -12,6 +12,7 @@ are judged on (as the paper does); the report says so.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from typing import Any
@@ -23,7 +24,19 @@ from . import experiments as ex
 from .stats import Verdict, decide, verdict, verdict_table
 from .workbook import Workbook
 
-__all__ = ["MARGIN", "VERDICT_RULE", "evaluate_claims", "pending_claims", "write_report"]
+__all__ = [
+    "CLAIMS_MARKERS",
+    "MARGIN",
+    "RESULTS_BLOCKS",
+    "RESULTS_MARKERS",
+    "VERDICT_RULE",
+    "ResultsContext",
+    "evaluate_claims",
+    "pending_claims",
+    "replace_between",
+    "results_section",
+    "write_report",
+]
 
 MARGIN = 0.10
 """Relative margin for claims of no harm (C2, C3) or no gain (C10)."""
@@ -231,18 +244,456 @@ def write_report(wb: Workbook, claims: pd.DataFrame, notebook: str) -> str:
     wb.write_text("replication_report.md", md)
     wb.record("replication_report", notebook, None)
     if wb.profile.name == "default":
-        _update_readme(wb, table)
+        _update_readme(wb, table, claims)
     return md
 
 
-def _update_readme(wb: Workbook, table: str) -> None:
+def _update_readme(wb: Workbook, table: str, claims: pd.DataFrame) -> None:
+    """Rewrite the README's claims table and results section (between their markers)."""
     from .io import atomic_write_text
     from .paths import ROOT
 
     readme = ROOT / "README.md"
-    text = readme.read_text()
-    start, end = "<!-- claims:start -->", "<!-- claims:end -->"
-    if start in text and end in text:
-        pre, rest = text.split(start, 1)
-        _, post = rest.split(end, 1)
-        atomic_write_text(readme, f"{pre}{start}\n{table}{end}{post}")
+    text = replace_between(readme.read_text(), CLAIMS_MARKERS, table)
+    text = replace_between(text, RESULTS_MARKERS, results_section(wb, claims))
+    atomic_write_text(readme, text)
+
+
+# ---- the README's "Results" section, generated from the tables ------------------------------
+RESULTS_MARKERS = ("<!-- results:start -->", "<!-- results:end -->")
+CLAIMS_MARKERS = ("<!-- claims:start -->", "<!-- claims:end -->")
+CORES = 2
+"""Cores of the machine the default profile ran on (for "h on the 2 cores")."""
+
+METHOD_LABELS = {
+    "qnet": "qnet (same planner, parameter-matched Q ensemble)",
+    "ucb-greedy": "ucb-greedy (our network, no planner)",
+}
+VARIANT_LABELS = {
+    "scratch normal_0.2": "DDPG from scratch, normal 0.2",
+    "scratch ou_0.2": "DDPG from scratch, OU 0.2",
+    "scratch adaptive-param_0.2": "DDPG from scratch, adaptive parameter noise 0.2",
+    "ddpgfd": "DDPGfD on our exploration data",
+    "ddpgfd no-success": "DDPGfD on the same data, successful episodes removed",
+    "bc": "behaviour cloning on the data",
+}
+
+
+@dataclasses.dataclass
+class ResultsContext:
+    """What the results blocks read: the workbook, its tables (``None`` when not written)
+    and the claims' verdicts by name."""
+
+    wb: Workbook
+    fig3: pd.DataFrame
+    verdicts: dict[str, Verdict]
+    fig4: pd.DataFrame | None = None
+    fig5: pd.DataFrame | None = None
+    design: pd.DataFrame | None = None
+    robot: pd.DataFrame | None = None
+
+    @classmethod
+    def load(cls, wb: Workbook, claims: pd.DataFrame | None = None) -> ResultsContext:
+        claims = evaluate_claims(wb) if claims is None else claims
+        data = wb.paths.data
+
+        def table(name: str) -> pd.DataFrame | None:
+            return wb.read_table(name) if (data / f"{name}.csv").is_file() else None
+
+        fig4 = ex.read_fig4(wb) if (data / "fig4_runs.csv").is_file() else None
+        return cls(wb, wb.fig3_runs(), {v.claim: v for v in claims["_verdict"]}, fig4,
+                   table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"))
+
+    def claim(self, name: str) -> Verdict | None:
+        return self.verdicts.get(name)
+
+
+def _n(x: float, digits: int = 1) -> str:
+    """A number with ``digits`` decimals and thousands separators ("-" for NaN)."""
+    return "-" if not np.isfinite(x) else f"{x:,.{digits}f}"
+
+
+def _signed(x: float, digits: int = 1) -> str:
+    return ("+" if x > 0 else "") + _n(x, digits)
+
+
+def _ci(v: Verdict, digits: int = 1) -> str:
+    return f"[{_n(v.ci_low, digits)}, {_n(v.ci_high, digits)}]"
+
+
+def _mean_se(x: pd.Series | np.ndarray, digits: int = 1) -> str:
+    x = pd.Series(np.asarray(x, np.float64))
+    if (x == 0).all():
+        return "0"
+    return f"{_n(x.mean(), digits)} +- {_n(x.sem(), digits)}"
+
+
+def _rate(value: float) -> str:
+    """A learning rate in the README's short form: 0.001 -> 1e-3."""
+    return re.sub(r"e([+-])0*(\d)", r"e\1\2", f"{value:.0e}").replace("e+", "e")
+
+
+def _median(x: float) -> str:
+    return f"{x:g}" if np.isfinite(x) else "-"
+
+
+def _seeds(runs: pd.DataFrame) -> str:
+    s = sorted(runs["seed"].unique())
+    return f"seeds {s[0]}-{s[-1]}" if s == list(range(s[0], s[-1] + 1)) else \
+        "seeds " + ", ".join(map(str, s))
+
+
+def _verdict_on_tasks(ctx: ResultsContext, names: dict[str, str]) -> str:
+    """``*v* on both tasks`` when the verdicts of ``{task: claim}`` agree, else per task."""
+    got = {t: ctx.claim(c).verdict for t, c in names.items() if ctx.claim(c)}
+    if len(set(got.values())) == 1 and len(got) > 1:
+        return f"*{next(iter(got.values()))}* on both tasks"
+    return ", ".join(f"*{v}* on {t}" for t, v in got.items())
+
+
+def _ordered(values: list[str], first: tuple[str, ...]) -> list[str]:
+    """``values`` with the known ones in ``first``'s order, extra ones after them."""
+    return [v for v in first if v in values] + [v for v in values if v not in first]
+
+
+def results_status(ctx: ResultsContext) -> str:
+    """The status paragraph: what is run, with the core-seconds of each table's runs."""
+    fig3, n_seeds = ctx.fig3, ctx.fig3["seed"].nunique()
+    parts = [f"Fig. 3 took {_n(fig3.wall_s.sum(), 0)} core-seconds of runs "
+             f"({fig3.wall_s.sum() / CORES / 3600:.1f} h on the {CORES} cores)"]
+    done = ["Fig. 3"]
+    if ctx.fig5 is not None:
+        done.append("Fig. 5")
+        parts.append(f"Fig. 5 {_n(ctx.fig5.wall_s.sum(), 0)} "
+                     f"({ctx.fig5.wall_s.sum() / CORES / 3600:.1f} h)")
+    if ctx.fig4 is not None:
+        done.append("Fig. 4")
+        own = ctx.fig4[~ctx.fig4.hash.isin(fig3.hash)]
+        parts.append(f"Fig. 4 {_n(own.wall_s.sum(), 0)} more (its undisturbed rows are "
+                     "Fig. 3's)")
+    if ctx.design is not None:
+        done.append("C9/C10")
+        parts.append(f"C9/C10 {_n(ctx.design.wall_s.sum(), 0)}")
+    if ctx.robot is not None:
+        done.append("the emulated robot experiment")
+        parts.append(f"the robot runs {_n(ctx.robot.wall_s.sum(), 0)}")
+    figs = [d for d in done if d.startswith("Fig.")]
+    what = [f"Figs. {', '.join(f[5:] for f in sorted(figs))}"] + \
+        [d for d in done if not d.startswith("Fig.")]
+    what_text = ", ".join(what[:-1]) + " and " + what[-1] if len(what) > 1 else what[0]
+    shape = "the paper's protocol shape: " if ctx.wb.profile.name == "default" else ""
+    return (f"**Status.** The **{ctx.wb.profile.name} profile** ({shape}{n_seeds} seeds per "
+            f"configuration, every method and condition) is run for **{what_text}**; their "
+            "figures, tables (`data/`) and provenance (`figures/manifest.json`: commit, config "
+            "hashes, seeds, wall time) are committed, and the claims table below is judged on "
+            "them. Compute: " + ", ".join(parts) + ".\n")
+
+
+def _fig3_table(ctx: ResultsContext) -> str:
+    fig3 = ctx.fig3
+    tasks = sorted(fig3.task.unique())
+    best = ex.best_configs(fig3)
+    grid = sorted({v for p in fig3.point for v in json.loads(p).values()})
+    head = ("Successful episodes (mean +- s.e. over " + _seeds(fig3) +
+            (", best learning rate of the grid {" + ", ".join(map(_rate, grid)) + "}"
+             if grid else "") + "):\n\n")
+    cols = [f"task {t} (of {int(fig3[fig3.task == t].episodes.max())})" for t in tasks]
+    lines = ["| method | " + " | ".join(cols) + " | first success, median episode (" +
+             " / ".join(tasks) + ") |", "|---" * (len(tasks) + 2) + "|"]
+    for m in _ordered(list(fig3.method.unique()), ex.PAPER_METHODS):
+        cells, medians, never = [], [], []
+        for t in tasks:
+            if best[(best.task == t) & (best.method == m)].empty:
+                cells.append("-")
+                medians.append("-")
+                continue
+            runs = ex.best_runs(fig3, t, m)
+            cell = _mean_se(runs.successes)
+            point = json.loads(runs.iloc[0].point)
+            n_points = fig3[(fig3.task == t) & (fig3.method == m)].point.nunique()
+            if "learner.lr" in point and n_points > 1:
+                cell += f" (lr {_rate(point['learner.lr'])})"
+            cells.append(cell)
+            first = runs.first_success_episode.to_numpy(np.float64)
+            medians.append(_median(np.median(first[first >= 0])) if (first >= 0).any()
+                           else "-")
+            k = int((first < 0).sum())
+            if 0 < k < len(first):
+                never.append(f"{'one seed' if k == 1 else f'{k} seeds'} never, on {t}")
+        med = " / ".join(medians) if set(medians) != {"-"} else "-"
+        med += f" ({'; '.join(never)})" if never else ""
+        lines.append(f"| {METHOD_LABELS.get(m, m)} | " + " | ".join(cells) + f" | {med} |")
+    return head + "\n".join(lines) + "\n"
+
+
+def _quarters(runs: pd.DataFrame) -> list[int]:
+    """Percent of successful episodes per quarter of the run (mean over seeds)."""
+    m = ex.success_matrix(runs)
+    return [round(100 * m[:, q].mean()) for q in np.array_split(np.arange(m.shape[1]), 4)]
+
+
+def _fig3_bullets(ctx: ResultsContext) -> str:
+    fig3, out = ctx.fig3, []
+    tasks = sorted(fig3.task.unique())
+    c1 = "C1 task {}: ours > {} (successful episodes)"
+    greedy = {t: c1.format(t, "ucb-greedy") for t in tasks if ctx.claim(c1.format(t, "ucb-greedy"))}
+    if greedy:
+        vs = [ctx.claim(c) for c in greedy.values()]
+        lead = ("**Trajectory optimisation over the UCB is what helps**: "
+                if all(v.verdict == "supported" for v in vs) else "")
+        effects = " and ".join(
+            f"{_signed(v.effect)} on {t}" + (f" (95% BCa CI {_ci(v)})" if i == 0 else
+                                              f" ({_ci(v)})")
+            for i, (t, v) in enumerate(zip(greedy, vs, strict=True)))
+        paper = ", as in the paper" if all(v.verdict == "supported" for v in vs) else ""
+        out.append(f"{lead}ours - UCB-greedy = {effects} successful episodes: C1 vs UCB-greedy "
+                   f"{_verdict_on_tasks(ctx, greedy)}{paper}.")
+    qnet = {t: c1.format(t, "qnet") for t in tasks if ctx.claim(c1.format(t, "qnet"))}
+    if qnet:
+        vs = [ctx.claim(c) for c in qnet.values()]
+        worse = all(v.verdict == "not supported" for v in vs)
+        lead = "**The advantage split does not beat a Q ensemble here**: " if worse else ""
+        med = []
+        for t in qnet:
+            f = {m: ex.best_runs(fig3, t, m).first_success_episode.to_numpy(np.float64)
+                 for m in ("qnet", "ours")}
+            med.append(f"{_median(np.median(f['qnet'][f['qnet'] >= 0]))} vs "
+                       f"{_median(np.median(f['ours'][f['ours'] >= 0]))} on {t}")
+        effects = " and ".join(f"{_signed(v.effect)} on {t} ({_ci(v)})"
+                               for t, v in zip(qnet, vs, strict=True))
+        quarters = "; ".join(
+            f"on {t} ours {', '.join(f'{q}%' for q in _quarters(ex.best_runs(fig3, t, 'ours')))}"
+            f" (Q-net: {', '.join(f'{q}%' for q in _quarters(ex.best_runs(fig3, t, 'qnet')))})"
+            for t in qnet)
+        same = all(
+            np.sign(ex.best_runs(fig3, t, "ours").successes.mean()
+                    - ex.best_runs(fig3, t, "qnet").successes.mean())
+            == np.sign(g[g.method == "ours"].successes.mean()
+                       - g[g.method == "qnet"].successes.mean())
+            for t in qnet for _, g in fig3[fig3.task == t].groupby("point")
+            if {"ours", "qnet"} <= set(g.method))
+        grid = ("The learning-rate grid does not explain it (every rate gives the same "
+                "ordering)." if same else "The ordering changes with the learning rate.")
+        paper = ", the opposite of the paper's Fig. 3" if worse else ""
+        out.append(
+            f"{lead}with the same planner, the parameter-matched Q-net finds its first success "
+            f"at median episode {', '.join(med)} (Q-net vs ours); ours - qnet = {effects}. Per "
+            f"quarter of the run, the share of successful episodes is {quarters}. That the "
+            "advantage UCB keeps steering ours away from the holes once it has found them is a "
+            f"hypothesis we have not tested. C1 vs Q-net {_verdict_on_tasks(ctx, qnet)}{paper}. "
+            f"{grid}")
+    out += _design_bullets(ctx)
+    c12 = "C12 task {}: ours visits near the holes more than {} (share of visited states)"
+    parts = []
+    for base in ("ucb-greedy", "qnet"):
+        names = {t: c12.format(t, base) for t in tasks if ctx.claim(c12.format(t, base))}
+        if names:
+            signs = {np.sign(ctx.claim(c).effect) for c in names.values()}
+            how = {1.0: "more often than", -1.0: "less often than"}.get(
+                signs.pop(), "as often as") if len(signs) == 1 else "vs"
+            parts.append(f"{how} {METHOD_LABELS.get(base, base).split(' (')[0]} "
+                         f"({_verdict_on_tasks(ctx, names)})")
+    if parts:
+        out.append("C12: ours puts a peg tip near a hole " + ", ".join(parts) + ".")
+    return "".join(f"- {b}\n" for b in out)
+
+
+def _design_bullets(ctx: ResultsContext) -> list[str]:
+    if ctx.design is None:
+        return []
+    ref = ex.best_runs(ctx.fig3, "A", "ours").successes.mean()
+    out = []
+    c9 = ctx.claim("C9 bhat = b lowers performance (task A)")
+    if c9:
+        same = ctx.design[ctx.design.sweep == "c9-bhat-same"].successes.mean()
+        out.append(f"C9 *{c9.verdict}*: with bhat = b ours finds {_n(same)} successful episodes "
+                   f"instead of {_n(ref)} ({_signed(c9.effect)}, {_ci(c9)}).")
+    for sweep, g in ctx.design[ctx.design.sweep.str.startswith("c10")].groupby("sweep"):
+        n = sweep.rsplit("-", 1)[-1]
+        v = ctx.claim(f"C10 {n} sampled actions do not improve on 100 (task A)")
+        if v:
+            out.append(f"C10 *{v.verdict}* ({n} sampled actions: {_n(g.successes.mean())}, "
+                       f"difference {_signed(v.effect)} {_ci(v)}; the {MARGIN:.0%} no-gain "
+                       f"margin is {_n(MARGIN * ref)} episodes).")
+    return out
+
+
+def results_fig3(ctx: ResultsContext) -> str:
+    """Fig. 3: the figure, the best configuration of each method and the C1/C9/C10/C12
+    bullets."""
+    n = ctx.fig3["seed"].nunique()
+    return (f"| Fig. 3 ({ctx.wb.profile.name}, {n} seeds): cumulative successful episodes, best "
+            "configuration per method |\n|---|\n| ![Fig. 3](figures/fig3_ablation.png) |\n\n"
+            + _fig3_table(ctx) + "\n" + _fig3_bullets(ctx))
+
+
+def results_robot(ctx: ResultsContext) -> str:
+    """The emulated robot: the two figures and C11 per abort threshold."""
+    if ctx.robot is None:
+        return ""
+    runs, n = ctx.robot, ctx.robot["seed"].nunique()
+    table = ex.robot_abort_table(runs)
+    share = table[f"share with both pegs in by {ex.ROBOT_STEPS} steps"]
+    lines = []
+    for (scale, g), (_, row) in zip(runs.groupby("abort_scale"), table.iterrows(), strict=True):
+        first = ex.first_success_steps(g)
+        ok = np.isfinite(first)
+        guard = (f"{row['force threshold (N)']:g} N / {row['torque threshold (N m)']:g} N m"
+                 + (" (our default)" if scale == 1.0 else ""))
+        got = (f"{int(ok.sum())} of {len(g)} seeds insert both pegs, first after "
+               f"{_n(first[ok].min(), 0)}-{_n(first[ok].max(), 0)} steps" if ok.any() else
+               f"no seed of {len(g)} inserts both pegs in {int(g.episodes.max())} episodes "
+               f"({_n(g.steps.max(), 0)} steps)")
+        lines.append(f"at {guard}: {got} ({row['aborted actions (share)']:.0%} of the actions "
+                     "aborted)")
+    c11 = [v for c, v in ctx.verdicts.items() if c.startswith("C11 (emulated, abort at")]
+    verdicts = sorted({v.verdict for v in c11})
+    within = ("0 at every threshold" if (share == 0).all() else
+              ", ".join(f"{s:.0%} at {f:g} N" for f, s in
+                        zip(table["force threshold (N)"], share, strict=True)))
+    return (f"| Robot experiment, **emulated** ({ctx.wb.profile.name}): one run, seed 0 | "
+            f"C11's sensitivity to the abort threshold, {n} seeds each |\n|---|---|\n"
+            "| ![robot log](figures/robot_log.png) | "
+            "![abort sensitivity](figures/robot_abort_sensitivity.png) |\n\n"
+            f"- C11 *{' / '.join(verdicts)}* on the emulation, per force-torque guard: "
+            + "; ".join(lines) + f". The share of seeds within the paper's "
+            f"{_n(ex.ROBOT_STEPS, 0)} steps is {within}. The paper's threshold is not given.\n")
+
+
+def _fig5_table(ctx: ResultsContext) -> str:
+    fig5 = ctx.fig5
+    summary = ex.fig5_summary(fig5)
+    tasks = sorted(fig5.task.unique())
+    horizon = {t: int(summary[summary.task == t].horizon_episodes.iloc[0]) for t in tasks}
+    lines = ["| variant | " + " | ".join(f"task {t}, over {horizon[t]} episodes" for t in tasks)
+             + " | policies succeeding at the end (" + " / ".join(tasks) + ") |",
+             "|---" * (len(tasks) + 2) + "|"]
+    for variant in _ordered(list(fig5.variant.unique()), tuple(VARIANT_LABELS)):
+        cells, ends, note = [], [], ""
+        for t in tasks:
+            row = summary[(summary.task == t) & (summary.variant == variant)]
+            runs = fig5[(fig5.task == t) & (fig5.variant == variant)]
+            if row.empty:
+                cells.append("-")
+                ends.append("-")
+                continue
+            r = row.iloc[0]
+            cell = "-" if variant == "bc" else f"{r.auc_mean:.2f} +- {r.auc_sem:.2f}"
+            cells.append(f"**{cell}**" if variant == "ddpgfd" else cell)
+            ends.append(str(int((runs.final_success_rate >= 0.5).sum())))
+            top = runs.final_success_rate.max()
+            if variant == "bc" and 0 < top < 0.5:
+                note = f" (best seed's final success rate: {top:g} on {t})"
+        lines.append(f"| {VARIANT_LABELS.get(variant, variant)} | " + " | ".join(cells) +
+                     f" | {' / '.join(ends)} of {fig5.seed.nunique()}{note} |")
+    fd = fig5[fig5.variant == "ddpgfd"].groupby("task").offset_episodes.max()
+    offsets = ", ".join(f"{int(k)} on {t}" for t, k in fd.items())
+    p = ctx.wb.profile
+    return ("\"Learns faster\" is the mean over episodes of the 0/1 \"this seed's policy "
+            f"succeeds\" step function ({p.ddpg_eval_episodes} evaluation episodes, success "
+            "rate >= 0.5), over the range every variant covers, with DDPGfD charged its "
+            f"exploration episodes ({offsets}):\n\n" + "\n".join(lines) + "\n")
+
+
+def _fig5_bullets(ctx: ResultsContext) -> str:
+    fig5, p, out = ctx.fig5, ctx.wb.profile, []
+    tasks = sorted(fig5.task.unique())
+    for t in tasks:
+        c5 = [v for c, v in ctx.verdicts.items() if c.startswith(f"C5 task {t}:")]
+        if not c5:
+            continue
+        eff = sorted(v.effect for v in c5)
+        scratch = fig5[(fig5.task == t) & fig5.variant.str.startswith("scratch")]
+        ends = scratch.groupby("variant").final_success_rate.apply(lambda s: int((s >= .5).sum()))
+        steps = p.ddpg_steps.get(t) if isinstance(p.ddpg_steps, dict) else None
+        out.append(f"C5 task {t}: DDPGfD - DDPG from scratch = {_signed(eff[0], 2)} to "
+                   f"{_signed(eff[-1], 2)} over the {len(c5)} noises, "
+                   + ", ".join(sorted({f"*{v.verdict}*" for v in c5})) + "; DDPG from scratch "
+                   f"ends with a successful policy in {ends.min()}-{ends.max()} of "
+                   f"{scratch.seed.nunique()} seeds"
+                   + (f" within {steps / 1000:g}k steps" if steps else "") + ".")
+    c6 = next((v for c, v in ctx.verdicts.items() if c.startswith("C6")), None)
+    if c6:
+        out.append(f"C6 *{c6.verdict}*: the gain over the best DDPG is "
+                   f"{'larger' if c6.effect > 0 else 'smaller'} on B than on A "
+                   f"({_signed(c6.effect, 2)}, {_ci(c6, 2)}); the paper reports a larger gain "
+                   "on B.")
+    c7 = {c.split(":")[0][3:]: v for c, v in ctx.verdicts.items() if c.startswith("C7")}
+    if c7:
+        auc = ex.fig5_summary(fig5).set_index(["task", "variant"]).auc_mean
+        out.append("C7 (DDPGfD on the data without a single successful episode vs the best "
+                   "DDPG): " + "; ".join(f"{k} {_signed(v.effect, 2)}, {_ci(v, 2)}, "
+                                         f"*{v.verdict}*" for k, v in c7.items()) +
+                   ". Success AUC without / with the successes: " + ", ".join(
+                       f"{auc[(t, 'ddpgfd no-success')]:.2f} vs {auc[(t, 'ddpgfd')]:.2f} on {t}"
+                       for t in tasks if (t, "ddpgfd no-success") in auc.index) + ".")
+    for t in tasks:
+        v = ctx.claim(f"C8 task {t}: behaviour cloning fails (final success rate < 0.1)")
+        if v:
+            bc = fig5[(fig5.task == t) & (fig5.variant == "bc")].final_success_rate
+            out.append(f"C8 task {t} *{v.verdict}*: behaviour cloning's mean final success "
+                       f"rate {v.effect:.2f} (best seed {bc.max():g}), CI {_ci(v, 2)} against "
+                       "the 0.1 bound.")
+    fd = fig5[fig5.variant == "ddpgfd"]
+    if len(fd):
+        ends = fd.groupby("task").final_success_rate.apply(lambda s: int((s >= .5).sum()))
+        demos = ctx.wb.read_table("fig5_demos") if (ctx.wb.paths.data /
+                                                    "fig5_demos.csv").is_file() else None
+        same = (demos is not None and demos.hash.isin(ctx.fig3.hash).all())
+        out.append("DDPGfD ends with a successful policy in " + " / ".join(
+            f"{k} of {fd[fd.task == t].seed.nunique()} seeds on {t}" for t, k in ends.items())
+            + ("; its exploration data are Fig. 3's runs of the same config hash ("
+               + ", ".join(f"seed {r.seed} on {r.task}" for r in demos.itertuples()) + ")"
+               if same else "") + ".")
+    return "".join(f"- {b}\n" for b in out)
+
+
+def results_fig5(ctx: ResultsContext) -> str:
+    """Fig. 5: the figure, the success-AUC table and the C5-C8 bullets."""
+    if ctx.fig5 is None:
+        return ""
+    n = ctx.fig5.seed.nunique()
+    return (f"| Fig. 5 ({ctx.wb.profile.name}, {n} seeds): ratio of seeds whose DDPG policy "
+            "succeeds |\n|---|\n| ![Fig. 5](figures/fig5_policy_learning.png) |\n\n"
+            + _fig5_table(ctx) + "\n" + _fig5_bullets(ctx))
+
+
+def results_fig4(ctx: ResultsContext) -> str:
+    """Fig. 4: the figure and the successful episodes per steering condition."""
+    if ctx.fig4 is None:
+        return ""
+    fig4, n = ctx.fig4, ctx.fig4.seed.nunique()
+    summary = ex.fig4_summary(fig4)
+    rows = [f"| {c} | {_mean_se(fig4[fig4.condition == c].successes)} |" for c in summary.index]
+    base = ex.best_baseline(ctx.fig3)
+    rows.append(f"| best Fig. 3 baseline ({base}) | "
+                f"{_mean_se(ex.best_runs(ctx.fig3, 'A', base).successes)} |")
+    return (f"| Fig. 4 ({ctx.wb.profile.name}, {n} seeds): corrupted steering on task A |\n"
+            "|---|\n| ![Fig. 4](figures/fig4_steering.png) |\n\n"
+            f"Successful episodes of {int(fig4.episodes.max())} (mean +- s.e. over "
+            f"{_seeds(fig4)}), ours' best task-A configuration under each steering "
+            "perturbation; verdicts C2-C4 in the claims table below:\n\n"
+            "| condition | successful episodes |\n|---|---|\n" + "\n".join(rows) + "\n")
+
+
+RESULTS_BLOCKS = (results_status, results_fig3, results_robot, results_fig5, results_fig4)
+"""The README's results section, block by block (each ``ResultsContext -> markdown``, empty
+when its table is missing); add a block by adding a function here."""
+
+
+def results_section(wb: Workbook, claims: pd.DataFrame | None = None) -> str:
+    """The markdown between the README's results markers, from the tables in ``data/``."""
+    ctx = ResultsContext.load(wb, claims)
+    blocks = [b for b in (block(ctx) for block in RESULTS_BLOCKS) if b]
+    return "\n".join(blocks) + (f"\nThe claims table below is written by `05_replication_report`"
+                                f" from the {wb.profile.name} profile's tables.\n")
+
+
+def replace_between(text: str, markers: tuple[str, str], body: str) -> str:
+    """``text`` with the part between the two markers replaced by ``body``."""
+    start, end = markers
+    if start not in text or end not in text:
+        return text
+    pre, rest = text.split(start, 1)
+    _, post = rest.split(end, 1)
+    return f"{pre}{start}\n{body}{end}{post}"

@@ -1,0 +1,81 @@
+"""The README's results section and claims table are generated from the committed tables
+(`report.results_section`, written by 05_replication_report for the default profile)."""
+
+from __future__ import annotations
+
+import shutil
+
+import pandas as pd
+import pytest
+
+from pegexplore import report
+from pegexplore.paths import ROOT
+from pegexplore.stats import verdict_table
+from pegexplore.workbook import Workbook
+
+TABLES = ("fig3_runs.csv", "fig3_design.csv", "fig4_runs.csv", "fig5_runs.csv",
+          "fig5_demos.csv", "robot_abort_runs.csv", "robot_log_summary.json")
+
+
+def regenerated(wb: Workbook, readme: str) -> tuple[str, pd.DataFrame]:
+    claims = report.evaluate_claims(wb)
+    text = report.replace_between(readme, report.RESULTS_MARKERS,
+                                  report.results_section(wb, claims))
+    text = report.replace_between(text, report.CLAIMS_MARKERS,
+                                  verdict_table(list(claims["_verdict"])))
+    return text, claims
+
+
+def block(text: str, markers: tuple[str, str]) -> str:
+    return text.split(markers[0], 1)[1].split(markers[1], 1)[0]
+
+
+def test_readme_results_regenerate_from_the_committed_tables() -> None:
+    readme = (ROOT / "README.md").read_text()
+    text, _ = regenerated(Workbook.open("default"), readme)
+    assert block(text, report.RESULTS_MARKERS) == block(readme, report.RESULTS_MARKERS), \
+        "README results are stale: rerun 05_replication_report (make figures)"
+    assert text == readme
+
+
+@pytest.fixture
+def copied(tmp_path) -> Workbook:
+    """The default profile's committed tables in a scratch root."""
+    wb = Workbook.open("default", root=tmp_path)
+    for name in TABLES:
+        shutil.copy2(ROOT / "data" / name, wb.paths.data / name)
+    return wb
+
+
+def test_extra_columns_and_rows_extend_the_section_without_changing_it(copied) -> None:
+    """Later tables may carry more columns (a learner-health summary) and more rows (other
+    learner configurations, variants): the known rows stay, the new ones are added."""
+    wb = copied
+    before = report.results_section(wb)
+    fig3 = wb.read_table("fig3_runs")
+    extra = fig3[fig3.method == "ours"].assign(method="ours-literal", sweep=lambda d: d.sweep
+                                               + "-literal", hash=lambda d: d.hash + "x")
+    wb.write_table("fig3_runs", pd.concat([fig3, extra]).assign(dead_heads=0))
+    fig5 = wb.read_table("fig5_runs")
+    new = fig5[fig5.variant == "ddpgfd"].assign(variant="ddpgfd literal",
+                                               hash=lambda d: d.hash + "x")
+    wb.write_table("fig5_runs", pd.concat([fig5, new]).assign(learner="selected"))
+    for name in ("fig4_runs", "fig3_design", "robot_abort_runs"):
+        wb.write_table(name, wb.read_table(name).assign(dead_heads=0))
+    after = report.results_section(wb)
+    assert "| ours-literal | 18.1 +- 1.8 (lr 1e-3) | 17.9 +- 3.2 (lr 3e-4) |" in after
+    assert "| ddpgfd literal | 0.47 +- 0.04 |" in after
+    new_lines = set(after.splitlines()) - set(before.splitlines())
+    # only the new rows, and the compute total (more runs) differ
+    assert all("literal" in line or line.startswith("**Status.**") for line in new_lines), \
+        new_lines
+
+
+def test_missing_tables_leave_their_blocks_out(copied) -> None:
+    wb = copied
+    for name in ("fig4_runs.csv", "fig5_runs.csv", "fig3_design.csv", "robot_abort_runs.csv"):
+        (wb.paths.data / name).unlink()
+    text = report.results_section(wb)
+    assert "Fig. 3 took" in text and "| ours |" in text
+    assert "Fig. 4" not in text and "Fig. 5" not in text and "C9" not in text
+    assert "**Figs. 3**" in text

@@ -1,0 +1,209 @@
+"""`make mutation`: the mutation score of the modules that carry the paper's equations and the
+verdicts (issue 16), one mutmut run per module against its own test files.
+
+Each module is mutated in a scratch copy of the package (``build/mutation/<module>/``: mutmut
+imports the mutated code from ``mutants/src``, so the copy uses a ``src/`` layout), with one
+worker (the machine is shared). The score of a module is
+
+    killed / (mutants - equivalent)
+
+where "killed" includes timeouts (the mutant made the tests hang) and the equivalent mutants
+are the ones listed in ``tests/mutation_equivalents.md`` (a mutant name per bullet, with the
+reason; they cannot be killed by any test). Results go to ``data/mutation.json`` (merged per
+module, so modules can be run one at a time) and the README block between
+``<!-- mutation:start -->`` and ``<!-- mutation:end -->``; survivors of the last run of each
+module are listed in ``build/mutation/<module>/survivors.txt`` (``mutmut show NAME`` in that
+folder prints a survivor's diff).
+
+Usage: ``python tools/mutation.py [MODULE ...]`` (default: all of :data:`MODULES`);
+``--report`` only rewrites the README block from ``data/mutation.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET = 0.80
+"""Score target per module (issue 16)."""
+
+MODULES: dict[str, tuple[str, list[str]]] = {
+    # name: (source file under lib/pegexplore, the test files that target it)
+    "networks": ("networks.py", ["test_networks.py"]),
+    "learner": ("learner.py", ["test_learner.py"]),
+    "replay": ("replay.py", ["test_replay.py"]),
+    "planner": ("planner.py", ["test_planner.py"]),
+    "exploration": ("exploration.py", ["test_exploration.py"]),
+    "steering": ("steering.py", ["test_steering.py"]),
+    "ddpg.noise": ("ddpg/noise.py", ["test_ddpg_noise.py"]),
+    "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
+    "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
+    "stats": ("stats.py", ["test_stats.py"]),
+    "report": ("report.py", ["test_report.py", "test_readme_results.py"]),
+}
+KILLED = {"killed", "timeout", "caught by type check", "segfault"}
+EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
+RESULTS = ROOT / "data" / "mutation.json"
+README = ROOT / "README.md"
+MARKERS = ("<!-- mutation:start -->", "<!-- mutation:end -->")
+
+
+def equivalents() -> set[str]:
+    """Mutant names listed in tests/mutation_equivalents.md (a backquoted name per bullet)."""
+    if not EQUIVALENTS.is_file():
+        return set()
+    return set(re.findall(r"^- `([^`]+__mutmut_\d+)`", EQUIVALENTS.read_text(), re.M))
+
+
+def prepare(name: str, work: Path) -> None:
+    """Lay out ``work`` as a src-layout copy with a pyproject.toml that scopes mutmut."""
+    source, tests = MODULES[name]
+    if work.exists():
+        shutil.rmtree(work)
+    (work / "src").mkdir(parents=True)
+    shutil.copytree(ROOT / "lib" / "pegexplore", work / "src" / "pegexplore",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    (work / "tests").mkdir()
+    for f in ["conftest.py", *tests]:
+        shutil.copy2(ROOT / "tests" / f, work / "tests" / f)
+    if (ROOT / "tests" / "data").is_dir():
+        shutil.copytree(ROOT / "tests" / "data", work / "tests" / "data")
+    (work / "data").mkdir()  # the committed tables and README (the README test reads them)
+    for f in (ROOT / "data").iterdir():
+        if f.is_file():
+            shutil.copy2(f, work / "data" / f.name)
+    shutil.copy2(README, work / "README.md")
+    (work / "figures").mkdir()
+    selection = ", ".join(f'"tests/{t}"' for t in tests)
+    (work / "pyproject.toml").write_text(f"""[tool.pytest.ini_options]
+markers = ["slow: long tests", "ray: needs the optional ray extra"]
+addopts = "-p no:cacheprovider"
+
+[tool.mutmut]
+source_paths = ["src"]
+only_mutate = ["src/pegexplore/{source}"]
+pytest_add_cli_args_test_selection = [{selection}, "-m", "not slow"]
+also_copy = ["tests/data"]
+use_git_change_detection = false
+""")
+
+
+def _env(work: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PEGEXPLORE_ROOT=str(work),
+               MPLBACKEND="Agg")
+    return env
+
+
+def run_module(name: str) -> dict:
+    """One mutmut run; returns the module's counts."""
+    work = ROOT / "build" / "mutation" / name
+    prepare(name, work)
+    t0 = time.perf_counter()
+    with (work / "mutmut.log").open("w") as log:
+        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1"],
+                              cwd=work, env=_env(work), stdout=log, stderr=subprocess.STDOUT,
+                              check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
+    return collect(name, time.perf_counter() - t0)
+
+
+def collect(name: str, seconds: float) -> dict:
+    """The counts of the mutants checked so far in ``build/mutation/<name>`` (also of an
+    interrupted run: ``--collect``)."""
+    work = ROOT / "build" / "mutation" / name
+    env, mutmut = _env(work), [sys.executable, "-m", "mutmut"]
+    out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, env=env,
+                         capture_output=True, text=True, check=True).stdout
+    statuses = {m: s for m, s in re.findall(r"^\s*(\S+__mutmut_\d+): (.+)$", out, re.M)
+                if s != "not checked"}
+    equiv = equivalents()
+    survivors = sorted(m for m, s in statuses.items() if s not in KILLED and m not in equiv)
+    (work / "survivors.txt").write_text("".join(f"{m}: {statuses[m]}\n" for m in survivors))
+    n_equiv = sum(m in equiv for m in statuses)
+    killed = sum(s in KILLED for m, s in statuses.items() if m not in equiv)
+    scored = len(statuses) - n_equiv
+    return {"module": name, "source": f"lib/pegexplore/{MODULES[name][0]}",
+            "tests": MODULES[name][1], "mutants": len(statuses), "equivalent": n_equiv,
+            "killed": killed, "survived": len(survivors),
+            "score": round(killed / scored, 4) if scored else None,
+            "seconds": round(seconds), "date": dt.date.today().isoformat()}
+
+
+def load_results() -> dict[str, dict]:
+    return json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
+
+
+def save_results(results: dict[str, dict]) -> None:
+    tmp = RESULTS.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
+    tmp.replace(RESULTS)
+
+
+def readme_block(results: dict[str, dict]) -> str:
+    """The README's table of mutation scores (every module of :data:`MODULES`)."""
+    lines = ["| module | test files | mutants | equivalent | killed | survived | score "
+             f"(target {TARGET:.0%}) | run time |", "|---|---|---|---|---|---|---|---|"]
+    for name, (source, tests) in MODULES.items():
+        r = results.get(name)
+        if r is None:
+            lines.append(f"| `{source}` | {', '.join(tests)} | not run yet | | | | | |")
+            continue
+        ok = "" if r["score"] is None else (" ok" if r["score"] >= TARGET else " **below**")
+        score = "-" if r["score"] is None else f"{r['score']:.0%}{ok}"
+        lines.append(f"| `{source}` | {', '.join(r['tests'])} | {r['mutants']} | "
+                     f"{r['equivalent']} | {r['killed']} | {r['survived']} | {score} | "
+                     f"{r['seconds'] / 60:.0f} min ({r['date']}) |")
+    return "\n".join(lines) + "\n"
+
+
+def update_readme(results: dict[str, dict]) -> None:
+    text = README.read_text()
+    start, end = MARKERS
+    if start not in text or end not in text:
+        return
+    pre, rest = text.split(start, 1)
+    _, post = rest.split(end, 1)
+    tmp = README.with_suffix(".md.tmp")
+    tmp.write_text(f"{pre}{start}\n{readme_block(results)}{end}{post}")
+    tmp.replace(README)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("modules", nargs="*", help=f"of {', '.join(MODULES)} (default: all)")
+    parser.add_argument("--report", action="store_true", help="only rewrite the README block")
+    parser.add_argument("--collect", type=float, metavar="SECONDS",
+                        help="count an interrupted run's checked mutants (its run time)")
+    args = parser.parse_args(argv)
+    unknown = [m for m in args.modules if m not in MODULES]
+    if unknown:
+        print(f"error: unknown module(s) {', '.join(unknown)}; valid: {', '.join(MODULES)}",
+              file=sys.stderr)
+        return 2
+    results = load_results()
+    for name in [] if args.report else (args.modules or list(MODULES)):
+        print(f"mutation: {name} ...", flush=True)
+        r = collect(name, args.collect) if args.collect is not None else run_module(name)
+        results[name] = r
+        save_results(results)
+        update_readme(results)
+        print(f"mutation: {name}: {r['killed']}/{r['mutants'] - r['equivalent']} killed "
+              f"({r['equivalent']} equivalent) in {r['seconds']} s", flush=True)
+    update_readme(results)
+    print(readme_block(results))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
