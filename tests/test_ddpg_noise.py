@@ -260,3 +260,45 @@ def test_gradient_step_uses_the_ddpg_gradients_and_soft_updates(layer_norm):
     agent._gradient_step(o0, a, r, o1, disc, None)
     torch.testing.assert_close(agent.optimizer.grad, reference)
     torch.testing.assert_close(agent._target, 0.99 * target_before + 0.01 * agent._online)
+
+
+def test_make_action_noise_builds_each_kind_from_its_spec():
+    from pegexplore.ddpg.noise import make_action_noise
+
+    rng = np.random.default_rng(0)
+    normal = make_action_noise(parse_noise("normal_0.3"), 4, rng)
+    assert isinstance(normal, NormalActionNoise) and normal.sigma == 0.3 and normal.size == 4
+    assert normal.rng is rng
+    ou = make_action_noise(parse_noise("ou_0.2"), 2, rng)
+    assert isinstance(ou, OrnsteinUhlenbeckActionNoise) and ou.rng is rng
+    assert (ou.sigma, ou.size, ou.theta, ou.dt, ou.mu) == (0.2, 2, 0.15, 1e-2, 0.0)
+    assert ou.x.tolist() == [0.0, 0.0]  # starts at x0 = 0
+    ou = make_action_noise(parse_noise("ou_0.2"), 2, rng, theta=0.3, dt=0.05)
+    assert (ou.theta, ou.dt) == (0.3, 0.05)
+    assert make_action_noise(parse_noise("adaptive-param_0.2"), 2, rng) is None
+    assert make_action_noise(parse_noise("none"), 2, rng) is None
+    assert AdaptiveParamNoise(0.2, 0.2).adoption_coefficient == 1.01
+
+
+def test_ou_step_is_the_euler_maruyama_update():
+    rng, ref = np.random.default_rng(5), np.random.default_rng(5)
+    ou = OrnsteinUhlenbeckActionNoise(0.4, 3, rng, theta=0.5, dt=0.1, mu=0.2, x0=1.0)
+    x = np.full(3, 1.0)
+    for _ in range(3):
+        x = x + 0.5 * (0.2 - x) * 0.1 + 0.4 * math.sqrt(0.1) * ref.standard_normal(3)
+        assert np.allclose(ou(), x)
+
+
+def test_adaptation_at_the_desired_distance_grows_sigma():
+    spec = AdaptiveParamNoise(0.2, 0.2, 1.01)
+    spec.adapt(0.2)  # not above the desired std: more noise
+    assert spec.current_std == pytest.approx(0.2 * 1.01)
+
+
+def test_parse_noise_boundary_and_message():
+    assert parse_noise("normal_10").std == 10.0  # the interval (0, 10] is closed at 10
+    with pytest.raises(ConfigError) as err:
+        parse_noise("gauss_0.1")
+    assert str(err.value) == (
+        "noise='gauss_0.1' is invalid: must be 'none' or KIND_STD with KIND one of normal, ou, "
+        "adaptive-param and STD a number in (0, 10], e.g. 'ou_0.2'")

@@ -147,3 +147,53 @@ def test_the_explorers_plan_maximises_the_learners_ucb() -> None:
     score = true_objective(plan.waypoints, grid)  # any action set: the max is at a = s
     assert score >= random_sets_best(grid, 0)
     assert np.allclose(plan.waypoints, PEAK, atol=0.1)
+
+
+@pytest.mark.parametrize("args", [(0, 3, 10), (5, 0, 10), (5, 3, 0)])
+def test_each_bad_argument_is_rejected_with_the_message(args) -> None:
+    n, dim, budget = args
+    with pytest.raises(ValueError, match=r"^n_waypoints, dim and max_evals must be positive$"):
+        plan_waypoints(bumpy, n, dim, np.random.default_rng(0), max_evals=budget)
+
+
+def test_one_waypoint_in_one_dimension_is_a_plan() -> None:
+    plan = plan_waypoints(lambda w: -float((w[0, 0] - 0.5) ** 2), 1, 1,
+                          np.random.default_rng(0), max_evals=50)
+    assert plan.waypoints.shape == (1, 1) and plan.waypoints[0, 0] == pytest.approx(0.5, abs=0.02)
+
+
+def test_a_flat_objective_keeps_the_start() -> None:
+    """Ties keep the first best point (the start): no drift on a plateau."""
+    plan = plan_waypoints(lambda w: 0.0, 5, 3, np.random.default_rng(0), max_evals=60)
+    assert np.array_equal(plan.waypoints, plan.start)
+
+
+@pytest.mark.parametrize("tolerances", [{}, {"xtol": 0.3, "ftol": 0.2}])
+def test_the_plan_is_powells_over_the_box(tolerances) -> None:
+    """Same start, bounds, budget and tolerances as a direct scipy Powell run (defaults
+    xtol 1e-2, ftol 1e-4): the same evaluations and the same optimum."""
+    from scipy.optimize import minimize
+
+    plan = plan_waypoints(bumpy, 5, 3, np.random.default_rng(3), max_evals=300, **tolerances)
+    x0 = np.random.default_rng(3).uniform(-1.0, 1.0, 15)
+    seen: list[float] = []
+
+    def negative(x: np.ndarray) -> float:
+        seen.append(bumpy(x.reshape(5, 3)))
+        return -seen[-1]
+
+    res = minimize(negative, x0, method="Powell", bounds=[(-1.0, 1.0)] * 15,
+                   options={"maxfev": 300, "xtol": tolerances.get("xtol", 1e-2),
+                            "ftol": tolerances.get("ftol", 1e-4)})
+    assert plan.n_evals == res.nfev
+    assert plan.objective == pytest.approx(max(seen))  # the best point Powell evaluated
+
+
+def test_ucb_objective_passes_float32_states_and_sums_in_float64() -> None:
+    class Float32Learner:
+        def max_ucb(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+            assert states.dtype == np.float32 and actions.dtype == np.float32
+            return np.array([1e8, 1.0, -1e8], np.float32)  # float32 sum: 0
+
+    objective = ucb_objective(Float32Learner(), np.zeros((4, 3)))
+    assert objective(np.zeros((3, 3))) == 1.0

@@ -119,3 +119,23 @@ def test_perturbed_action_stays_in_box() -> None:
 def test_bad_axes() -> None:
     with pytest.raises(ValueError, match="axes"):
         rotation_matrix(5.0, "2d")  # type: ignore[arg-type]
+
+
+def test_the_noise_is_drawn_per_component_from_the_given_generator() -> None:
+    rng, ref = np.random.default_rng(3), np.random.default_rng(3)
+    perturb = SteeringPerturbation(0.05, 0.0, "1d", rng)
+    a = np.array([0.2, -0.1, 0.3])
+    assert np.allclose(perturb(a), bound_action(a + ref.normal(0.0, 0.05, size=3)))
+
+
+def test_rotation_without_noise_draws_nothing() -> None:
+    rng = np.random.default_rng(3)
+    perturb = SteeringPerturbation(0.0, 10.0, "3d", rng)
+    before = rng.bit_generator.state
+    out = perturb(np.array([0.2, -0.1, 0.3]))
+    assert rng.bit_generator.state == before
+    assert np.allclose(out, rotation_matrix(10.0, "3d") @ np.array([0.2, -0.1, 0.3]))
+
+
+def test_bound_action_of_an_empty_action() -> None:
+    assert bound_action(np.zeros(0)).shape == (0,)

@@ -16,7 +16,8 @@ module are listed in ``build/mutation/<module>/survivors.txt`` (``mutmut show NA
 folder prints a survivor's diff).
 
 Usage: ``python tools/mutation.py [MODULE ...]`` (default: all of :data:`MODULES`);
-``--report`` only rewrites the README block from ``data/mutation.json``.
+``--resume`` goes on with interrupted runs, ``--collect SECONDS`` counts what an interrupted
+run checked, ``--report`` only rewrites the README block from ``data/mutation.json``.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "ddpg.noise": ("ddpg/noise.py", ["test_ddpg_noise.py"]),
     "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
     "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
-    "stats": ("stats.py", ["test_stats.py"]),
+    "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
     "report": ("report.py", ["test_report.py", "test_readme_results.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
@@ -104,12 +105,14 @@ def _env(work: Path) -> dict[str, str]:
     return env
 
 
-def run_module(name: str) -> dict:
-    """One mutmut run; returns the module's counts."""
+def run_module(name: str, resume: bool = False) -> dict:
+    """One mutmut run; returns the module's counts. ``resume``: keep an interrupted run's
+    folder, so mutmut checks only the mutants it has not checked yet."""
     work = ROOT / "build" / "mutation" / name
-    prepare(name, work)
+    if not (resume and (work / "mutants").is_dir()):
+        prepare(name, work)
     t0 = time.perf_counter()
-    with (work / "mutmut.log").open("w") as log:
+    with (work / "mutmut.log").open("a" if resume else "w") as log:
         proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1"],
                               cwd=work, env=_env(work), stdout=log, stderr=subprocess.STDOUT,
                               check=False)
@@ -183,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("modules", nargs="*", help=f"of {', '.join(MODULES)} (default: all)")
     parser.add_argument("--report", action="store_true", help="only rewrite the README block")
+    parser.add_argument("--resume", action="store_true",
+                        help="go on with an interrupted run (its time is not counted)")
     parser.add_argument("--collect", type=float, metavar="SECONDS",
                         help="count an interrupted run's checked mutants (its run time)")
     args = parser.parse_args(argv)
@@ -194,7 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     results = load_results()
     for name in [] if args.report else (args.modules or list(MODULES)):
         print(f"mutation: {name} ...", flush=True)
-        r = collect(name, args.collect) if args.collect is not None else run_module(name)
+        r = (collect(name, args.collect) if args.collect is not None else
+             run_module(name, args.resume))
         results[name] = r
         save_results(results)
         update_readme(results)

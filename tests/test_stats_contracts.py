@@ -1,0 +1,162 @@
+"""The statistics' contracts at their edges (each check kills mutants that the known-value
+tests in test_stats.py let through; `make mutation`): error messages naming the argument,
+small-sample boundaries, the interval fallbacks and the verdict's detail text."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as st
+
+from pegexplore import stats as s
+from pegexplore.seeding import spawn
+
+X = np.array([3.0, 5.0, 4.0, 9.0, 7.0])
+Y = np.array([1.0, 2.0, 6.0, 2.0])
+
+
+def test_cohens_d_is_the_pooled_formula_with_unequal_groups() -> None:
+    pooled = (4 * X.var(ddof=1) + 3 * Y.var(ddof=1)) / 7
+    assert s.cohens_d(X, Y) == pytest.approx((X.mean() - Y.mean()) / math.sqrt(pooled))
+    assert s.cohens_d(Y, X) == pytest.approx(-s.cohens_d(X, Y))
+    assert math.isfinite(s.cohens_d([1.0, 2.0], [3.0, 5.0]))  # two seeds suffice
+    assert math.isnan(s.cohens_d([1.0], X)) and math.isnan(s.cohens_d(X, [1.0]))
+    assert s.cohens_d([2.0, 2.0], [2.0, 2.0]) == 0.0
+    assert s.cohens_d([3.0, 3.0], [2.0, 2.0]) == math.inf
+    assert s.cohens_d([1.0, 1.0], [2.0, 2.0]) == -math.inf
+
+
+@pytest.mark.parametrize("fn", [s.cohens_d, s.mann_whitney, s.probability_of_superiority])
+def test_two_sample_functions_name_the_bad_argument(fn) -> None:
+    with pytest.raises(ValueError, match=r"^a has NaN/inf values$"):
+        fn([1.0, math.nan], [1.0, 2.0])
+    with pytest.raises(ValueError, match=r"^b has NaN/inf values$"):
+        fn([1.0, 2.0], [1.0, math.inf])
+
+
+def test_empty_samples_are_rejected_by_the_rank_statistics() -> None:
+    for a, b in (([], [1.0]), ([1.0], [])):
+        with pytest.raises(ValueError, match=r"^mann_whitney needs non-empty samples$"):
+            s.mann_whitney(a, b)
+        with pytest.raises(ValueError,
+                           match=r"^probability_of_superiority needs non-empty samples$"):
+            s.probability_of_superiority(a, b)
+
+
+def test_mann_whitney_is_scipys_with_its_alternative() -> None:
+    for alt in ("two-sided", "greater", "less"):
+        res = st.mannwhitneyu(X, Y, alternative=alt)
+        mw = s.mann_whitney(X, Y, alternative=alt)
+        assert (mw.u, mw.p) == (pytest.approx(res.statistic), pytest.approx(res.pvalue))
+        assert mw.auc == pytest.approx(res.statistic / 20)
+    assert s.mann_whitney(X, Y).p == pytest.approx(st.mannwhitneyu(X, Y).pvalue)
+    brute = np.mean([(x > y) + 0.5 * (x == y) for x in X for y in Y])
+    assert s.probability_of_superiority(X, Y) == pytest.approx(brute)
+
+
+def test_mean_sem_shapes_and_messages() -> None:
+    mean, sem = s.mean_sem([[1.0, 2.0, 3.0]])  # one seed, three time points
+    assert mean.tolist() == [1.0, 2.0, 3.0] and np.isnan(sem).all()
+    _, sem = s.mean_sem([[1.0], [3.0]])  # two seeds, one time point
+    assert sem.tolist() == [pytest.approx(1.0)]
+    with pytest.raises(ValueError, match=r"seeds >= 1, got \(0, 4\)"):
+        s.mean_sem(np.zeros((0, 4)))
+    with pytest.raises(ValueError, match=r"^curves have NaN/inf values$"):
+        s.mean_sem([[1.0, math.nan]])
+
+
+def test_cumulative_successes_counts_in_integers() -> None:
+    out = s.cumulative_successes(np.array([[True, False, True]]))
+    assert out.dtype == np.int64 and out.tolist() == [[1, 1, 2]]
+    with pytest.raises(ValueError, match=r"^success must be boolean or 0/1$"):
+        s.cumulative_successes([[0, 2]])
+
+
+def test_iqm_without_axis_flattens() -> None:
+    a = np.array([[1.0, 2.0, 3.0, 4.0], [10.0, 20.0, 30.0, 40.0]])
+    assert s.iqm(a) == pytest.approx(st.trim_mean(a.ravel(), 0.25))
+
+
+def test_bootstrap_defaults_seed_and_method() -> None:
+    ref = st.bootstrap((X,), np.mean, n_resamples=9999, method="BCa",
+                       rng=spawn(0, "bootstrap"), confidence_level=0.95)
+    ci = s.bootstrap_ci(X)
+    assert ci.method == "BCa"
+    assert (ci.low, ci.high) == (pytest.approx(ref.confidence_interval.low),
+                                 pytest.approx(ref.confidence_interval.high))
+    assert s.bootstrap_ci(X, rng=3) == s.bootstrap_ci(X, rng=spawn(3, "bootstrap"))
+    assert s.bootstrap_ci(X, n_resamples=999) != ci
+    narrow = s.bootstrap_ci(X, confidence=0.5)
+    assert ci.low < narrow.low < narrow.high < ci.high
+    pct = s.bootstrap_ci(X, method="percentile")
+    ref = st.bootstrap((X,), np.mean, n_resamples=9999, method="percentile",
+                       rng=spawn(0, "bootstrap"))
+    assert pct.method == "percentile" and pct.low == pytest.approx(ref.confidence_interval.low)
+    assert s.diff_ci(X, Y).method == "BCa"
+
+
+def test_bootstrap_falls_back_to_percentile_then_undefined() -> None:
+    x = [0.0] * 6 + [1.0] * 4  # BCa of the median is undefined here
+    ci = s.bootstrap_ci(x, stat=np.median)
+    ref = st.bootstrap((np.array(x),), np.median, n_resamples=9999, method="percentile",
+                       rng=spawn(0, "bootstrap"))
+    assert ci.method == "percentile"
+    assert (ci.low, ci.high) == (ref.confidence_interval.low, ref.confidence_interval.high)
+    bad = s.contrast_ci([[1.0, 2.0, 3.0]], [math.inf])  # no finite interval at all
+    assert bad.estimate == math.inf and bad.method == "undefined"
+    assert math.isnan(bad.low) and math.isnan(bad.high)
+
+
+def test_contrast_ci_boundaries_and_messages() -> None:
+    assert s.diff_ci([1.0, 2.0], [3.0, 5.0]).method == "BCa"  # two seeds per group suffice
+    few = s.diff_ci([1.0], X)
+    assert few.method == "too few" and math.isnan(few.low) and math.isnan(few.high)
+    assert s.diff_ci(X, [2.0, 2.0]).method == "BCa"  # one constant group is not degenerate
+    for bad in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError, match=rf"^confidence must be in \(0, 1\), got {bad}$"):
+            s.bootstrap_ci(X, confidence=bad)
+    with pytest.raises(ValueError, match=r"^2 samples but 1 weights$"):
+        s.contrast_ci([X, Y], [1.0])
+    with pytest.raises(ValueError, match=r"^samples\[1\] has NaN/inf values$"):
+        s.contrast_ci([X, [math.nan, 1.0]], [1.0, -1.0])
+
+
+@pytest.mark.parametrize("direction,supported", [("greater", (0.5, 1.0)), ("less", (-1.0, -0.5))])
+def test_decide_at_the_threshold_is_inconclusive(direction, supported) -> None:
+    assert s.decide(0.0, 1.0, direction, 0.0) == "inconclusive"
+    assert s.decide(-1.0, 0.0, direction, 0.0) == "inconclusive"
+    assert s.decide(*supported, direction) == "supported"  # default threshold 0
+    assert s.decide(*supported, direction, threshold=float(np.mean(supported))) == \
+        "inconclusive"
+
+
+@pytest.mark.filterwarnings("ignore:Mean of empty slice", "ignore:invalid value encountered")
+def test_verdict_detail_and_defaults() -> None:
+    v = s.verdict("c", X, Y)
+    mw = s.mann_whitney(X, Y)
+    assert v.detail == (f"effect > 0; CI BCa; P(superiority) {mw.auc:.2f}, "
+                        f"Mann-Whitney p {mw.p:.3g}")
+    assert v.effect == pytest.approx(X.mean() - Y.mean())
+    assert s.verdict("c", X, Y, direction="less", threshold=-1.5).detail.startswith(
+        "effect < -1.5; CI BCa;")
+    one = s.verdict("c", X)
+    assert one.effect == pytest.approx(X.mean()) and one.detail == "effect > 0; CI BCa"
+    few = s.verdict("c", [1.0], X)
+    assert few.detail.startswith("effect > 0; CI too few (a group has fewer than 2 seeds); "
+                                 "P(superiority)")
+    assert s.verdict("c", [], X).n == (0, 5)  # no rank test on an empty group
+    with pytest.raises(ValueError, match=r"^verdict needs at least one sample$"):
+        s.verdict("c")
+    with pytest.raises(ValueError, match=r"^more than two samples need weights$"):
+        s.verdict("c", X, Y, X)
+    assert s.verdict("c", X, Y, X, Y, weights=(1, -1, 0, 0)).effect == pytest.approx(v.effect)
+
+
+def test_verdict_table_is_exact_markdown() -> None:
+    v = s.Verdict("a | b", "supported", 1.0, 0.5, 1.5, (3, 4), "d")
+    assert s.verdict_table([v]) == (
+        "| claim | verdict | effect | 95% CI | n | detail |\n"
+        "|---|---|---|---|---|---|\n"
+        "| a \\| b | supported | 1 | [0.5, 1.5] | 3/4 | d |\n")
