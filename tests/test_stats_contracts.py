@@ -15,6 +15,7 @@ from pegexplore.seeding import spawn
 
 X = np.array([3.0, 5.0, 4.0, 9.0, 7.0])
 Y = np.array([1.0, 2.0, 6.0, 2.0])
+Z = np.random.default_rng(1).normal(size=40)  # many distinct resample means: seeds show
 
 
 def test_cohens_d_is_the_pooled_formula_with_unequal_groups() -> None:
@@ -80,21 +81,25 @@ def test_iqm_without_axis_flattens() -> None:
 
 
 def test_bootstrap_defaults_seed_and_method() -> None:
-    ref = st.bootstrap((X,), np.mean, n_resamples=9999, method="BCa",
+    ref = st.bootstrap((Z,), np.mean, n_resamples=9999, method="BCa",
                        rng=spawn(0, "bootstrap"), confidence_level=0.95)
-    ci = s.bootstrap_ci(X)
+    ci = s.bootstrap_ci(Z)
     assert ci.method == "BCa"
-    assert (ci.low, ci.high) == (pytest.approx(ref.confidence_interval.low),
-                                 pytest.approx(ref.confidence_interval.high))
-    assert s.bootstrap_ci(X, rng=3) == s.bootstrap_ci(X, rng=spawn(3, "bootstrap"))
-    assert s.bootstrap_ci(X, n_resamples=999) != ci
-    narrow = s.bootstrap_ci(X, confidence=0.5)
+    assert (ci.low, ci.high) == (ref.confidence_interval.low, ref.confidence_interval.high)
+    assert s.bootstrap_ci(Z, rng=3) == s.bootstrap_ci(Z, rng=spawn(3, "bootstrap"))
+    assert s.bootstrap_ci(Z, n_resamples=999) != ci
+    narrow = s.bootstrap_ci(Z, confidence=0.5)
     assert ci.low < narrow.low < narrow.high < ci.high
-    pct = s.bootstrap_ci(X, method="percentile")
-    ref = st.bootstrap((X,), np.mean, n_resamples=9999, method="percentile",
+    pct = s.bootstrap_ci(Z, method="percentile")
+    ref = st.bootstrap((Z,), np.mean, n_resamples=9999, method="percentile",
                        rng=spawn(0, "bootstrap"))
-    assert pct.method == "percentile" and pct.low == pytest.approx(ref.confidence_interval.low)
-    assert s.diff_ci(X, Y).method == "BCa"
+    assert pct.method == "percentile" and pct.low == ref.confidence_interval.low
+    diff = s.diff_ci(Z, Z[:20] + 1)
+    ref = st.bootstrap((Z, Z[:20] + 1), lambda a, b, axis=-1: a.mean(axis) - b.mean(axis),
+                       n_resamples=9999, method="BCa", rng=spawn(0, "bootstrap"), paired=False)
+    assert diff.method == "BCa" and diff.low == pytest.approx(ref.confidence_interval.low)
+    v = s.verdict("c", Z, Z[:20] + 1)
+    assert (v.ci_low, v.ci_high) == (diff.low, diff.high)
 
 
 def test_bootstrap_falls_back_to_percentile_then_undefined() -> None:
