@@ -62,7 +62,8 @@ def equivalents() -> set[str]:
     """Mutant names listed in tests/mutation_equivalents.md (a backquoted name per bullet)."""
     if not EQUIVALENTS.is_file():
         return set()
-    return set(re.findall(r"^- `([^`]+__mutmut_\d+)`", EQUIVALENTS.read_text(), re.M))
+    text = EQUIVALENTS.read_text().split("\n## Equivalent", 1)[-1].split("\n## ", 1)[0]
+    return set(re.findall(r"^- `([^`]+__mutmut_\d+)`", text, re.M))
 
 
 def prepare(name: str, work: Path) -> None:
@@ -128,8 +129,8 @@ def collect(name: str, seconds: float) -> dict:
     env, mutmut = _env(work), [sys.executable, "-m", "mutmut"]
     out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, env=env,
                          capture_output=True, text=True, check=True).stdout
-    statuses = {m: s for m, s in re.findall(r"^\s*(\S+__mutmut_\d+): (.+)$", out, re.M)
-                if s != "not checked"}
+    every = dict(re.findall(r"^\s*(\S+__mutmut_\d+): (.+)$", out, re.M))
+    statuses = {m: s for m, s in every.items() if s != "not checked"}
     equiv = equivalents()
     survivors = sorted(m for m, s in statuses.items() if s not in KILLED and m not in equiv)
     (work / "survivors.txt").write_text("".join(f"{m}: {statuses[m]}\n" for m in survivors))
@@ -139,6 +140,7 @@ def collect(name: str, seconds: float) -> dict:
     return {"module": name, "source": f"lib/pegexplore/{MODULES[name][0]}",
             "tests": MODULES[name][1], "mutants": len(statuses), "equivalent": n_equiv,
             "killed": killed, "survived": len(survivors),
+            "unchecked": len(every) - len(statuses),
             "score": round(killed / scored, 4) if scored else None,
             "seconds": round(seconds), "date": dt.date.today().isoformat()}
 
@@ -164,7 +166,9 @@ def readme_block(results: dict[str, dict]) -> str:
             continue
         ok = "" if r["score"] is None else (" ok" if r["score"] >= TARGET else " **below**")
         score = "-" if r["score"] is None else f"{r['score']:.0%}{ok}"
-        lines.append(f"| `{source}` | {', '.join(r['tests'])} | {r['mutants']} | "
+        left = r.get("unchecked", 0)
+        checked = f"{r['mutants']} of {r['mutants'] + left} (partial)" if left else r["mutants"]
+        lines.append(f"| `{source}` | {', '.join(r['tests'])} | {checked} | "
                      f"{r['equivalent']} | {r['killed']} | {r['survived']} | {score} | "
                      f"{r['seconds'] / 60:.0f} min ({r['date']}) |")
     return "\n".join(lines) + "\n"
