@@ -209,7 +209,8 @@ def brute_force_scores(net, s: torch.Tensor, cands: torch.Tensor, criterion: str
 
 @given(seed=st.integers(0, 2**16), n_states=st.integers(1, 4), n_cands=st.integers(1, 40),
        network=st.sampled_from(["advantage", "q"]), criterion=st.sampled_from(["mean", "ucb"]),
-       kappa=st.floats(0.0, 5.0), spread=st.sampled_from(["var", "std"]))
+       kappa=st.floats(0.0, 5.0, allow_subnormal=False),  # another import may set FTZ
+       spread=st.sampled_from(["var", "std"]))
 def test_best_action_is_the_brute_force_argmax(seed, n_states, n_cands, network, criterion,
                                                kappa, spread):
     torch.set_num_threads(1)
