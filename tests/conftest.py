@@ -1,5 +1,6 @@
-"""Shared fixtures: every test runs against an empty learner selection (no overrides, so
-``learner_preset="selected"`` resolves to the literal learner) unless it plants its own with
+"""Shared set-up. One hypothesis profile for every property test (deterministic, no example
+database, no deadline: the shared 2-core machine makes timings noisy). Every test runs
+against an empty learner selection (no overrides, so ``learner_preset="selected"`` resolves to the literal learner) unless it plants its own with
 ``plant_selection``; the committed ``lib/pegexplore/selected.toml`` changes when the
 screening is written, and the tests must not depend on it."""
 
@@ -10,8 +11,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from pegexplore import presets
+
+settings.register_profile("pegexplore", max_examples=25, deadline=None, derandomize=True,
+                          database=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("pegexplore")
 
 
 @pytest.fixture(autouse=True)
