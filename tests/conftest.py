@@ -1,8 +1,9 @@
 """Shared set-up. One hypothesis profile for every property test (deterministic, no example
 database, no deadline: the shared 2-core machine makes timings noisy). Every test runs
-against an empty learner selection (no overrides, so ``learner_preset="selected"`` resolves to the literal learner) unless it plants its own with
-``plant_selection``; the committed ``lib/pegexplore/selected.toml`` changes when the
-screening is written, and the tests must not depend on it."""
+against an empty learner selection (no overrides, so ``learner_preset="selected"`` resolves
+to the literal learner) unless it plants its own with ``plant_selection``; the committed
+``lib/pegexplore/selected.toml`` changes when the screening is written, and the tests must
+not depend on it."""
 
 from __future__ import annotations
 
