@@ -47,7 +47,7 @@ def test_redrawn_figures_are_declared_with_their_tables(tmp_path) -> None:
     wb = Workbook.open("smoke", root=tmp_path)
     for name in ("fig3_runs", "fig5_runs", "fig5_demos"):
         assert not (wb.paths.data / f"{name}.csv").exists()
-    assert ex.redraw(wb) == {}
+    assert ex.redraw(wb, tour=False) == {}
     for stem in ("fig3_ablation", "fig4_steering", "fig5_policy_learning", "robot_log",
                  "robot_abort_sensitivity"):
         assert by_stem()[stem].tables, stem

@@ -1184,6 +1184,13 @@ def redraw(wb: Workbook, tour: bool = True) -> dict[str, Any]:
         run = tour_run(wb)
         out["tour_rollout"] = gif_bytes(run.frames)
         out["tour_ucb"] = plot_ucb_landscape(run)
+    if (data / "screening_runs.csv").is_file():
+        from . import screening
+
+        runs = wb.read_table("screening_runs")
+        out["learner_health"] = screening.plot_learner_health(runs,
+                                                              screening.select_configs(runs))
+        out["screening"] = screening.plot_screening(runs)
     if "fig3_runs" not in have:
         return out
     fig3 = wb.fig3_runs()
