@@ -58,10 +58,10 @@ def test_every_committed_fig3_hash_is_a_config_of_the_default_profile(
                 for cfg in expand(spec)}
     assert set(table["hash"]) == literal
     assert len(table) == len(set(table["hash"]))
-    # the selected sweeps: task A only (selected_tasks), each method with a selection
+    # the selected sweeps: the profile's selected_tasks, each method with a selection
     names = sorted(s.name for s in specs if s.name.endswith("-selected"))
-    assert names == ([f"fig3-A-{m}-selected" for m in ("ours", "qnet", "ucb-greedy")]
-                     if planted else [])
+    assert names == ([f"fig3-{t}-{m}-selected" for t in sorted(wb.profile.selected_tasks)
+                      for m in ("ours", "qnet", "ucb-greedy")] if planted else [])
     assert not selected & literal
 
 

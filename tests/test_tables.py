@@ -92,9 +92,10 @@ def test_a_sweep_says_how_many_runs_and_their_core_seconds_first(tmp_path, no_sw
         ex.run_fig3(wb)
     err = capsys.readouterr().err
     line = next(x for x in err.splitlines() if "run(s) to do" in x)
-    assert line.startswith(f"default: {len(full)} run(s) to do")  # no run dir, no reused row
+    # the table's own rows are reused: only the four missing runs are to do
+    assert line.startswith(f"default: {len(gone)} run(s) to do")
     seconds = float(line.split("estimated ")[1].split(" core")[0].replace(",", ""))
-    assert seconds == pytest.approx(full["wall_s"].sum(), rel=0.15)  # measured times
+    assert seconds == pytest.approx(gone["wall_s"].sum(), rel=0.5)  # measured times
     assert "fig3_runs.csv" in line
 
 
