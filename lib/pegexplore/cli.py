@@ -55,6 +55,7 @@ SUBCOMMANDS: dict[str, str] = {
     "ddpg": "pegexplore.ddpg.cli:COMMAND",
     "bc": "pegexplore.ddpg.cli:BC_COMMAND",
     "robot-log": "pegexplore.robot_log:COMMAND",
+    "ft-calibrate": "pegexplore.envs.calibration:COMMAND",
     "notebook": "pegexplore.notebook:COMMAND",
     "partial": "pegexplore.experiments:COMMAND",
 }

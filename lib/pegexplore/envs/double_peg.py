@@ -53,9 +53,11 @@ class DoublePegEnv(gym.Env):
       needs sustained contact between peg tips and hole walls, which rotates the pegs upright.
       The peg angles are not observed (partially observable, as in the paper).
     - ``"robot"``: task B in the real robot's box (8 cm x 5 cm x +-30 deg), at most 0.5 cm per
-      action in x and in y, a slower servo and a force-torque abort: when the contact force
-      (or torque) exceeds its threshold during an action, the action stops and the bar moves up
-      until the contact wrench has been below the thresholds for a few substeps.
+      action in x and in y, a slower servo and a force-torque abort: when the force-torque
+      reading (the contact wrench through a first-order low-pass of time constant
+      ``ft_filter_tau``, a sensor model; see :mod:`~pegexplore.envs.geometry`) exceeds its force
+      (or torque) threshold during an action, the action stops and the bar moves up until the
+      reading has been below the thresholds for a few substeps.
 
     After each action the simulation runs substeps of :data:`~.geometry.DT` until the bar and
     both pegs are at rest (displacement over a check window below REST_SPEED / REST_SPIN for
@@ -109,10 +111,14 @@ class DoublePegEnv(gym.Env):
     ## Info
 
     ``settled`` (bool), ``substeps`` (int), ``contact_force`` (N, magnitude of the green object's
-    force on the blue bodies), ``contact_torque`` (N m about the bar centre), ``in_contact``,
+    force on the blue bodies after the step, at rest: the simulator's wrench over the last
+    substep, unfiltered), ``contact_torque`` (N m about the bar centre, the same), ``in_contact``,
     ``penetration`` (m), ``inserted`` (bool per peg), ``is_success``, ``raw_state`` (m, m, rad);
     tasks B/robot: ``peg_angles`` (rad, relative to the bar, 0 = upright); robot: ``aborted``,
-    ``ft_peak_after_abort`` (N).
+    ``ft_force_peak`` (N) and ``ft_torque_peak`` (N m, of |torque|): the largest force-torque
+    reading (filtered) within the step, what the guard compares with its thresholds;
+    ``ft_peak_after_abort`` (N, the largest filtered force after the abort, retreat-triggering
+    substeps left out).
 
     ## Arguments
 
@@ -123,7 +129,8 @@ class DoublePegEnv(gym.Env):
 
     ``task`` ("A", "B", "robot"), ``sigma`` (reward width), ``render_mode`` (None or
     "rgb_array"), ``max_substeps`` (cap per action), ``ft_force_threshold`` (N) and
-    ``ft_torque_threshold`` (N m) of the robot's abort.
+    ``ft_torque_threshold`` (N m) of the robot's abort (``inf``: the guard never aborts), and
+    ``ft_filter_tau`` (s, time constant of the force-torque reading's low-pass; 0: raw).
 
     ## Version History
 
@@ -142,13 +149,23 @@ class DoublePegEnv(gym.Env):
         max_substeps: int = G.MAX_SUBSTEPS,
         ft_force_threshold: float = G.FT_FORCE_THRESHOLD,
         ft_torque_threshold: float = G.FT_TORQUE_THRESHOLD,
+        ft_filter_tau: float = G.FT_FILTER_TAU,
     ) -> None:
         if task not in G.TASKS:
             raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(G.TASKS)}")
-        for name, v in (("sigma", sigma), ("ft_force_threshold", ft_force_threshold),
-                        ("ft_torque_threshold", ft_torque_threshold)):
-            if isinstance(v, bool) or not (isinstance(v, int | float) and 0 < v < math.inf):
-                raise ValueError(f"{name}={v!r} is invalid: must be a positive finite number")
+        for name, v, inf_ok in (("sigma", sigma, False),
+                                ("ft_force_threshold", ft_force_threshold, True),
+                                ("ft_torque_threshold", ft_torque_threshold, True)):
+            if isinstance(v, bool) or not (
+                isinstance(v, int | float) and 0 < v and (v < math.inf or inf_ok)
+            ):
+                kind = "number (inf: never abort)" if inf_ok else "finite number"
+                raise ValueError(f"{name}={v!r} is invalid: must be a positive {kind}")
+        if isinstance(ft_filter_tau, bool) or not (
+            isinstance(ft_filter_tau, int | float) and 0 <= ft_filter_tau < math.inf
+        ):
+            raise ValueError(
+                f"ft_filter_tau={ft_filter_tau!r} is invalid: must be a finite number >= 0")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode={render_mode!r} is invalid: must be None or 'rgb_array'")
         least = G.CHECK_EVERY * G.QUIET_CHECKS
@@ -165,6 +182,9 @@ class DoublePegEnv(gym.Env):
         self.max_substeps = max_substeps
         self.ft_force_threshold = float(ft_force_threshold)
         self.ft_torque_threshold = float(ft_torque_threshold)
+        self.ft_filter_tau = float(ft_filter_tau)
+        self._ft_gain = G.DT / (self.ft_filter_tau + G.DT)  # low-pass update per substep
+        self._ft = [0.0, 0.0, 0.0]  # the force-torque reading: fx (N), fy (N), torque (N m)
         self.dt = G.DT
         """Physics substep (s)."""
 
@@ -248,7 +268,9 @@ class DoublePegEnv(gym.Env):
             )
         substeps, settled = self._settle()
         self._read_state()
-        obs, _, info = self._observe(substeps, settled, False, 0.0)
+        if self.task_spec.ft_abort:  # the sensor starts in the steady state of the resting wrench
+            self._ft = self._raw_wrench()
+        obs, _, info = self._observe(substeps, settled, False, (0.0, 0.0, 0.0))
         return obs, info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -258,12 +280,12 @@ class DoublePegEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         nominal = self._set_target(*_check_action(action))
         if self.task_spec.ft_abort:
-            substeps, settled, aborted, peak = self._advance_with_abort()
+            substeps, settled, aborted, peaks = self._advance_with_abort()
         else:
             substeps, settled = self._settle(nominal)
-            aborted, peak = False, 0.0
+            aborted, peaks = False, (0.0, 0.0, 0.0)
         self._read_state()
-        obs, reward, info = self._observe(substeps, settled, aborted, peak)
+        obs, reward, info = self._observe(substeps, settled, aborted, peaks)
         return obs, reward, info["is_success"], False, info
 
     def render(self) -> np.ndarray | None:
@@ -428,29 +450,32 @@ class DoublePegEnv(gym.Env):
             last = now
         return n, False
 
-    def _advance_with_abort(self) -> tuple[int, bool, bool, float]:
-        """Robot mode (Sec. V-C): step while reading the contact wrench every substep.
+    def _advance_with_abort(self) -> tuple[int, bool, bool, tuple[float, float, float]]:
+        """Robot mode (Sec. V-C): step while reading the force-torque sensor every substep.
 
-        When the contact force or torque exceeds its threshold, the action stops and the bar
-        moves straight up (RETREAT_SPEED, angle held) until the wrench has stayed below the
-        thresholds for RELIEF_SUBSTEPS substeps; then it holds still, the monitor still on
-        (settling pegs may trigger another retreat), until everything rests. Returns (substeps,
-        settled, aborted, the largest contact force in the substeps after the first abort other
-        than those that triggered a retreat).
+        When the reading (:meth:`_sense`) exceeds the force or torque threshold, the action
+        stops and the bar moves straight up (RETREAT_SPEED, angle held) until the reading has
+        stayed below the thresholds for RELIEF_SUBSTEPS substeps; then it holds still, the
+        monitor still on (settling pegs may trigger another retreat), until everything rests.
+        Returns (substeps, settled, aborted, (the largest force reading and the largest |torque|
+        reading of the step, the largest force reading in the substeps after the first abort
+        other than those that triggered a retreat)).
         """
-        step, dt, probe = self.space.step, G.DT, self._probe
+        step, dt, probe, sense = self.space.step, G.DT, self._probe, self._sense
         bar, ctrl, pivot = self._bar, self._ctrl, self._pivot
         f_max, t_max = self.ft_force_threshold, self.ft_torque_threshold
         lift = (self._hi[1] - self._lo[1]) * _U
         n, quiet, cap, relief = 0, 0, self.max_substeps, 0
         aborted = retreating = False
-        peak = 0.0
+        peak = f_peak = t_peak = 0.0
         last = probe()
         while n < cap:
             step(dt)
             n += 1
-            force, torque, _, _ = self.contact_wrench()
-            over = force > f_max or abs(torque) > t_max
+            force, torque = sense()
+            torque = abs(torque)
+            f_peak, t_peak = max(f_peak, force), max(t_peak, torque)
+            over = force > f_max or torque > t_max
             if over and not retreating:  # abort: stop pushing, move up with the angle held
                 aborted = retreating = True
                 relief = 0
@@ -474,14 +499,26 @@ class DoublePegEnv(gym.Env):
                 if _within_one(last, now):
                     quiet += 1
                     if quiet >= G.QUIET_CHECKS:
-                        return n, True, aborted, peak
+                        return n, True, aborted, (f_peak, t_peak, peak)
                 else:
                     quiet = 0
                 last = now
         if retreating:  # cap hit while retreating: stop where we are
             ctrl.position, ctrl.angle = bar.position, bar.angle
             pivot.max_bias = self.max_speed * _U
-        return n, False, aborted, peak
+        return n, False, aborted, (f_peak, t_peak, peak)
+
+    def _sense(self) -> tuple[float, float]:
+        """The force-torque sensor after a substep: each component of the contact wrench
+        (:meth:`_raw_wrench`) through a first-order low-pass of time constant
+        ``ft_filter_tau`` (backward Euler at DT); returns the reading's force magnitude (N) and
+        torque (N m, signed)."""
+        ft, g = self._ft, self._ft_gain
+        fx, fy, tq = self._raw_wrench()
+        ft[0] += g * (fx - ft[0])
+        ft[1] += g * (fy - ft[1])
+        ft[2] += g * (tq - ft[2])
+        return math.hypot(ft[0], ft[1]), ft[2]
 
     # --- measurements -----------------------------------------------------------------------------
     def _read_state(self) -> None:
@@ -501,22 +538,43 @@ class DoublePegEnv(gym.Env):
         acc[3] = max(acc[3], -min(q.distance for q in pts))
         acc[4] += 1.0
 
-    def contact_wrench(self) -> tuple[float, float, bool, float]:
-        """Over the last substep: contact force (N, magnitude) and torque (N m, about the bar
-        centre, counter-clockwise) of the green object on the blue bodies, whether they touch,
-        and the largest overlap (m).
-
-        Each contact pair's impulse is applied at the mean of its contact points (exact for one
-        point; pymunk exposes only the pair's total impulse)."""
+    def _accumulate(self) -> bool:
+        """Sum the last substep's contact impulses into ``_acc``; False (nothing summed) when
+        every blue point is above the object's top face (no contact possible)."""
         acc = self._acc
         c = self._bar.position
-        if c.y > _REACH * _U:  # every blue point is above the object's top face: no contact
-            return 0.0, 0.0, False, 0.0
+        if c.y > _REACH * _U:
+            return False
         acc[0] = acc[1] = acc[2] = acc[3] = acc[4] = 0.0
         acc[5], acc[6] = c.x, c.y
         self.space.static_body.each_arbiter(self._add_contact)
+        return True
+
+    def contact_wrench(self) -> tuple[float, float, bool, float]:
+        """Over the last substep: contact force (N, magnitude) and torque (N m, about the bar
+        centre, counter-clockwise) of the green object on the blue bodies, whether they touch,
+        and the largest overlap (m). Raw (the impulse / DT), not the sensor's reading.
+
+        Each contact pair's impulse is applied at the mean of its contact points (exact for one
+        point; pymunk exposes only the pair's total impulse)."""
+        if not self._accumulate():
+            return 0.0, 0.0, False, 0.0
+        acc = self._acc
         return (math.hypot(acc[0], acc[1]) * _F / G.DT, acc[2] * _T / G.DT, acc[4] > 0.0,
                 acc[3] / _U)
+
+    def _raw_wrench(self) -> list[float]:
+        """The last substep's contact wrench as components: fx, fy (N), torque (N m)."""
+        if not self._accumulate():
+            return [0.0, 0.0, 0.0]
+        acc, k = self._acc, _F / G.DT
+        return [acc[0] * k, acc[1] * k, acc[2] * _T / G.DT]
+
+    @property
+    def ft_reading(self) -> tuple[float, float]:
+        """The force-torque sensor's current reading (robot mode): force magnitude (N) and
+        torque (N m, signed), filtered (see :meth:`_sense`)."""
+        return math.hypot(self._ft[0], self._ft[1]), self._ft[2]
 
     def peg_tips(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """World coordinates (m) of the two lower corners of each peg, left peg first."""
@@ -559,7 +617,7 @@ class DoublePegEnv(gym.Env):
         return self.contact_wrench()[3]
 
     def _observe(
-        self, substeps: int, settled: bool, aborted: bool, peak: float
+        self, substeps: int, settled: bool, aborted: bool, peaks: tuple[float, float, float]
     ) -> tuple[np.ndarray, float, dict[str, Any]]:
         """Observation, reward (paper footnote 4) and info of the current state."""
         raw, mid, half, g = self._raw, self._mid, self._half, self._goal
@@ -582,7 +640,7 @@ class DoublePegEnv(gym.Env):
             info["peg_angles"] = self.peg_angles()
         if self.task_spec.ft_abort:
             info["aborted"] = aborted
-            info["ft_peak_after_abort"] = peak
+            info["ft_force_peak"], info["ft_torque_peak"], info["ft_peak_after_abort"] = peaks
         return np.array(s, dtype=np.float32), math.exp(-dist / self.sigma) - 1.0, info
 
 

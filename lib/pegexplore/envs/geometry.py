@@ -12,6 +12,28 @@ World frame: origin at the centre of the green object's top face, x to the right
 angles counter-clockwise. The paper gives no dimensions for the simulated tasks; all three tasks
 use the robot-scale geometry (an object about 4.5 cm wide, a state box 8 cm x 5 cm); the
 simulated tasks differ from the robot mode in the rotation range, the speed and the abort.
+
+Force-torque guard (robot mode, Sec. V-C)
+-----------------------------------------
+Sensor model: the guard does not read the simulator's raw contact wrench (each substep's
+contact impulse / DT, whose contact-onset spikes no real sensor reports) but a force-torque
+reading: the raw wrench's components (fx, fy, torque) through a first-order low-pass of time
+constant FT_FILTER_TAU, updated every substep (DT). 5 ms (-3 dB at 1 / (2 pi 5 ms) = 32 Hz) is
+the scale of the filtering between a 6-axis F/T sensor, which samples at 1-7 kHz, and a robot
+controller that reads it at a few hundred Hz (the Nextage's controller runs at 200 Hz, one
+reading per 5 ms); the reading's magnitude and its torque are what the guard compares with
+FT_FORCE_THRESHOLD and FT_TORQUE_THRESHOLD, at every substep.
+
+Calibration rule (fixed before the thresholds were computed): a person sets the "manually set
+threshold" above the forces of a correct insertion. We run the scripted contact strategy
+(:class:`~pegexplore.envs.demo_policies.ContactInsertion`) in robot mode with the guard off
+(thresholds inf) from the starts ``reset(seed=s)`` for s in FT_CALIBRATION_STARTS (no C11 run
+and no test uses these starts); over its successful episodes, take each episode's peak reading
+(the largest filtered force, and separately the largest filtered |torque|, over all substeps
+of the episode); each threshold is FT_CALIBRATION_MULTIPLE times the FT_CALIBRATION_QUANTILE
+quantile (numpy's linear interpolation) of those peaks, rounded to 3 significant digits.
+:func:`pegexplore.envs.calibration.calibrate_ft_guard` (``pegexplore ft-calibrate``) recomputes
+it; the robot notebook checks the constants below against it.
 """
 
 from __future__ import annotations
@@ -67,9 +89,13 @@ INSERT_DEPTH = 0.009  # m, a peg is inserted when both tip corners are this far 
 INSERT_LATERAL_TOLERANCE = 2e-4  # m, tip corners may be this far outside the walls (overlap)
 PENETRATION_TOLERANCE = 2e-4  # m, largest blue-green overlap allowed after an action
 
-# --- robot mode: force-torque abort (Sec. V-C) ----------------------------------------------------
-FT_FORCE_THRESHOLD = 1.5  # N, contact force that aborts the current action
-FT_TORQUE_THRESHOLD = 0.03  # N m, contact torque (about the bar centre) that aborts the action
+# --- robot mode: force-torque sensor and abort (Sec. V-C) -----------------------------------------
+FT_FILTER_TAU = 0.005  # s, time constant of the F/T reading's first-order low-pass (-3 dB at 32 Hz)
+FT_FORCE_THRESHOLD = 1.5  # N, filtered contact force that aborts the action (see FT_CALIBRATION_*)
+FT_TORQUE_THRESHOLD = 0.03  # N m, filtered contact torque (about the bar centre) that aborts it
+FT_CALIBRATION_STARTS = (100, 120)  # -, reset seeds [a, b) of the scripted insertions calibrated on
+FT_CALIBRATION_QUANTILE = 0.95  # -, quantile of the insertions' per-episode peak readings ...
+FT_CALIBRATION_MULTIPLE = 1.5  # -, ... times this multiple is the threshold (3 significant digits)
 FT_FORCE_MARGIN = 2.0  # N, after an abort the contact force stays below threshold + margin
 RETREAT_SPEED = 0.05  # m/s, upward speed of the retreat after an abort
 RELIEF_SUBSTEPS = 5  # -, substeps below both thresholds that end the retreat

@@ -1,0 +1,147 @@
+"""Calibration of the emulated robot's force-torque guard (Sec. V-C: "a manually set threshold").
+
+The rule (stated in :mod:`pegexplore.envs.geometry` and the README before it was computed): run
+the scripted contact strategy (:class:`~.demo_policies.ContactInsertion`) in robot mode with the
+guard off from the fixed starts FT_CALIBRATION_STARTS; over its successful insertions take each
+episode's peak force-torque reading (filtered force magnitude, filtered |torque|); each
+threshold is FT_CALIBRATION_MULTIPLE x the FT_CALIBRATION_QUANTILE quantile of those peaks,
+rounded to 3 significant digits. ``pegexplore ft-calibrate`` prints (and writes) the result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from ..cli import Command
+from ..config import Config
+from . import geometry as G
+
+__all__ = ["COMMAND", "calibrate_ft_guard", "insertion_peaks", "round_sig"]
+
+EPISODE_STEPS = 200
+"""Steps per calibration episode (the tasks' time limit)."""
+
+
+def round_sig(x: float, digits: int = 3) -> float:
+    """``x`` rounded to ``digits`` significant digits."""
+    if x == 0 or not math.isfinite(x):
+        return float(x)
+    return float(round(x, digits - 1 - math.floor(math.log10(abs(x)))))
+
+
+def insertion_peaks(
+    seeds: range | list[int], ft_filter_tau: float = G.FT_FILTER_TAU
+) -> list[dict[str, Any]]:
+    """Per start ``reset(seed=s)``: the scripted contact strategy in robot mode with the guard
+    off; whether it inserted both pegs, its steps, and the episode's peak force-torque reading
+    (``force_peak_n``: the largest filtered force; ``torque_peak_nm``: the largest filtered
+    |torque|, over every substep of the episode)."""
+    from . import make_env
+    from .demo_policies import ContactInsertion
+
+    env = make_env("robot", max_episode_steps=EPISODE_STEPS, ft_force_threshold=math.inf,
+                   ft_torque_threshold=math.inf, ft_filter_tau=ft_filter_tau)
+    policy = ContactInsertion(env)
+    rows = []
+    for seed in seeds:
+        env.reset(seed=int(seed))
+        policy.reset()
+        f_peak = t_peak = 0.0
+        steps, terminated = 0, False
+        for steps in range(1, EPISODE_STEPS + 1):  # noqa: B007 (steps is read after the loop)
+            _, _, terminated, truncated, info = env.step(policy())
+            f_peak = max(f_peak, info["ft_force_peak"])
+            t_peak = max(t_peak, info["ft_torque_peak"])
+            if terminated or truncated:
+                break
+        rows.append({"seed": int(seed), "success": bool(terminated), "steps": steps,
+                     "force_peak_n": f_peak, "torque_peak_nm": t_peak})
+    env.close()
+    return rows
+
+
+def calibrate_ft_guard(
+    seeds: range | list[int] = range(*G.FT_CALIBRATION_STARTS),
+    quantile: float = G.FT_CALIBRATION_QUANTILE,
+    multiple: float = G.FT_CALIBRATION_MULTIPLE,
+    ft_filter_tau: float = G.FT_FILTER_TAU,
+) -> dict[str, Any]:
+    """The calibration rule (module docstring) on :func:`insertion_peaks`: the quantile of the
+    successful insertions' peak readings, the multiple, and the thresholds it gives
+    (``force_threshold_n``, ``torque_threshold_nm``), with the per-episode peaks."""
+    rows = insertion_peaks(seeds, ft_filter_tau)
+    ok = [r for r in rows if r["success"]]
+    if not ok:
+        raise RuntimeError("the scripted contact strategy inserted on none of the calibration "
+                           "starts: nothing to calibrate on")
+    f = np.array([r["force_peak_n"] for r in ok])
+    t = np.array([r["torque_peak_nm"] for r in ok])
+    qf, qt = float(np.quantile(f, quantile)), float(np.quantile(t, quantile))
+    return {
+        "rule": f"threshold = {multiple:g} x the {quantile:g} quantile of the per-episode peak "
+                "filtered reading over the successful scripted insertions, guard off, "
+                "3 significant digits",
+        "seeds": [int(s) for s in seeds], "quantile": quantile, "multiple": multiple,
+        "ft_filter_tau_s": ft_filter_tau,
+        "episodes": len(rows), "successes": len(ok),
+        "median_steps": float(np.median([r["steps"] for r in ok])),
+        "force_peak_quantile_n": qf, "torque_peak_quantile_nm": qt,
+        "force_peak_max_n": float(f.max()), "torque_peak_max_nm": float(t.max()),
+        "force_peak_median_n": float(np.median(f)), "torque_peak_median_nm": float(np.median(t)),
+        "force_threshold_n": round_sig(multiple * qf),
+        "torque_threshold_nm": round_sig(multiple * qt),
+        "episodes_table": rows,
+    }
+
+
+def check_geometry(cal: dict[str, Any]) -> None:
+    """Raise if the thresholds in :mod:`~.geometry` are not the ones ``cal`` computed."""
+    have = (G.FT_FORCE_THRESHOLD, G.FT_TORQUE_THRESHOLD)
+    want = (cal["force_threshold_n"], cal["torque_threshold_nm"])
+    if have != want:
+        raise RuntimeError(
+            f"geometry.FT_FORCE_THRESHOLD/FT_TORQUE_THRESHOLD are {have}, the calibration rule "
+            f"gives {want}: write the calibrated values (and their derivation) into geometry.py")
+
+
+@dataclasses.dataclass(frozen=True)
+class FtCalibrationConfig(Config):
+    """``pegexplore ft-calibrate``: the rule's constants live in geometry.py, not here."""
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json-out", metavar="FILE", help="also write the calibration as JSON")
+
+
+def _run(cfg: FtCalibrationConfig, args: argparse.Namespace) -> int:
+    from ..io import atomic_write_json
+
+    cal = calibrate_ft_guard()
+    if args.json_out:
+        atomic_write_json(args.json_out, cal)
+    print(f"{cal['successes']}/{cal['episodes']} scripted insertions (seeds "
+          f"{cal['seeds'][0]}-{cal['seeds'][-1]}, guard off); per-episode peak reading: "
+          f"force q{cal['quantile']:g} {cal['force_peak_quantile_n']:.4g} N "
+          f"(max {cal['force_peak_max_n']:.4g}), torque q{cal['quantile']:g} "
+          f"{cal['torque_peak_quantile_nm']:.4g} N m (max {cal['torque_peak_max_nm']:.4g}); "
+          f"x{cal['multiple']:g}: thresholds {cal['force_threshold_n']:g} N, "
+          f"{cal['torque_threshold_nm']:g} N m (geometry.py: {G.FT_FORCE_THRESHOLD:g} N, "
+          f"{G.FT_TORQUE_THRESHOLD:g} N m)")
+    return 0
+
+
+COMMAND = Command(
+    name="ft-calibrate",
+    help="recompute the emulated robot's force-torque abort thresholds (calibration rule)",
+    config_cls=FtCalibrationConfig,
+    run=_run,
+    add_arguments=_add_arguments,
+    description="Run the scripted contact strategy in robot mode with the guard off on the "
+    "fixed calibration starts and print the thresholds the calibration rule of "
+    "pegexplore.envs.geometry gives (--json-out FILE also writes them as JSON).",
+)
