@@ -34,6 +34,17 @@ of the episode); each threshold is FT_CALIBRATION_MULTIPLE times the FT_CALIBRAT
 quantile (numpy's linear interpolation) of those peaks, rounded to 3 significant digits.
 :func:`pegexplore.envs.calibration.calibrate_ft_guard` (``pegexplore ft-calibrate``) recomputes
 it; the robot notebook checks the constants below against it.
+
+Calibrated values (``pegexplore ft-calibrate``, FT_FILTER_TAU = 5 ms): the scripted strategy
+inserted both pegs on 20 of the 20 starts 100-119 (median 10 steps). Per-episode peak
+reading, force: median 3.2315 N, 0.95 quantile 3.2317 N, max 3.2319 N; torque: median
+0.037533 N m, 0.95 quantile 0.037533 N m, max 0.037547 N m. x 1.5: FT_FORCE_THRESHOLD =
+4.85 N, FT_TORQUE_THRESHOLD = 0.0563 N m (the previous, uncalibrated guard: 1.5 N and
+0.03 N m on the raw wrench). Every insertion's peak is the servo pushing the blocked bar down
+at its limit (MAX_FORCE 3 N plus the blue weight 0.29 N) while the hole walls turn the pegs
+upright: a correct insertion needs the servo's full force, so a threshold above it cannot be
+reached by sustained pushing at all, only by an impact (the reading adds about the bar's
+momentum / FT_FILTER_TAU, 0.3 N at the robot's 5 cm/s, 6 N at 1 m/s).
 """
 
 from __future__ import annotations
@@ -91,8 +102,8 @@ PENETRATION_TOLERANCE = 2e-4  # m, largest blue-green overlap allowed after an a
 
 # --- robot mode: force-torque sensor and abort (Sec. V-C) -----------------------------------------
 FT_FILTER_TAU = 0.005  # s, time constant of the F/T reading's first-order low-pass (-3 dB at 32 Hz)
-FT_FORCE_THRESHOLD = 1.5  # N, filtered contact force that aborts the action (see FT_CALIBRATION_*)
-FT_TORQUE_THRESHOLD = 0.03  # N m, filtered contact torque (about the bar centre) that aborts it
+FT_FORCE_THRESHOLD = 4.85  # N, filtered contact force that aborts the action (calibrated: module doc)
+FT_TORQUE_THRESHOLD = 0.0563  # N m, filtered contact torque (about the bar centre) that aborts it
 FT_CALIBRATION_STARTS = (100, 120)  # -, reset seeds [a, b) of the scripted insertions calibrated on
 FT_CALIBRATION_QUANTILE = 0.95  # -, quantile of the insertions' per-episode peak readings ...
 FT_CALIBRATION_MULTIPLE = 1.5  # -, ... times this multiple is the threshold (3 significant digits)
