@@ -103,21 +103,50 @@ def test_task_b_scripted_contact_strategy_succeeds(task):
 
 
 def _trace_substeps(env):
-    """Record (bar height m, contact force N) after every substep of the next env.step."""
+    """Record (bar height m, force-torque reading N) after every substep of the next env.step
+    (the reading the guard acts on: the filtered contact force)."""
     u = env.unwrapped
-    space, bare, trace = u.space, type(u.space).step, []
+    sense, trace = u._sense, []
 
-    def step(dt):
-        bare(space, dt)
-        trace.append((u.state[1], u.contact_wrench()[0]))
+    def traced():
+        reading = sense()
+        trace.append((u.state[1], reading[0]))
+        return reading
 
-    space.step = step
+    u._sense = traced
     return trace
 
 
-@pytest.mark.parametrize("x", [-0.5, 0.0, 0.1, 0.5])
-def test_robot_pushing_into_the_object_aborts_and_retreats(x):
+def test_robot_scripted_contact_strategy_inserts_with_few_aborts_at_the_calibrated_guard():
+    # the calibration used starts 100-119; these are others
     env = make_env("robot")
+    policy = ContactInsertion(env)
+    successes, aborts = 0, []
+    for seed in range(N_STARTS):
+        env.reset(seed=seed)
+        policy.reset()
+        n = 0
+        for _ in range(200):
+            _, _, terminated, truncated, info = env.step(policy())
+            n += info["aborted"]
+            if terminated or truncated:
+                break
+        successes += terminated
+        aborts.append(n)
+    assert successes >= 18
+    assert np.median(aborts) <= 1
+
+
+# The calibrated guard (4.85 N) lies above the servo's whole pushing force (MAX_FORCE + the blue
+# weight): sustained pushing can abort only at a lower threshold, like the sensitivity's 0.5x.
+PUSH_THRESHOLDS = [0.5 * G.FT_FORCE_THRESHOLD, 1.5]
+
+
+@pytest.mark.parametrize("threshold", PUSH_THRESHOLDS)
+@pytest.mark.parametrize("x", [-0.5, 0.0, 0.1, 0.5])
+def test_robot_pushing_into_the_object_aborts_and_retreats(x, threshold):
+    env = make_env("robot", ft_force_threshold=threshold,
+                   ft_torque_threshold=threshold / G.FT_FORCE_THRESHOLD * G.FT_TORQUE_THRESHOLD)
     u = env.unwrapped
     env.reset(options={"state": [x, -0.2, 0.0]})
     threshold, aborted_steps = u.ft_force_threshold, 0
@@ -145,8 +174,42 @@ def test_robot_pushing_into_the_object_aborts_and_retreats(x):
     assert info_b["contact_force"] > threshold
 
 
-def test_robot_force_after_an_abort_stays_within_the_margin_in_random_use():
+def test_robot_sustained_push_stays_below_the_calibrated_guard():
     env = make_env("robot")
+    env.reset(options={"state": [0.1, -0.2, 0.0]})
+    for _ in range(6):
+        *_, info = env.step(np.array([0.0, -1.0, 0.0], dtype=np.float32))
+        assert not info["aborted"]
+        weight = (G.BAR_MASS + 2 * G.PEG_MASS) * G.GRAVITY
+        assert info["ft_force_peak"] <= 1.02 * (G.MAX_FORCE + weight)
+    assert info["contact_force"] > 0.9 * G.MAX_FORCE  # it is pressing with the servo's force
+
+
+def _impact(env, x, speed):
+    """Start the bar 1 mm above the top face at ``x`` (scaled), moving down at ``speed`` (m/s),
+    and hold still for one action; return the step's info."""
+    u = env.unwrapped
+    env.reset(options={"state": [x, -0.36, 0.0]})
+    for body in (u._bar, *u._pegs):
+        body.velocity = (0.0, -speed * G.SIM_UNITS_PER_M)
+    return env.step(np.zeros(3, dtype=np.float32))[-1]
+
+
+@pytest.mark.parametrize("x", [-0.3, 0.3])
+def test_robot_fast_impact_into_the_face_aborts_despite_the_filter(x):
+    env = make_env("robot")
+    info = _impact(env, x, speed=2.0)  # 40x the robot's speed limit
+    assert info["aborted"] and info["ft_force_peak"] > G.FT_FORCE_THRESHOLD
+    # an impact at the speed limit does not, though its raw spike exceeds the old 1.5 N guard
+    slow = _impact(env, x, speed=env.unwrapped.max_speed * 10)
+    assert not slow["aborted"] and slow["ft_force_peak"] < 1.5
+    raw = make_env("robot", ft_force_threshold=1.5, ft_filter_tau=0.0)
+    assert _impact(raw, x, speed=env.unwrapped.max_speed * 10)["aborted"]
+
+
+def test_robot_force_after_an_abort_stays_within_the_margin_in_random_use():
+    env = make_env("robot", ft_force_threshold=0.5 * G.FT_FORCE_THRESHOLD,
+                   ft_torque_threshold=0.5 * G.FT_TORQUE_THRESHOLD)
     rng = spawn(1, "robot-abort")
     env.reset(seed=1)
     aborts = 0

@@ -98,7 +98,7 @@ def test_c11_over_seeds_per_abort_threshold(tmp_path) -> None:
     claims = report.evaluate_claims(wb).set_index("claim")
     key = "C11 (emulated, abort at {}) most seeds have both pegs in within 1200 steps " \
           "(share of seeds)"
-    assert claims.loc[key.format("1.5 N = default"), "verdict"] == "not supported"
+    assert claims.loc[key.format("1.5 N = calibrated"), "verdict"] == "not supported"
     assert claims.loc[key.format("6 N"), "verdict"] == "supported"
     assert claims.loc[key.format("3 N"), "verdict"] == "inconclusive"
     assert float(claims.loc[key.format("3 N"), "effect"]) == 0.5

@@ -20,7 +20,7 @@ FIRST_SUCCESS = 36  # rows of sample_records() up to and including its first suc
 
 def sample_records() -> list[dict]:
     """The committed sample log: 3 episodes (random; steering with an abort; success at the end
-    of the third), 36 rows, deterministic."""
+    of the third), 36 rows, with the guard's thresholds, deterministic."""
     rng = np.random.default_rng(7)
     rows, t = [], 0.0
     plans = [
@@ -43,13 +43,17 @@ def sample_records() -> list[dict]:
                 "ax": round(float(rng.uniform(-1, 1)), 4),
                 "ay": round(float(rng.uniform(-1, 1)), 4),
                 "atheta": round(float(rng.uniform(-1, 1)), 4),
-                "force_n": 12.5 if aborted else round(float(rng.uniform(0, 2)), 3),
-                "torque_nm": 0.31 if aborted else round(float(rng.uniform(0, 0.05)), 4),
+                "force_peak_n": 12.5 if aborted else round(float(rng.uniform(0, 2)), 3),
+                "torque_peak_nm": 0.31 if aborted else round(float(rng.uniform(0, 0.05)), 4),
+                "force_rest_n": 1.25 if aborted else round(float(rng.uniform(0, 1)), 3),
+                "torque_rest_nm": round(float(rng.uniform(-0.02, 0.02)), 4),
                 "aborted": aborted,
                 "phase": phase,
                 "waypoint": waypoint if phase != "random" and phase != "greedy" else -1,
                 "success": ep == 2 and step == len(phases) - 1,
                 "source": "emulated",
+                "force_threshold_n": 10.0,
+                "torque_threshold_nm": 0.25,
             })
     return rows
 
@@ -100,7 +104,7 @@ def test_sample_loads_with_schema_dtypes():
 
 def test_docstring_table_lists_every_column():
     table = re.findall(r"^``(\w+)``\s+(\w+)\s", rl.__doc__, flags=re.M)
-    expected = [(c.name, c.kind) for c in (*rl.COLUMNS, rl.SOURCE_COLUMN)]
+    expected = [(c.name, c.kind) for c in (*rl.COLUMNS, rl.SOURCE_COLUMN, *rl.THRESHOLD_COLUMNS)]
     assert table == expected
 
 
@@ -126,9 +130,9 @@ def test_extra_columns_are_kept_and_source_is_optional(tmp_path):
 
 
 def test_true_false_booleans_are_read(tmp_path):
-    text = _edit(_lines(), 0, "aborted", "True")
+    text = _edit(_lines(), 0, "success", "True")
     df = rl.load_robot_log(_write(tmp_path, text))
-    assert bool(df.loc[0, "aborted"])
+    assert bool(df.loc[0, "success"])
 
 
 def test_write_refuses_an_invalid_log_and_writes_nothing(tmp_path):
@@ -143,15 +147,15 @@ def test_write_refuses_an_invalid_log_and_writes_nothing(tmp_path):
 CASES = {
     "missing column": (lambda ls: "".join(
         ",".join(c for i, c in enumerate(line.rstrip("\n").split(",")) if i != 9) + "\n"
-        for line in ls), "missing column(s) 'force_n'"),
+        for line in ls), "missing column(s) 'force_peak_n'"),
     "wrong type": (lambda ls: _edit(ls, 3, "step", "abc"),
                    "column 'step' has a non-numeric value 'abc' at row 3 (line 5)"),
     "non-integer": (lambda ls: _edit(ls, 4, "episode", "0.5"),
                     "column 'episode' has a non-integer value 0.5 at row 4 (line 6)"),
     "NaN": (lambda ls: _edit(ls, 7, "x_m", "nan"),
             "column 'x_m' has a NaN/inf value ('nan') at row 7 (line 9)"),
-    "inf": (lambda ls: _edit(ls, 2, "force_n", "inf"),
-            "column 'force_n' has a NaN/inf value ('inf') at row 2 (line 4)"),
+    "inf": (lambda ls: _edit(ls, 2, "force_rest_n", "inf"),
+            "column 'force_rest_n' has a NaN/inf value ('inf') at row 2 (line 4)"),
     "empty cell": (lambda ls: _edit(ls, 6, "theta_rad", ""),
                    "column 'theta_rad' has an empty value at row 6 (line 8)"),
     "non-monotonic steps": (lambda ls: _edit(ls, 4, "step", "3"),
@@ -163,8 +167,21 @@ CASES = {
                        "episode 1: column 'time' decreases at row 20 (line 22): 1 after 10"),
     "action out of range": (lambda ls: _edit(ls, 5, "ay", "-1.5"),
                             "column 'ay' has -1.5 at row 5 (line 7), must be in [-1, 1]"),
-    "negative force": (lambda ls: _edit(ls, 5, "force_n", "-0.1"),
-                       "column 'force_n' has -0.1 at row 5 (line 7), must be >= 0"),
+    "negative force": (lambda ls: _edit(ls, 5, "force_peak_n", "-0.1"),
+                       "column 'force_peak_n' has -0.1 at row 5 (line 7), must be >= 0"),
+    "negative peak torque": (lambda ls: _edit(ls, 5, "torque_peak_nm", "-0.1"),
+                             "column 'torque_peak_nm' has -0.1 at row 5 (line 7), must be >= 0"),
+    "aborted within the thresholds": (
+        lambda ls: _edit(_edit(ls, 13, "force_peak_n", "9.5").splitlines(keepends=True), 13,
+                         "torque_peak_nm", "0.2"),
+        "row 13 (line 15) is aborted but its peak reading (9.5 N, 0.2 N m) is within the "
+        "thresholds (10 N, 0.25 N m)"),
+    "torque over its threshold without abort": (
+        lambda ls: _edit(ls, 3, "torque_peak_nm", "0.3"),
+        "row 3 (line 5) is not aborted but its peak reading"),
+    "one threshold column": (lambda ls: "".join(
+        ",".join(line.rstrip("\n").split(",")[:-1]) + "\n" for line in ls),
+        "column 'force_threshold_n' needs column 'torque_threshold_nm' too"),
     "bool out of range": (lambda ls: _edit(ls, 1, "success", "2"),
                           "column 'success' value '2' at row 1 (line 3) is not 0 or 1"),
     "unknown phase": (lambda ls: _edit(ls, 1, "phase", "flying"),
@@ -172,10 +189,10 @@ CASES = {
     "unknown source": (lambda ls: _edit(ls, 1, "source", "sim"),
                        "column 'source' has unknown value 'sim'"),
     "truncated last line": (lambda ls: "".join(ls[:-1]) + ",".join(ls[-1].split(",")[:5]) + "\n",
-                            "line 37 has 5 fields, the header has 16 (truncated"),
+                            "line 37 has 5 fields, the header has 20 (truncated"),
     "cut mid-line": (lambda ls: "".join(ls)[:-7], "does not end with a newline (truncated?)"),
     "extra field": (lambda ls: _edit(ls, 2, "phase", "steer,extra"),
-                    "line 4 has 17 fields, the header has 16"),
+                    "line 4 has 21 fields, the header has 20"),
     "empty": (lambda ls: "", "the file is empty"),
     "only whitespace": (lambda ls: "\n\n", "the file is empty"),
     "header only": (lambda ls: ls[0], "no data rows (only a header)"),
@@ -211,10 +228,10 @@ def test_corrupt_and_nan_parquet(tmp_path):
     cut.write_bytes(good.read_bytes()[:200])
     assert "not a readable Parquet file" in _error(cut)
     bad = df.copy()
-    bad.loc[4, "torque_nm"] = math.nan
+    bad.loc[4, "torque_rest_nm"] = math.nan
     nan_file = tmp_path / "nan.parquet"
     bad.to_parquet(nan_file)
-    assert "column 'torque_nm' has a NaN/inf value (nan) at row 4" in _error(nan_file)
+    assert "column 'torque_rest_nm' has a NaN/inf value (nan) at row 4" in _error(nan_file)
     (tmp_path / "empty.parquet").write_bytes(b"")
     assert _error(tmp_path / "empty.parquet").endswith("the file is empty")
 
@@ -272,6 +289,8 @@ def fake_transitions(n_random: int = 4, n_explore: int = 6, **drop: bool) -> dic
                                       rng.uniform(-0.5, 0.5, n)]),
         "contact_force": rng.uniform(0, 3, n).astype(np.float32),
         "contact_torque": rng.uniform(0, 0.1, n).astype(np.float32),
+        "ft_force_peak": np.where(np.arange(n) == 5, 5.0, rng.uniform(0, 3, n)),
+        "ft_torque_peak": rng.uniform(0, 0.05, n),
         "aborted": np.arange(n) == 5,
         "waypoint": np.array([-1] * n_random + [0, 0, 0, 0, 0, -1][:n_explore], np.int32),
     }
@@ -300,6 +319,41 @@ def test_from_exploration_rows(tmp_path):
     pd.testing.assert_frame_equal(rl.load_robot_log(tmp_path / "log.csv"), df)
 
 
+def test_from_exploration_names_peak_and_resting_forces(tmp_path):
+    run = _npz(tmp_path)
+    data = fake_transitions()
+    df = rl.from_exploration(run, phase_names=PHASE_NAMES)
+    np.testing.assert_array_equal(df["force_peak_n"], data["ft_force_peak"])
+    np.testing.assert_array_equal(df["torque_peak_nm"], data["ft_torque_peak"])
+    np.testing.assert_array_equal(df["force_rest_n"], data["contact_force"].astype(np.float64))
+    np.testing.assert_array_equal(df["torque_rest_nm"], data["contact_torque"].astype(np.float64))
+    assert "force_threshold_n" not in df  # no config.json: thresholds unknown
+
+
+def test_from_exploration_of_a_robot_run_logs_its_thresholds_and_checks_the_aborts(tmp_path):
+    import json
+
+    run = _npz(tmp_path)
+    (run / "config.json").write_text(json.dumps({"config": {
+        "task": "robot", "env_kwargs": {"ft_force_threshold": 4.0, "ft_torque_threshold": 0.06}}}))
+    df = rl.from_exploration(run, phase_names=PHASE_NAMES)
+    assert set(df["force_threshold_n"]) == {4.0} and set(df["torque_threshold_nm"]) == {0.06}
+    assert rl.abort_summary(df)["aborts_over_threshold"] == 1.0
+    # a guard that would not have aborted at 5 N: the log is inconsistent, and says so
+    with pytest.raises(rl.RobotLogError, match="row 5 is aborted but its peak reading"):
+        rl.from_exploration(run, phase_names=PHASE_NAMES, thresholds=(6.0, 0.06))
+
+
+def test_from_exploration_treats_all_nan_peaks_as_absent(tmp_path):
+    data = fake_transitions()
+    data["ft_force_peak"][:] = np.nan  # a task-A/B run: no force-torque sensor
+    atomic_savez(tmp_path / "t.npz", **data)
+    with pytest.raises(rl.RobotLogError, match="missing optional key\\(s\\) ft_force_peak"):
+        rl.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES)
+    df = rl.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES, fill_missing=True)
+    assert (df["force_peak_n"] == 0).all()
+
+
 def test_from_exploration_random_episode_flag_wins(tmp_path):
     data = fake_transitions()
     data["phase"][:4] = 1  # coded "steer", but the run says these are random episodes
@@ -316,7 +370,7 @@ def test_from_exploration_errors(tmp_path):
                        match="missing optional key\\(s\\) contact_force, waypoint; pass fill"):
         rl.from_exploration(run, phase_names=PHASE_NAMES)
     df = rl.from_exploration(run, phase_names=PHASE_NAMES, fill_missing=True)
-    assert (df["force_n"] == 0).all() and (df["waypoint"] == -1).all()
+    assert (df["force_rest_n"] == 0).all() and (df["waypoint"] == -1).all()
     with pytest.raises(rl.RobotLogError, match="phase code\\(s\\) \\[4\\] have no name"):
         rl.from_exploration(run, phase_names=PHASE_NAMES[:4], fill_missing=True)
     with pytest.raises(rl.RobotLogError, match="phase 'hover' \\(code 2\\) has no robot-log"):
@@ -422,9 +476,14 @@ def test_abort_summary_and_episode_table():
     s = rl.abort_summary(df)
     assert s["steps"] == 36 and s["aborts"] == 1 and s["episodes_with_abort"] == 1
     assert s["abort_rate"] == pytest.approx(1 / 36)
-    assert s["median_force_at_abort_n"] == 12.5 and s["max_force_n"] == 12.5
-    assert s["max_torque_nm"] == pytest.approx(0.31)
-    assert math.isnan(rl.abort_summary(df.assign(aborted=False))["median_force_at_abort_n"])
+    assert s["median_force_peak_at_abort_n"] == 12.5 and s["max_force_peak_n"] == 12.5
+    assert s["median_force_rest_at_abort_n"] == 1.25
+    assert s["max_torque_peak_nm"] == pytest.approx(0.31)
+    assert s["median_torque_peak_at_abort_nm"] == pytest.approx(0.31)
+    assert s["force_threshold_n"] == 10.0 and s["aborts_over_threshold"] == 1.0
+    no_abort = df.assign(aborted=False).drop(columns=["force_threshold_n", "torque_threshold_nm"])
+    assert math.isnan(rl.abort_summary(no_abort)["median_force_peak_at_abort_n"])
+    assert "aborts_over_threshold" not in rl.abort_summary(no_abort)
     t = rl.episode_table(df)
     assert t["steps"].tolist() == [10, 14, 12]
     assert t["aborts"].tolist() == [0, 1, 0] and t["success"].tolist() == [False, False, True]

@@ -242,14 +242,19 @@ def test_robot_abort_specs_scale_both_thresholds(tmp_path) -> None:
          "seed": s, "successes": 1, "hole_focus": 0.1, "wall_s": 1.0, "hash": f"h{s}",
          "success": "1"} for s in (0, 1)]))
     specs = ex.robot_abort_specs(wb)
-    assert [s.name for s in specs] == ["robot-abort-x1", "robot-abort-x4"]
+    assert [s.name for s in specs] == ["robot-abort-x0.5", "robot-abort-x1"]
     assert all(s.seeds == wb.profile.seeds for s in specs)
     # factor 1 is the emulated robot run itself (same config hash: cached once)
     (single,) = expand(ex.robot_spec(wb))
-    assert expand(specs[0])[0].hash() == single.hash()
-    scaled = expand(specs[1])[0]
-    assert scaled.env_kwargs == {"ft_force_threshold": 4 * geo.FT_FORCE_THRESHOLD,
-                                 "ft_torque_threshold": 4 * geo.FT_TORQUE_THRESHOLD}
+    assert expand(specs[1])[0].hash() == single.hash()
+    # the calibrated guard and the sensor model are explicit in every robot config
+    assert single.env_kwargs == {"ft_force_threshold": geo.FT_FORCE_THRESHOLD,
+                                 "ft_torque_threshold": geo.FT_TORQUE_THRESHOLD,
+                                 "ft_filter_tau": geo.FT_FILTER_TAU}
+    scaled = expand(specs[0])[0]
+    assert scaled.env_kwargs == {"ft_force_threshold": 0.5 * geo.FT_FORCE_THRESHOLD,
+                                 "ft_torque_threshold": 0.5 * geo.FT_TORQUE_THRESHOLD,
+                                 "ft_filter_tau": geo.FT_FILTER_TAU}
     assert scaled.learner.lr == 0.001 and scaled.task == "robot"
 
 

@@ -41,6 +41,8 @@ __all__ = [
     "plot_fig4",
     "plot_robot_abort",
     "robot_abort_table",
+    "robot_env_kwargs",
+    "robot_ft_calibration",
     "run_design_ablations",
     "run_fig3",
     "run_fig4",
@@ -562,12 +564,43 @@ ROBOT_STEPS = 1200
 """Claim C11: on the robot both pegs were in "after less than 1200 steps" (Sec. V-C)."""
 
 
+def robot_ft_calibration(wb: Workbook) -> pd.DataFrame:
+    """The force-torque guard's calibration rule recomputed
+    (:func:`pegexplore.envs.calibration.calibrate_ft_guard`), written to
+    ``data/robot_ft_calibration.json``; raises if the thresholds in :mod:`~.envs.geometry` are
+    not the ones it gives. Returns the quantiles, the multiple and the thresholds as a table."""
+    from .envs.calibration import calibrate_ft_guard, check_geometry
+    from .io import atomic_write_json
+
+    cal = calibrate_ft_guard()
+    atomic_write_json(wb.paths.data / "robot_ft_calibration.json", cal)
+    check_geometry(cal)
+    q = f"{cal['quantile']:g} quantile"
+    return pd.DataFrame([
+        {"reading": "force (N)", "median peak": cal["force_peak_median_n"],
+         q: cal["force_peak_quantile_n"], "max": cal["force_peak_max_n"],
+         "multiple": cal["multiple"], "threshold": cal["force_threshold_n"]},
+        {"reading": "|torque| (N m)", "median peak": cal["torque_peak_median_nm"],
+         q: cal["torque_peak_quantile_nm"], "max": cal["torque_peak_max_nm"],
+         "multiple": cal["multiple"], "threshold": cal["torque_threshold_nm"]},
+    ]).assign(insertions=f"{cal['successes']}/{cal['episodes']}")
+
+
+def robot_env_kwargs(scale: float = 1.0) -> dict[str, float]:
+    """The emulated robot's sensor model and guard, explicit in every robot run's config (so
+    its hash changes with them): the calibrated thresholds of :mod:`~.envs.geometry` times
+    ``scale`` and the force-torque filter's time constant."""
+    return {"ft_force_threshold": round(geo.FT_FORCE_THRESHOLD * scale, 6),
+            "ft_torque_threshold": round(geo.FT_TORQUE_THRESHOLD * scale, 6),
+            "ft_filter_tau": geo.FT_FILTER_TAU}
+
+
 def _robot_fields(wb: Workbook) -> dict[str, Any]:
     fig3 = wb.fig3_runs()
     task = "B" if "B" in wb.profile.tasks else wb.profile.tasks[0]
     point = best_point(fig3, task, "ours")
     return {"task": "robot", "method": "ours", "episodes": wb.profile.robot_episodes,
-            "random_episodes": 2, **point}
+            "random_episodes": 2, "env_kwargs": robot_env_kwargs(), **point}
 
 
 def robot_spec(wb: Workbook) -> SweepSpec:
@@ -580,16 +613,12 @@ def robot_spec(wb: Workbook) -> SweepSpec:
 def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
     """C11's sensitivity to the "manually set threshold" of the force-torque guard (Sec. V-C):
     the emulated robot run over all the profile's seeds, with the abort thresholds scaled by
-    each factor of ``robot_abort_scales`` (factor 1 is the emulation's default and shares its
+    each factor of ``robot_abort_scales`` (factor 1 is the calibrated guard and shares its
     config hash with :func:`robot_spec`'s run)."""
     fields = _robot_fields(wb)
-    specs = []
-    for scale in wb.profile.robot_abort_scales:
-        extra = {} if scale == 1.0 else {"env_kwargs": {
-            "ft_force_threshold": round(geo.FT_FORCE_THRESHOLD * scale, 6),
-            "ft_torque_threshold": round(geo.FT_TORQUE_THRESHOLD * scale, 6)}}
-        specs.append(exploration_spec(wb, f"robot-abort-x{scale:g}", {**fields, **extra}))
-    return specs
+    return [exploration_spec(wb, f"robot-abort-x{scale:g}",
+                             {**fields, "env_kwargs": robot_env_kwargs(scale)})
+            for scale in wb.profile.robot_abort_scales]
 
 
 def _summarise_robot_abort(specs: Sequence[SweepSpec]):
@@ -606,7 +635,8 @@ def _summarise_robot_abort(specs: Sequence[SweepSpec]):
         df = base(paths).merge(pd.DataFrame(extra), on="hash")
         scale = df["sweep"].str.removeprefix("robot-abort-x").astype(float)
         return df.assign(abort_scale=scale,
-                         force_threshold_n=(scale * geo.FT_FORCE_THRESHOLD).round(6))
+                         force_threshold_n=(scale * geo.FT_FORCE_THRESHOLD).round(6),
+                         torque_threshold_nm=(scale * geo.FT_TORQUE_THRESHOLD).round(6))
 
     return summarise
 
@@ -635,7 +665,8 @@ def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
         med = float(np.median(first))
         rows.append({
             "force threshold (N)": float(g["force_threshold_n"].iloc[0]),
-            "torque threshold (N m)": round(geo.FT_TORQUE_THRESHOLD * float(scale), 6),
+            "torque threshold (N m)": float(g["torque_threshold_nm"].iloc[0])
+            if "torque_threshold_nm" in g else round(geo.FT_TORQUE_THRESHOLD * float(scale), 6),
             "seeds": len(g),
             "successful episodes (mean)": float(g["successes"].mean()),
             "s.e.": float(g["successes"].sem()),
@@ -660,7 +691,7 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
         fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
         for i, ((scale, g), color) in enumerate(zip(groups, colors, strict=True)):
             label = (f"abort at {g['force_threshold_n'].iloc[0]:g} N"
-                     f"{' (default)' if scale == 1.0 else ''} (n={len(g)})")
+                     f"{' (calibrated)' if scale == 1.0 else ''} (n={len(g)})")
             curves = np.cumsum(success_matrix(g), axis=1)
             plot_mean_sem(axes[0], np.arange(1, curves.shape[1] + 1), curves, label=label,
                           color=color)
@@ -739,8 +770,9 @@ def robot_summary(wb: Workbook, log: pd.DataFrame, source: str) -> dict[str, Any
 
 
 def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
-    """Visitation of the peg tips over the box with the holes marked (C12), contact force over
-    time with the aborts and the threshold, and cumulative successes vs step (C11)."""
+    """Visitation of the peg tips over the box with the holes marked (C12), the peak force
+    reading of each step (what the guard acts on) with the aborts and the threshold, and
+    cumulative successes vs step (C11)."""
     import matplotlib.pyplot as plt
 
     from .plotting import heatmap_with_landmarks, rc_context
@@ -758,13 +790,15 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
                                outline=geo.object_outline(), log=True, label="peg-tip visits")
         axes[0].set_title(f"Peg-tip visitation — {label}")
         t = np.arange(1, len(log) + 1)
-        axes[1].plot(t, log["force_n"], lw=0.6, color="#0072B2",
-                     label="contact force at the step's end (N)")
+        axes[1].plot(t, log["force_peak_n"], lw=0.6, color="#0072B2",
+                     label="peak force reading within the step (N)")
         ab = log["aborted"].to_numpy(bool)
-        axes[1].scatter(t[ab], log["force_n"].to_numpy()[ab], s=8, color="#D55E00",
+        axes[1].scatter(t[ab], log["force_peak_n"].to_numpy()[ab], s=8, color="#D55E00",
                         label="aborted action", zorder=3)
-        axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
-                        label="abort threshold")
+        threshold = (float(log["force_threshold_n"].iloc[0]) if "force_threshold_n" in log
+                     else geo.FT_FORCE_THRESHOLD)
+        axes[1].axhline(threshold, color="k", ls=":", lw=0.8,
+                        label=f"abort threshold ({threshold:g} N)")
         axes[1].set_xlabel("step")
         axes[1].set_ylabel("force (N)")
         axes[1].set_title(f"Force-torque guard — {label}")

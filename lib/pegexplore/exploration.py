@@ -283,6 +283,8 @@ class Explorer:
                 ("contact_torque", info.get("contact_torque", np.nan)),
                 ("in_contact", info.get("in_contact", False)),
                 ("aborted", info.get("aborted", False)),
+                ("ft_force_peak", info.get("ft_force_peak", np.nan)),
+                ("ft_torque_peak", info.get("ft_torque_peak", np.nan)),
             ):
                 rows[key].append(value)
             step += 1
@@ -329,8 +331,11 @@ STEP_KEYS: dict[str, Any] = {
     "truncated": np.bool_, "phase": np.int8, "random_episode": np.bool_,
     "waypoint": np.int8, "raw_state": np.float64, "contact_force": np.float32,
     "contact_torque": np.float32, "in_contact": np.bool_, "aborted": np.bool_,
+    "ft_force_peak": np.float64, "ft_torque_peak": np.float64,
 }
 """transitions.npz: key -> dtype. The first ten are DESIGN.md's; ``waypoint`` (index of the
 waypoint a step concerns, -1 for none), ``raw_state`` (metres, metres, radians after the step),
-``contact_force`` (N), ``contact_torque`` (N m), ``in_contact`` and ``aborted`` (robot task) come
+``contact_force`` (N), ``contact_torque`` (N m) (the resting contact wrench after the step),
+``in_contact``, and on the robot task ``aborted``, ``ft_force_peak`` (N) and ``ft_torque_peak``
+(N m) (the largest force-torque reading within the step, what the guard acts on; NaN on A/B) come
 from the env's info after the step, for the analyses of the visited states and the robot log."""

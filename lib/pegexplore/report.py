@@ -165,7 +165,7 @@ def _robot_abort_claims(runs: pd.DataFrame) -> list[Verdict]:
     for scale, g in runs.groupby("abort_scale"):
         within = (ex.first_success_steps(g) <= ex.ROBOT_STEPS).astype(np.float64)
         force = float(g["force_threshold_n"].iloc[0])
-        name = f"abort at {force:g} N" + (" = default" if scale == 1.0 else "")
+        name = f"abort at {force:g} N" + (" = calibrated" if scale == 1.0 else "")
         out.append(verdict(f"C11 (emulated, {name}) most seeds have both pegs in within "
                            f"{ex.ROBOT_STEPS} steps (share of seeds)", within,
                            direction="greater", threshold=0.5))

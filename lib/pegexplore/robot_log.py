@@ -12,28 +12,39 @@ Schema
 One row per environment step (one action), as CSV (``.csv``, header line, comma separated,
 UTF-8, ending with a newline) or Parquet (``.parquet``). Extra columns are kept and ignored.
 
-=============  =====  =================================================  ====================
-column         type   meaning                                            valid values
-=============  =====  =================================================  ====================
-``episode``    int    episode index                                      >= 0, non-decreasing
-``step``       int    step index within the episode                      >= 0, increasing [1]_
-``time``       float  seconds at the end of the step, since the start    >= 0, non-decreasing
-``x_m``        float  state reached by the step: x (right), metres       finite
-``y_m``        float  state reached by the step: y (height), metres      finite
-``theta_rad``  float  state reached by the step: rotation, radians       [-pi, pi]
-``ax``         float  action (scaled offset of the next state), x        [-1, 1]
-``ay``         float  action, y                                          [-1, 1]
-``atheta``     float  action, theta                                      [-1, 1]
-``force_n``    float  contact force measured in the step, newtons        >= 0
-``torque_nm``  float  contact torque (signed, about the object), N m     finite
-``aborted``    bool   the force-torque guard aborted this action         0 or 1
-``phase``      str    exploration phase that chose the action            :data:`LOG_PHASES`
-``waypoint``   int    index of the waypoint steered to, -1 when none     >= -1
-``success``    bool   both pegs inserted after this step                 0 or 1
-``source``     str    optional: ``emulated`` (simulator) or ``robot``    :data:`SOURCES`
-=============  =====  =================================================  ====================
+=======================  =====  =======================================  ====================
+column                   type   meaning                                  valid values
+=======================  =====  =======================================  ====================
+``episode``              int    episode index                            >= 0, non-decreasing
+``step``                 int    step index within the episode            >= 0, increasing [1]_
+``time``                 float  seconds at the end of the step           >= 0, non-decreasing
+``x_m``                  float  state reached by the step: x, metres     finite
+``y_m``                  float  state reached by the step: y, metres     finite
+``theta_rad``            float  state reached by the step: rotation, rad [-pi, pi]
+``ax``                   float  action (scaled offset of the state), x   [-1, 1]
+``ay``                   float  action, y                                [-1, 1]
+``atheta``               float  action, theta                            [-1, 1]
+``force_peak_n``         float  peak force reading within the step [2]_  >= 0
+``torque_peak_nm``       float  peak |torque| reading within the step    >= 0
+``force_rest_n``         float  contact force after the step, at rest    >= 0
+``torque_rest_nm``       float  contact torque after the step (signed)   finite
+``aborted``              bool   the force-torque guard aborted the step  0 or 1
+``phase``                str    exploration phase that chose the action  :data:`LOG_PHASES`
+``waypoint``             int    waypoint steered to, -1 when none        >= -1
+``success``              bool   both pegs inserted after this step       0 or 1
+``source``               str    optional: ``emulated`` or ``robot``      :data:`SOURCES`
+``force_threshold_n``    float  optional: the guard's force threshold    > 0 [3]_
+``torque_threshold_nm``  float  optional: its torque threshold           > 0 [3]_
+=======================  =====  =======================================  ====================
 
 .. [1] strictly increasing within an episode.
+.. [2] the force-torque reading the guard acts on (the emulation: the contact wrench through the
+   sensor model's low-pass, :mod:`pegexplore.envs.geometry`), its largest magnitude over the
+   step; the torque about the bar centre. The ``*_rest_*`` columns are the contact wrench once
+   the step has come to rest.
+.. [3] both or neither; with them, a row is ``aborted`` exactly when its peak force exceeds the
+   force threshold or its peak torque the torque threshold (so every aborted row shows the
+   force or torque that aborted it).
 
 Phases (Sec. IV): ``random`` (the initial random episodes), ``steer`` (straight-line steering
 toward a waypoint), ``waypoint-argmax`` (argmax_a UCB_A at a reached waypoint), ``random-step``
@@ -121,8 +132,10 @@ COLUMNS: tuple[ColumnSpec, ...] = (
     ColumnSpec("ax", "float", low=-1.0, high=1.0),
     ColumnSpec("ay", "float", low=-1.0, high=1.0),
     ColumnSpec("atheta", "float", low=-1.0, high=1.0),
-    ColumnSpec("force_n", "float", low=0.0),
-    ColumnSpec("torque_nm", "float"),
+    ColumnSpec("force_peak_n", "float", low=0.0),
+    ColumnSpec("torque_peak_nm", "float", low=0.0),
+    ColumnSpec("force_rest_n", "float", low=0.0),
+    ColumnSpec("torque_rest_nm", "float"),
     ColumnSpec("aborted", "bool"),
     ColumnSpec("phase", "str", choices=LOG_PHASES),
     ColumnSpec("waypoint", "int", low=-1),
@@ -132,6 +145,10 @@ COLUMNS: tuple[ColumnSpec, ...] = (
 
 SOURCE_COLUMN = ColumnSpec("source", "str", choices=SOURCES)
 """The optional provenance column."""
+
+THRESHOLD_COLUMNS = (ColumnSpec("force_threshold_n", "float", low=1e-300),
+                     ColumnSpec("torque_threshold_nm", "float", low=1e-300))
+"""The optional guard thresholds (both or neither); ``inf`` is not allowed (NaN/inf never are)."""
 
 _NONFINITE = {"nan", "-nan", "+nan", "inf", "-inf", "+inf", "infinity", "-infinity", "+infinity"}
 _TRUE, _FALSE = {"1", "true"}, {"0", "false"}
@@ -274,13 +291,36 @@ def validate_frame(df: pd.DataFrame, lines: Sequence[int] | None = None) -> pd.D
         raise RobotLogError("no data rows (only a header)")
     line_arr = None if lines is None else np.asarray(lines)
     df = df.reset_index(drop=True)
-    specs = [*COLUMNS, *([SOURCE_COLUMN] if SOURCE_COLUMN.name in df.columns else [])]
+    thresholds = [c for c in THRESHOLD_COLUMNS if c.name in df.columns]
+    if len(thresholds) == 1:
+        other = ({c.name for c in THRESHOLD_COLUMNS} - {thresholds[0].name}).pop()
+        raise RobotLogError(f"column '{thresholds[0].name}' needs column '{other}' too")
+    specs = [*COLUMNS, *([SOURCE_COLUMN] if SOURCE_COLUMN.name in df.columns else []),
+             *thresholds]
     out = {s.name: _column(df[s.name], s, line_arr) for s in specs}
     known = {s.name for s in specs}
     out.update({c: df[c] for c in df.columns if c not in known})
     result = pd.DataFrame(out)
     _check_order(result, line_arr)
+    if thresholds:
+        _check_aborts(result, line_arr)
     return result
+
+
+def _check_aborts(df: pd.DataFrame, lines: np.ndarray | None) -> None:
+    """With the thresholds logged: a row is aborted exactly when its peak reading exceeds one."""
+    f, t = df["force_peak_n"].to_numpy(), df["torque_peak_nm"].to_numpy()
+    f_max, t_max = df["force_threshold_n"].to_numpy(), df["torque_threshold_nm"].to_numpy()
+    over = (f > f_max) | (t > t_max)
+    bad = np.flatnonzero(over != df["aborted"].to_numpy(dtype=bool))
+    if bad.size:
+        i = int(bad[0])
+        what = ("is aborted but its peak reading" if not over[i]
+                else "is not aborted but its peak reading")
+        rel = "is within" if not over[i] else "exceeds"
+        raise RobotLogError(
+            f"{_where(i, lines)} {what} ({_fmt(f[i])} N, {_fmt(t[i])} N m) {rel} the "
+            f"thresholds ({_fmt(f_max[i])} N, {_fmt(t_max[i])} N m)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -384,6 +424,7 @@ def write_robot_log(log: pd.DataFrame | Sequence[Mapping[str, Any]], path: str |
 # ---------------------------------------------------------------------------------------------
 _REQUIRED_KEYS = ("episode", "step", "action", "terminated", "phase")
 _EXTRA_DEFAULTS: dict[str, Any] = {"contact_force": 0.0, "contact_torque": 0.0,
+                                   "ft_force_peak": 0.0, "ft_torque_peak": 0.0,
                                    "aborted": False, "waypoint": -1}
 _PHASE_ALIASES = {
     "random-episode": "random", "steering": "steer", "argmax": "waypoint-argmax",
@@ -421,6 +462,7 @@ def from_exploration(
     phase_names: Sequence[str] | Mapping[Any, Any] | None = None,
     seconds_per_step: float = 1.0,
     fill_missing: bool = False,
+    thresholds: tuple[float, float] | None = None,
 ) -> pd.DataFrame:
     """Robot-log rows (``source = "emulated"``) from an exploration run's ``transitions.npz``.
 
@@ -433,8 +475,14 @@ def from_exploration(
         default ``pegexplore.exploration.PHASES``. Names are mapped onto :data:`LOG_PHASES`.
     :param seconds_per_step: the ``time`` column when the npz has no ``time`` key: the end of
         step i (0-based, over the whole run) is ``(i + 1) * seconds_per_step`` — nominal.
-    :param fill_missing: when the optional extras ``contact_force``, ``contact_torque``,
-        ``aborted``, ``waypoint`` are absent, fill 0, 0, False, -1 instead of failing.
+    :param fill_missing: when the optional extras ``contact_force``, ``contact_torque``
+        (-> ``force_rest_n``, ``torque_rest_nm``), ``ft_force_peak``, ``ft_torque_peak``
+        (-> ``force_peak_n``, ``torque_peak_nm``), ``aborted``, ``waypoint`` are absent (or all
+        NaN: a run without the force-torque sensor), fill 0, 0, 0, 0, False, -1 instead of
+        failing.
+    :param thresholds: the guard's (force N, torque N m), logged as ``force_threshold_n`` and
+        ``torque_threshold_nm``; default: a robot run directory's ``env_kwargs`` (the
+        geometry's calibrated values where it sets none); none for other runs.
     """
     p = Path(run)
     npz = p / "transitions.npz" if p.is_dir() else p
@@ -445,10 +493,29 @@ def from_exploration(
         data = load_npz(npz)
     except (OSError, ValueError) as e:
         raise RobotLogError(f"{where}: not a readable npz file: {e}") from None
+    if thresholds is None and p.is_dir() and (p / "config.json").is_file():
+        thresholds = _run_thresholds(p)
     try:
-        return _rows_from_transitions(data, phase_names, seconds_per_step, fill_missing)
+        df = _rows_from_transitions(data, phase_names, seconds_per_step, fill_missing)
+        if thresholds is not None:
+            df = validate_frame(df.assign(force_threshold_n=float(thresholds[0]),
+                                          torque_threshold_nm=float(thresholds[1])))
+        return df
     except RobotLogError as e:
         raise RobotLogError(f"{where}: {e}") from None
+
+
+def _run_thresholds(run: Path) -> tuple[float, float] | None:
+    """The abort thresholds a robot run directory's config gave its environment."""
+    from .envs import geometry as geo
+    from .rundir import read_config
+
+    cfg = read_config(run)
+    if cfg.get("task") != "robot":
+        return None
+    kw = cfg.get("env_kwargs") or {}
+    return (float(kw.get("ft_force_threshold", geo.FT_FORCE_THRESHOLD)),
+            float(kw.get("ft_torque_threshold", geo.FT_TORQUE_THRESHOLD)))
 
 
 def _rows_from_transitions(
@@ -460,10 +527,13 @@ def _rows_from_transitions(
     missing = [k for k in (*_REQUIRED_KEYS, "raw_state") if k not in data]
     if missing:
         raise RobotLogError(f"missing key(s) {', '.join(missing)} in the exploration run")
+    data = {k: v for k, v in data.items()
+            if not (k in _EXTRA_DEFAULTS and np.asarray(v).dtype.kind == "f" and len(v)
+                    and np.isnan(v).all())}  # e.g. the peak readings of a run without sensor
     absent = [k for k in _EXTRA_DEFAULTS if k not in data]
     if absent and not fill_missing:
         raise RobotLogError(f"missing optional key(s) {', '.join(absent)}; pass "
-                            "fill_missing=True to fill force/torque 0, aborted 0, waypoint -1")
+                            "fill_missing=True to fill forces/torques 0, aborted 0, waypoint -1")
     if not (math.isfinite(seconds_per_step) and seconds_per_step > 0):
         raise RobotLogError(f"seconds_per_step={seconds_per_step!r} must be a positive number")
     n = len(data["episode"])
@@ -494,8 +564,10 @@ def _rows_from_transitions(
         "time": time,
         "x_m": raw[:, 0], "y_m": raw[:, 1], "theta_rad": raw[:, 2],
         "ax": act[:, 0], "ay": act[:, 1], "atheta": act[:, 2],
-        "force_n": extra("contact_force").astype(np.float64),
-        "torque_nm": extra("contact_torque").astype(np.float64),
+        "force_peak_n": extra("ft_force_peak").astype(np.float64),
+        "torque_peak_nm": extra("ft_torque_peak").astype(np.float64),
+        "force_rest_n": extra("contact_force").astype(np.float64),
+        "torque_rest_nm": extra("contact_torque").astype(np.float64),
         "aborted": extra("aborted").astype(bool),
         "phase": phase,
         "waypoint": extra("waypoint").astype(np.int64),
@@ -615,38 +687,61 @@ def sample_outline(vertices: Any, spacing: float) -> np.ndarray:
 
 
 def episode_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Per episode: steps, aborts, success, peak force (N) and peak |torque| (N m)."""
-    g = df.assign(torque_nm=df["torque_nm"].abs()).groupby("episode", sort=True)
+    """Per episode: steps, aborts, success, the largest peak force reading (N) and peak |torque|
+    reading (N m) of its steps."""
+    g = df.groupby("episode", sort=True)
     return pd.DataFrame({
         "steps": g.size(),
         "aborts": g["aborted"].sum().astype(np.int64),
         "success": g["success"].any(),
-        "max_force_n": g["force_n"].max(),
-        "max_torque_nm": g["torque_nm"].max(),
+        "max_force_peak_n": g["force_peak_n"].max(),
+        "max_torque_peak_nm": g["torque_peak_nm"].max(),
     }).reset_index()
 
 
 def abort_summary(df: pd.DataFrame) -> dict[str, float | int]:
-    """How often the force-torque guard aborted an action (Sec. V-C) and the forces involved.
+    """How often the force-torque guard aborted an action (Sec. V-C) and the readings involved.
 
     Keys: ``steps``, ``aborts``, ``abort_rate`` (aborts per step), ``episodes``,
-    ``episodes_with_abort``, ``max_force_n``, ``max_torque_nm``, ``median_force_at_abort_n``
-    (``nan`` without aborts).
+    ``episodes_with_abort``; over all steps ``max_force_peak_n``, ``max_torque_peak_nm`` (the
+    largest peak readings) and ``max_force_rest_n``; over the aborted steps
+    ``median_force_peak_at_abort_n``, ``median_torque_peak_at_abort_nm`` and
+    ``median_force_rest_at_abort_n`` (``nan`` without aborts); with the thresholds logged,
+    ``force_threshold_n``, ``torque_threshold_nm`` and ``aborts_over_threshold`` (the share
+    of aborted steps whose peak reading exceeds a threshold: 1 for a consistent log).
     """
     aborted = df["aborted"].to_numpy(dtype=bool)
     per_ep = df.groupby("episode")["aborted"].any()
-    force = df["force_n"].to_numpy()
-    return {
+    nan = float("nan")
+    peak, tpeak = df["force_peak_n"].to_numpy(), df["torque_peak_nm"].to_numpy()
+    rest = df["force_rest_n"].to_numpy()
+
+    def largest(v: np.ndarray) -> float:
+        return float(v.max()) if len(v) else nan
+
+    def median_at_abort(v: np.ndarray) -> float:
+        return float(np.median(v[aborted])) if aborted.any() else nan
+
+    out: dict[str, float | int] = {
         "steps": len(df),
         "aborts": int(aborted.sum()),
-        "abort_rate": float(aborted.mean()) if len(df) else float("nan"),
+        "abort_rate": float(aborted.mean()) if len(df) else nan,
         "episodes": int(per_ep.size),
         "episodes_with_abort": int(per_ep.sum()),
-        "max_force_n": float(force.max()) if len(df) else float("nan"),
-        "max_torque_nm": float(df["torque_nm"].abs().max()) if len(df) else float("nan"),
-        "median_force_at_abort_n": float(np.median(force[aborted])) if aborted.any()
-        else float("nan"),
+        "max_force_peak_n": largest(peak),
+        "max_torque_peak_nm": largest(tpeak),
+        "max_force_rest_n": largest(rest),
+        "median_force_peak_at_abort_n": median_at_abort(peak),
+        "median_torque_peak_at_abort_nm": median_at_abort(tpeak),
+        "median_force_rest_at_abort_n": median_at_abort(rest),
     }
+    if "force_threshold_n" in df and "torque_threshold_nm" in df:
+        f_max, t_max = df["force_threshold_n"].to_numpy(), df["torque_threshold_nm"].to_numpy()
+        over = (peak > f_max) | (tpeak > t_max)
+        out["force_threshold_n"] = float(f_max[0]) if len(df) else nan
+        out["torque_threshold_nm"] = float(t_max[0]) if len(df) else nan
+        out["aborts_over_threshold"] = float(over[aborted].mean()) if aborted.any() else nan
+    return out
 
 
 def summary_line(df: pd.DataFrame) -> str:

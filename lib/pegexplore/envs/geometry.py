@@ -102,7 +102,7 @@ PENETRATION_TOLERANCE = 2e-4  # m, largest blue-green overlap allowed after an a
 
 # --- robot mode: force-torque sensor and abort (Sec. V-C) -----------------------------------------
 FT_FILTER_TAU = 0.005  # s, time constant of the F/T reading's first-order low-pass (-3 dB at 32 Hz)
-FT_FORCE_THRESHOLD = 4.85  # N, filtered contact force that aborts the action (calibrated: module doc)
+FT_FORCE_THRESHOLD = 4.85  # N, filtered contact force that aborts the action (calibrated: above)
 FT_TORQUE_THRESHOLD = 0.0563  # N m, filtered contact torque (about the bar centre) that aborts it
 FT_CALIBRATION_STARTS = (100, 120)  # -, reset seeds [a, b) of the scripted insertions calibrated on
 FT_CALIBRATION_QUANTILE = 0.95  # -, quantile of the insertions' per-episode peak readings ...

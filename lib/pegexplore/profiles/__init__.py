@@ -73,7 +73,8 @@ class Profile(Config):
     """Robot-scale emulation: exploration episodes (2 random ones first, as on the robot)."""
     robot_abort_scales: list[float] = dataclasses.field(default_factory=lambda: [1.0])
     """C11's sensitivity to the force-torque guard: the robot emulation is also run over all
-    seeds with the abort thresholds (1.5 N, 0.03 N m) multiplied by each of these factors."""
+    seeds with the calibrated abort thresholds (geometry.FT_FORCE_THRESHOLD and
+    FT_TORQUE_THRESHOLD) multiplied by each of these factors."""
 
     def check(self) -> None:
         require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), "seeds",
