@@ -727,7 +727,7 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
 def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
     """The log to analyse and its source: a real robot's log at ``log_path`` (validated), or
     the emulated one, produced (cached) and written to ``data/robot_log_emulated.csv``."""
-    from .robot_log import from_exploration, load_robot_log, write_robot_log
+    from .robot_log import RobotLogError, from_exploration, load_robot_log, write_robot_log
 
     if log_path:
         df = load_robot_log(log_path)
@@ -737,7 +737,10 @@ def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
     spec = robot_spec(wb)
     (cfg,) = expand(spec)
     if out.is_file():
-        cached = load_robot_log(out)
+        try:
+            cached = load_robot_log(out)
+        except RobotLogError:  # another schema (an older version): regenerate it
+            cached = pd.DataFrame()
         if "config_hash" in cached and set(cached["config_hash"]) == {cfg.hash()}:
             return cached, "emulated"
     (path,) = wb.run([spec])
@@ -790,19 +793,31 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
                                outline=geo.object_outline(), log=True, label="peg-tip visits")
         axes[0].set_title(f"Peg-tip visitation — {label}")
         t = np.arange(1, len(log) + 1)
-        axes[1].plot(t, log["force_peak_n"], lw=0.6, color="#0072B2",
-                     label="peak force reading within the step (N)")
         ab = log["aborted"].to_numpy(bool)
-        axes[1].scatter(t[ab], log["force_peak_n"].to_numpy()[ab], s=8, color="#D55E00",
-                        label="aborted action", zorder=3)
-        threshold = (float(log["force_threshold_n"].iloc[0]) if "force_threshold_n" in log
-                     else geo.FT_FORCE_THRESHOLD)
-        axes[1].axhline(threshold, color="k", ls=":", lw=0.8,
-                        label=f"abort threshold ({threshold:g} N)")
+        if "force_threshold_n" in log:  # both readings against their thresholds
+            f_th = float(log["force_threshold_n"].iloc[0])
+            t_th = float(log["torque_threshold_nm"].iloc[0])
+            rf = log["force_peak_n"].to_numpy() / f_th
+            rt = log["torque_peak_nm"].to_numpy() / t_th
+            axes[1].plot(t, rf, lw=0.6, color="#0072B2", label="peak force reading / threshold")
+            axes[1].plot(t, rt, lw=0.6, color="#009E73", alpha=0.7,
+                         label="peak |torque| reading / threshold")
+            axes[1].scatter(t[ab], np.maximum(rf, rt)[ab], s=8, color="#D55E00",
+                            label="aborted action", zorder=3)
+            axes[1].axhline(1.0, color="k", ls=":", lw=0.8,
+                            label=f"abort threshold ({f_th:g} N, {t_th:g} N m)")
+            axes[1].set_ylabel("peak reading within the step / threshold")
+        else:
+            axes[1].plot(t, log["force_peak_n"], lw=0.6, color="#0072B2",
+                         label="peak force reading within the step (N)")
+            axes[1].scatter(t[ab], log["force_peak_n"].to_numpy()[ab], s=8, color="#D55E00",
+                            label="aborted action", zorder=3)
+            axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
+                            label="abort threshold")
+            axes[1].set_ylabel("force (N)")
         axes[1].set_xlabel("step")
-        axes[1].set_ylabel("force (N)")
         axes[1].set_title(f"Force-torque guard — {label}")
-        axes[1].legend(fontsize=7)
+        axes[1].legend(fontsize=7, loc="upper right")
         succ = log.groupby("episode")["success"].any().cumsum()
         ends = log.groupby("episode").size().cumsum()
         axes[2].step(ends.to_numpy(), succ.to_numpy(), where="post", color="#0072B2")
