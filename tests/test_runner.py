@@ -178,8 +178,8 @@ def test_in_memory_run_matches_the_directory(two_runs: tuple[Path, Path]) -> Non
     res = run_exploration(tiny())
     assert res.path is None
     disk = load_npz(two_runs[0] / "transitions.npz")
-    for k in STEP_KEYS:
-        assert np.array_equal(res.transitions[k], disk[k]), k
+    for k in STEP_KEYS:  # NaN == NaN here (the robot's peak readings are NaN on task A)
+        np.testing.assert_array_equal(res.transitions[k], disk[k], err_msg=k)
 
 
 def test_explore_command(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
