@@ -44,6 +44,8 @@ __all__ = [
     "plot_fig4",
     "plot_robot_abort",
     "robot_abort_table",
+    "robot_env_kwargs",
+    "robot_ft_calibration",
     "run_design_ablations",
     "run_fig3",
     "run_fig4",
@@ -803,12 +805,43 @@ ROBOT_STEPS = 1200
 """Claim C11: on the robot both pegs were in "after less than 1200 steps" (Sec. V-C)."""
 
 
+def robot_ft_calibration(wb: Workbook) -> pd.DataFrame:
+    """The force-torque guard's calibration rule recomputed
+    (:func:`pegexplore.envs.calibration.calibrate_ft_guard`), written to
+    ``data/robot_ft_calibration.json``; raises if the thresholds in :mod:`~.envs.geometry` are
+    not the ones it gives. Returns the quantiles, the multiple and the thresholds as a table."""
+    from .envs.calibration import calibrate_ft_guard, check_geometry
+    from .io import atomic_write_json
+
+    cal = calibrate_ft_guard()
+    atomic_write_json(wb.paths.data / "robot_ft_calibration.json", cal)
+    check_geometry(cal)
+    q = f"{cal['quantile']:g} quantile"
+    return pd.DataFrame([
+        {"reading": "force (N)", "median peak": cal["force_peak_median_n"],
+         q: cal["force_peak_quantile_n"], "max": cal["force_peak_max_n"],
+         "multiple": cal["multiple"], "threshold": cal["force_threshold_n"]},
+        {"reading": "|torque| (N m)", "median peak": cal["torque_peak_median_nm"],
+         q: cal["torque_peak_quantile_nm"], "max": cal["torque_peak_max_nm"],
+         "multiple": cal["multiple"], "threshold": cal["torque_threshold_nm"]},
+    ]).assign(insertions=f"{cal['successes']}/{cal['episodes']}")
+
+
+def robot_env_kwargs(scale: float = 1.0) -> dict[str, float]:
+    """The emulated robot's sensor model and guard, explicit in every robot run's config (so
+    its hash changes with them): the calibrated thresholds of :mod:`~.envs.geometry` times
+    ``scale`` and the force-torque filter's time constant."""
+    return {"ft_force_threshold": round(geo.FT_FORCE_THRESHOLD * scale, 6),
+            "ft_torque_threshold": round(geo.FT_TORQUE_THRESHOLD * scale, 6),
+            "ft_filter_tau": geo.FT_FILTER_TAU}
+
+
 def _robot_fields(wb: Workbook) -> dict[str, Any]:
     fig3 = wb.fig3_runs()
     task = "B" if "B" in wb.profile.tasks else wb.profile.tasks[0]
     point = best_point(fig3, task, "ours")
     return {"task": "robot", "method": "ours", "episodes": wb.profile.robot_episodes,
-            "random_episodes": 2, **point}
+            "random_episodes": 2, "env_kwargs": robot_env_kwargs(), **point}
 
 
 def robot_spec(wb: Workbook) -> SweepSpec:
@@ -821,16 +854,12 @@ def robot_spec(wb: Workbook) -> SweepSpec:
 def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
     """C11's sensitivity to the "manually set threshold" of the force-torque guard (Sec. V-C):
     the emulated robot run over all the profile's seeds, with the abort thresholds scaled by
-    each factor of ``robot_abort_scales`` (factor 1 is the emulation's default and shares its
+    each factor of ``robot_abort_scales`` (factor 1 is the calibrated guard and shares its
     config hash with :func:`robot_spec`'s run)."""
     fields = _robot_fields(wb)
-    specs = []
-    for scale in wb.profile.robot_abort_scales:
-        extra = {} if scale == 1.0 else {"env_kwargs": {
-            "ft_force_threshold": round(geo.FT_FORCE_THRESHOLD * scale, 6),
-            "ft_torque_threshold": round(geo.FT_TORQUE_THRESHOLD * scale, 6)}}
-        specs.append(exploration_spec(wb, f"robot-abort-x{scale:g}", {**fields, **extra}))
-    return specs
+    return [exploration_spec(wb, f"robot-abort-x{scale:g}",
+                             {**fields, "env_kwargs": robot_env_kwargs(scale)})
+            for scale in wb.profile.robot_abort_scales]
 
 
 def _summarise_robot_abort(specs: Sequence[SweepSpec]):
@@ -847,7 +876,8 @@ def _summarise_robot_abort(specs: Sequence[SweepSpec]):
         df = base(paths).merge(pd.DataFrame(extra), on="hash")
         scale = df["sweep"].str.removeprefix("robot-abort-x").astype(float)
         return df.assign(abort_scale=scale,
-                         force_threshold_n=(scale * geo.FT_FORCE_THRESHOLD).round(6))
+                         force_threshold_n=(scale * geo.FT_FORCE_THRESHOLD).round(6),
+                         torque_threshold_nm=(scale * geo.FT_TORQUE_THRESHOLD).round(6))
 
     return summarise
 
@@ -876,7 +906,8 @@ def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
         med = float(np.median(first))
         rows.append({
             "force threshold (N)": float(g["force_threshold_n"].iloc[0]),
-            "torque threshold (N m)": round(geo.FT_TORQUE_THRESHOLD * float(scale), 6),
+            "torque threshold (N m)": float(g["torque_threshold_nm"].iloc[0])
+            if "torque_threshold_nm" in g else round(geo.FT_TORQUE_THRESHOLD * float(scale), 6),
             "seeds": len(g),
             "successful episodes (mean)": float(g["successes"].mean()),
             "s.e.": float(g["successes"].sem()),
@@ -901,7 +932,7 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
         fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
         for i, ((scale, g), color) in enumerate(zip(groups, colors, strict=True)):
             label = (f"abort at {g['force_threshold_n'].iloc[0]:g} N"
-                     f"{' (default)' if scale == 1.0 else ''} (n={len(g)})")
+                     f"{' (calibrated)' if scale == 1.0 else ''} (n={len(g)})")
             curves = np.cumsum(success_matrix(g), axis=1)
             plot_mean_sem(axes[0], np.arange(1, curves.shape[1] + 1), curves, label=label,
                           color=color)
@@ -937,7 +968,7 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
 def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
     """The log to analyse and its source: a real robot's log at ``log_path`` (validated), or
     the emulated one, produced (cached) and written to ``data/robot_log_emulated.csv``."""
-    from .robot_log import from_exploration, load_robot_log, write_robot_log
+    from .robot_log import RobotLogError, from_exploration, load_robot_log, write_robot_log
 
     if log_path:
         df = load_robot_log(log_path)
@@ -947,7 +978,10 @@ def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
     spec = robot_spec(wb)
     (cfg,) = expand(spec)
     if out.is_file():
-        cached = load_robot_log(out)
+        try:
+            cached = load_robot_log(out)
+        except RobotLogError:  # another schema (an older version): regenerate it
+            cached = pd.DataFrame()
         if "config_hash" in cached and set(cached["config_hash"]) == {cfg.hash()}:
             return cached, "emulated"
     (path,) = wb.run([spec])
@@ -980,8 +1014,9 @@ def robot_summary(wb: Workbook, log: pd.DataFrame, source: str) -> dict[str, Any
 
 
 def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
-    """Visitation of the peg tips over the box with the holes marked (C12), contact force over
-    time with the aborts and the threshold, and cumulative successes vs step (C11)."""
+    """Visitation of the peg tips over the box with the holes marked (C12), the peak force
+    reading of each step (what the guard acts on) with the aborts and the threshold, and
+    cumulative successes vs step (C11)."""
     import matplotlib.pyplot as plt
 
     from .plotting import heatmap_with_landmarks, rc_context
@@ -999,17 +1034,31 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
                                outline=geo.object_outline(), log=True, label="peg-tip visits")
         axes[0].set_title(f"Peg-tip visitation — {label}")
         t = np.arange(1, len(log) + 1)
-        axes[1].plot(t, log["force_n"], lw=0.6, color="#0072B2",
-                     label="contact force at the step's end (N)")
         ab = log["aborted"].to_numpy(bool)
-        axes[1].scatter(t[ab], log["force_n"].to_numpy()[ab], s=8, color="#D55E00",
-                        label="aborted action", zorder=3)
-        axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
-                        label="abort threshold")
+        if "force_threshold_n" in log:  # both readings against their thresholds
+            f_th = float(log["force_threshold_n"].iloc[0])
+            t_th = float(log["torque_threshold_nm"].iloc[0])
+            rf = log["force_peak_n"].to_numpy() / f_th
+            rt = log["torque_peak_nm"].to_numpy() / t_th
+            axes[1].plot(t, rf, lw=0.6, color="#0072B2", label="peak force reading / threshold")
+            axes[1].plot(t, rt, lw=0.6, color="#009E73", alpha=0.7,
+                         label="peak |torque| reading / threshold")
+            axes[1].scatter(t[ab], np.maximum(rf, rt)[ab], s=8, color="#D55E00",
+                            label="aborted action", zorder=3)
+            axes[1].axhline(1.0, color="k", ls=":", lw=0.8,
+                            label=f"abort threshold ({f_th:g} N, {t_th:g} N m)")
+            axes[1].set_ylabel("peak reading within the step / threshold")
+        else:
+            axes[1].plot(t, log["force_peak_n"], lw=0.6, color="#0072B2",
+                         label="peak force reading within the step (N)")
+            axes[1].scatter(t[ab], log["force_peak_n"].to_numpy()[ab], s=8, color="#D55E00",
+                            label="aborted action", zorder=3)
+            axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
+                            label="abort threshold")
+            axes[1].set_ylabel("force (N)")
         axes[1].set_xlabel("step")
-        axes[1].set_ylabel("force (N)")
         axes[1].set_title(f"Force-torque guard — {label}")
-        axes[1].legend(fontsize=7)
+        axes[1].legend(fontsize=7, loc="upper right")
         succ = log.groupby("episode")["success"].any().cumsum()
         ends = log.groupby("episode").size().cumsum()
         axes[2].step(ends.to_numpy(), succ.to_numpy(), where="post", color="#0072B2")
