@@ -124,9 +124,9 @@ notebook = $(PEGEXPLORE) notebook $< --set profile=$(PROFILE) --set workers=$(WO
 SCREENING_PROFILES := smoke quick default
 HEALTH := $(FIG)/learner_health.png $(FIG)/learner_health.pdf $(FIG)/screening.png \
 	$(FIG)/screening.pdf $(DAT)/screening_selection.csv
-ifneq ($(filter $(PROFILE),$(SCREENING_PROFILES)),)
-figures: $(HEALTH)
-endif
+# the health figures of a profile that has a screening (the report's index lists them)
+PROFILE_HEALTH := $(if $(filter $(PROFILE),$(SCREENING_PROFILES)),$(HEALTH))
+figures: $(PROFILE_HEALTH)
 $(DAT)/screening_runs.csv:
 	$(PEGEXPLORE) screen --set profile=$(PROFILE) --set workers=$(WORKERS)
 $(HEALTH) &: notebooks/06_learner_health.ipynb $(DAT)/screening_runs.csv $(DEPS)
@@ -157,7 +157,7 @@ $(ROBOT) &: notebooks/04_robot_log.ipynb $(DAT)/fig3_runs.csv $(DEPS)
 	$(call notebook,$(ROBOT))
 $(REPORT) &: notebooks/05_replication_report.ipynb $(DAT)/fig3_runs.csv $(DAT)/fig4_runs.csv \
 		$(DAT)/fig5_runs.csv $(DAT)/robot_log_summary.json $(DAT)/robot_abort_runs.csv $(DEPS) \
-		$(TOUR) $(FIG3) $(FIG4) $(FIG5) $(ROBOT)
+		$(TOUR) $(FIG3) $(FIG4) $(FIG5) $(ROBOT) $(PROFILE_HEALTH)
 	$(call notebook,$(REPORT))
 
 # JupyterLab without MPLBACKEND=Agg (figures display inline), --allow-root for root (the usual
