@@ -90,7 +90,7 @@ def test_committed_notebooks_are_stripped_and_parameterised() -> None:
 
     names = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
     assert names == ["00_tour", "01_ablation", "02_steering_robustness", "03_policy_learning",
-                     "04_robot_log", "05_replication_report"]
+                     "04_robot_log", "05_replication_report", "06_learner_health"]
     for name in names:
         nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
         tagged = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
