@@ -21,12 +21,16 @@ settings.register_profile("pegexplore", max_examples=25, deadline=None, derandom
 settings.load_profile("pegexplore")
 
 
-@pytest.fixture(autouse=True)
-def _empty_selection(tmp_path_factory: pytest.TempPathFactory,
-                     monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.fixture(autouse=True, scope="session")
+def _empty_selection(tmp_path_factory: pytest.TempPathFactory):
+    """Session-wide (module- and session-scoped fixtures that run sweeps see it too), and in
+    the environment (sweep workers and subprocesses read ``$PEGEXPLORE_SELECTION``)."""
     path = tmp_path_factory.mktemp("selection") / "selected.toml"
     presets.write_selection_file({"table": ""}, {}, path)
-    monkeypatch.setattr(presets, "SELECTION_FILE", path)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(presets, "SELECTION_FILE", path)
+        mp.setenv(presets.SELECTION_ENV, str(path))
+        yield path
 
 
 @pytest.fixture
@@ -42,6 +46,7 @@ def plant_selection(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
         path = presets.write_selection_file({"table": "planted"}, entries,
                                             tmp_path / "planted_selected.toml")
         monkeypatch.setattr(presets, "SELECTION_FILE", path)
+        monkeypatch.setenv(presets.SELECTION_ENV, str(path))
         return path
 
     return plant

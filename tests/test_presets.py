@@ -101,6 +101,7 @@ def test_write_selection_from_a_screening_table(tmp_path, monkeypatch) -> None:
     assert data["methods"]["ours"]["overrides"] == {"advantage_output": "neg_softplus",
                                                     "batch_size": 2}
     monkeypatch.setattr(presets, "SELECTION_FILE", path)
+    monkeypatch.setenv(presets.SELECTION_ENV, str(path))
     assert ExplorationConfig(method="ours").learner.advantage_output == "neg_softplus"
 
 

@@ -22,6 +22,7 @@ import dataclasses
 import functools
 import json
 import math
+import os
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -34,6 +35,10 @@ __all__ = ["SELECTION_FILE", "load_selection", "resolve_preset", "selected_overr
            "selection_label", "write_selection_file"]
 
 SELECTION_FILE = Path(__file__).resolve().with_name("selected.toml")
+SELECTION_ENV = "PEGEXPLORE_SELECTION"
+"""Environment variable naming another selection file (read at each load, so sweep worker
+processes and subprocesses see the same selection as the process that started them; the tests
+point it at an empty one)."""
 """The committed selection (package data)."""
 
 LITERAL, SELECTED = "literal", "selected"
@@ -56,8 +61,9 @@ def _read(path: str, mtime_ns: int) -> dict[str, Any]:
 
 def load_selection(path: Path | None = None) -> dict[str, Any]:
     """The selection file's content (``provenance``, ``methods``); ``{}`` when it is absent.
-    Read again whenever the file changes."""
-    p = Path(path) if path is not None else SELECTION_FILE
+    Read again whenever the file changes. ``$PEGEXPLORE_SELECTION`` overrides the default
+    file."""
+    p = Path(path) if path is not None else Path(os.environ.get(SELECTION_ENV, SELECTION_FILE))
     if not p.is_file():
         return {}
     return _read(str(p), p.stat().st_mtime_ns)
