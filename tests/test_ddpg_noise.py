@@ -25,7 +25,7 @@ from pegexplore.ddpg.noise import (
     OrnsteinUhlenbeckActionNoise,
     parse_noise,
 )
-from pegexplore.ddpg.optim import FlatAdam, flatten
+from pegexplore.optim import FlatAdam, flatten
 from pegexplore.seeding import spawn, torch_generator
 
 

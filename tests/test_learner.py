@@ -382,7 +382,7 @@ def test_parameters_are_views_of_one_flat_vector_and_gradients_accumulate_there(
 
 @pytest.mark.parametrize("kind", ["adam", "sgd"])
 def test_flat_optimiser_matches_torch_optim(kind):
-    from pegexplore.learner import FlatOptimiser
+    from pegexplore.optim import FlatOptimiser
 
     g = torch.Generator().manual_seed(0)
     mine = torch.nn.Parameter(torch.randn(500, generator=g))

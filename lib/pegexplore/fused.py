@@ -6,7 +6,7 @@ a hand-written forward and backward pass through the small per-head MLPs of
 :mod:`pegexplore.networks` (one batched ``baddbmm``/``bmm`` per layer and direction, the leaky
 ReLU's derivative from its saved pre-activation, the loss's gradient in closed form), with the
 weight gradients written straight into the views of the learner's flat gradient vector
-(:func:`pegexplore.learner.flatten_parameters`), so no zeroing and no autograd graph.
+(:func:`pegexplore.optim.flatten_parameters`), so no zeroing and no autograd graph.
 
 At the figures' shapes (hidden 32, 10 heads, 2 transitions per head) the cost of an update is
 the targets' grid and eager torch's per-op overhead, not the arithmetic of the loss. Both paths
@@ -26,7 +26,7 @@ the runs that use ``fused``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from typing import Literal, Protocol
 
 import torch
 import torch.nn.functional as F
@@ -43,10 +43,7 @@ from .networks import (
 )
 from .replay import Batch
 
-if TYPE_CHECKING:
-    from .learner import Learner
-
-__all__ = ["FusedStep", "action_terms", "fused_targets", "grid_feature_major"]
+__all__ = ["FusedStep", "StepOwner", "action_terms", "fused_targets", "grid_feature_major"]
 
 _aten = torch.ops.aten
 
@@ -231,6 +228,35 @@ def fused_targets(
     return value.view(n_heads, n), heads.view(n_heads, n)
 
 
+class _StepSettings(Protocol):
+    """The learner settings a fused step reads (:class:`~pegexplore.learner.LearnerConfig`)."""
+
+    @property
+    def gamma(self) -> float: ...
+    @property
+    def loss(self) -> Literal["mse", "huber"]: ...
+    @property
+    def huber_delta(self) -> float: ...
+    @property
+    def value_target(self) -> Literal["behaviour", "greedy"]: ...
+
+
+class StepOwner(Protocol):
+    """What :class:`FusedStep` uses of its learner (:class:`~pegexplore.learner.Learner`,
+    which builds it: a protocol, so this module does not import the learner back)."""
+
+    @property
+    def cfg(self) -> _StepSettings: ...
+    @property
+    def net(self) -> BootstrappedEnsemble: ...
+    @property
+    def target(self) -> BootstrappedEnsemble: ...
+    @property
+    def n_updates(self) -> int: ...
+    def finish_step(self) -> None:
+        """One optimiser step from the gradients in the flat vector, the target's move."""
+
+
 class FusedStep:
     """The gradient step of ``learner`` without autograd (module docstring).
 
@@ -239,7 +265,7 @@ class FusedStep:
     was built with (:class:`~pegexplore.learner.Learner` builds it once, after flattening).
     """
 
-    def __init__(self, learner: Learner):
+    def __init__(self, learner: StepOwner):
         self.learner = learner
         net = learner.net
         self.online = _NetView(net)

@@ -38,6 +38,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from .config import Config, legacy_field, require
+from .fused import FusedStep
 from .io import atomic_open
 from .networks import (
     AdvantageEnsemble,
@@ -46,17 +47,16 @@ from .networks import (
     QEnsemble,
     sample_actions,
 )
+from .optim import FlatOptimiser, flatten_parameters
 from .replay import Batch, EnsembleReplay
 from .seeding import spawn, torch_generator
 
 __all__ = [
-    "FlatOptimiser",
     "Learner",
     "LearnerConfig",
     "Targets",
     "compute_targets",
     "draw_bhat",
-    "flatten_parameters",
     "make_network",
 ]
 
@@ -189,74 +189,6 @@ def draw_bhat(rng: np.random.Generator, n_heads: int, batch_size: int, same: boo
     return (heads + rng.integers(1, n_heads, size=(n_heads, batch_size))) % n_heads
 
 
-def flatten_parameters(module: torch.nn.Module) -> torch.nn.Parameter:
-    """Make every parameter of ``module`` a view of one contiguous vector; return that vector
-    as a Parameter whose ``.grad`` is the matching vector of the parameters' gradients.
-
-    Autograd accumulates each parameter's gradient in place into its ``.grad`` view, so one
-    optimiser step, one zeroing and one Polyak average act on a single tensor instead of one
-    per layer (32 here): the per-tensor overhead of ``torch.optim`` was about a fifth of an
-    update. Call ``flat.grad.zero_()`` (never ``zero_grad(set_to_none=True)`` on the module).
-    """
-    params = list(module.parameters())
-    flat = torch.nn.Parameter(torch.cat([p.detach().reshape(-1) for p in params]))
-    flat.grad = torch.zeros_like(flat)
-    offset = 0
-    for p in params:
-        k = p.numel()
-        p.data = flat.data[offset : offset + k].view_as(p)
-        p.grad = flat.grad[offset : offset + k].view_as(p)
-        offset += k
-    return flat
-
-
-class FlatOptimiser:
-    """Adam (Kingma & Ba 2015, torch's defaults: betas 0.9, 0.999, eps 1e-8, no weight decay)
-    or plain SGD on one flat parameter vector (:func:`flatten_parameters`).
-
-    The arithmetic of ``torch.optim.Adam`` / ``SGD`` (checked in the tests) in a handful of
-    tensor ops into preallocated buffers, without ``torch.optim``'s per-call overhead.
-    """
-
-    betas = (0.9, 0.999)
-    eps = 1e-8
-
-    def __init__(self, param: torch.nn.Parameter, kind: Literal["adam", "sgd"], lr: float):
-        if kind not in ("adam", "sgd"):
-            raise ValueError(f"optimiser={kind!r} is invalid: must be 'adam' or 'sgd'")
-        self.param, self.kind, self.lr = param, kind, lr
-        self.steps = 0
-        self.exp_avg = torch.zeros_like(param)
-        self.exp_avg_sq = torch.zeros_like(param)
-        self._denom = torch.empty_like(param)  # reused: no allocation per step
-
-    def step(self) -> None:
-        """One update of ``param`` from ``param.grad``."""
-        p, g = self.param.data, self.param.grad
-        assert g is not None
-        if self.kind == "sgd":
-            p.add_(g, alpha=-self.lr)
-            return
-        b1, b2 = self.betas
-        self.steps += 1
-        self.exp_avg.lerp_(g, 1.0 - b1)
-        self.exp_avg_sq.mul_(b2).addcmul_(g, g, value=1.0 - b2)
-        bias1, bias2 = 1.0 - b1**self.steps, 1.0 - b2**self.steps
-        # sqrt(v + 1e-30) = sqrt(v) in float32 except at v = 0, where torch's vectorised sqrt
-        # is about 40x slower than elsewhere (measured) and many gradients are exactly 0.
-        denom = torch.add(self.exp_avg_sq, 1e-30, out=self._denom).sqrt_()
-        denom.mul_(bias2**-0.5).add_(self.eps)
-        p.addcdiv_(self.exp_avg, denom, value=-self.lr / bias1)
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"steps": self.steps, "exp_avg": self.exp_avg, "exp_avg_sq": self.exp_avg_sq}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.steps = int(state["steps"])
-        self.exp_avg.copy_(state["exp_avg"])
-        self.exp_avg_sq.copy_(state["exp_avg_sq"])
-
-
 class Targets(NamedTuple):
     """Regression targets of one gradient step, ``(n_heads, batch)`` each."""
 
@@ -342,8 +274,6 @@ class Learner:
         """Gradient steps taken so far."""
         self._fused: Any = None
         if cfg.update_impl == "fused":
-            from .fused import FusedStep
-
             self._fused = FusedStep(self)
 
     # -- data ------------------------------------------------------------------------------

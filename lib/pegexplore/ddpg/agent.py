@@ -8,7 +8,7 @@ One gradient step on a batch (s, a, r, s', discount = gamma (1 - terminal)):
   critic_l2_reg / 2 * ||W||^2 over the non-output weights;
 * actor loss -Q(s, mu(s)) averaged, with the critic's parameters held fixed;
 * both gradients from the same pre-update parameters (as baselines computes them in one
-  session run), one Adam step (baselines' ``MpiAdam``, :mod:`.optim`) with the actor's and
+  session run), one Adam step (baselines' ``MpiAdam``, :mod:`pegexplore.optim`) with the actor's and
   the critic's learning rates, then target <- (1 - tau) target + tau online.
 
 Acting uses numpy snapshots of the actor (:class:`~.networks.ActorSnapshot`), refreshed after
@@ -22,12 +22,12 @@ import copy
 import numpy as np
 import torch
 
+from ..optim import FlatAdam, flatten
 from ..seeding import spawn, torch_generator
 from .config import DDPGConfig
 from .networks import Actor, ActorSnapshot, Critic, perturb_actor
 from .noise import AdaptiveParamNoise, make_action_noise, parse_noise
 from .normalization import RunningMeanStd
-from .optim import FlatAdam, flatten
 from .replay import ReplayBatch, ReplayMemory
 
 __all__ = ["DDPGAgent"]

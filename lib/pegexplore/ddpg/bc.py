@@ -24,6 +24,7 @@ import torch
 
 from ..config import Config, ConfigError, require
 from ..io import atomic_write_csv
+from ..optim import FlatAdam, flatten
 from ..rundir import is_complete, mark_complete, prepare, run_dir
 from ..seeding import spawn, torch_generator
 from .config import hash_without_data_location
@@ -31,7 +32,6 @@ from .demos import load_demos
 from .evaluation import Evaluator, make_env
 from .networks import Actor, ActorSnapshot
 from .normalization import RunningMeanStd
-from .optim import FlatAdam, flatten
 
 __all__ = ["BC_COLUMNS", "BCConfig", "BCResult", "run_bc_in", "train_bc"]
 
