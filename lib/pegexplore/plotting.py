@@ -26,6 +26,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from .io import atomic_write_bytes
+from .methods import METHOD_ORDER
 from .stats import mean_sem
 
 __all__ = [
@@ -44,8 +45,8 @@ __all__ = [
     "style",
 ]
 
-METHODS = ("ours", "qnet", "ucb-greedy", "qnet-greedy", "random")
-"""The exploration methods of Fig. 3 (issue 4's method names)."""
+METHODS = METHOD_ORDER
+"""The exploration methods of Fig. 3 in legend order (:data:`pegexplore.methods.METHOD_ORDER`)."""
 
 NOISES = ("normal", "ou", "adaptive-param")
 """The DDPG exploration noises of Fig. 5 (openai/baselines' noise-type prefixes)."""
@@ -202,7 +203,7 @@ def heatmap_with_landmarks(
 ) -> QuadMesh:
     """Visitation heatmap over the state box with the holes (and the object's outline) drawn.
 
-    ``hist`` is ``(bins_x, bins_y)`` as from :func:`pegexplore.robot_log.visitation_histogram`
+    ``hist`` is ``(bins_x, bins_y)`` as from :func:`pegexplore.visits.visitation_histogram`
     over ``bounds = ((xmin, xmax), (ymin, ymax))`` in metres; ``holes`` are (x, y) hole mouths,
     ``outline`` an optional polygon (the green object). ``log`` uses a log colour scale with
     empty cells left blank. Claim C12.

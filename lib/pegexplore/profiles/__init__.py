@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config, ConfigError, from_mapping, load_toml, require
+from ..methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
 SELECTED_FIGURES = ("fig3",)
@@ -43,7 +44,7 @@ class Profile(Config):
     grid: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Per method, a table of field -> list of values searched (Fig. 3's grid search)."""
     methods: list[str] = dataclasses.field(
-        default_factory=lambda: ["ours", "qnet", "ucb-greedy", "qnet-greedy", "random"])
+        default_factory=lambda: list(METHOD_ORDER))
     """Methods of Fig. 3 (the first three are the paper's; the others extra lines)."""
     steering_noise: list[float] = dataclasses.field(default_factory=lambda: [0.1, 0.3, 0.5])
     """Fig. 4: std of the additive Gaussian noise on the steering action ('normal-STD')."""
