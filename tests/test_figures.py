@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import pytest
 
@@ -41,13 +42,13 @@ def test_registry_declares_every_figure_once() -> None:
 
 
 def test_redrawn_figures_are_declared_with_their_tables(tmp_path) -> None:
-    """Every figure ``experiments.redraw`` draws is in the registry, which names a table."""
-    from pegexplore import experiments as ex
+    """Every figure ``redraw`` draws is in the registry, which names a table."""
+    from pegexplore.redraw import redraw
 
     wb = Workbook.open("smoke", root=tmp_path)
     for name in ("fig3_runs", "fig5_runs", "fig5_demos"):
         assert not (wb.paths.data / f"{name}.csv").exists()
-    assert ex.redraw(wb, tour=False) == {}
+    assert redraw(wb, tour=False) == {}
     for stem in ("fig3_ablation", "fig4_steering", "fig5_policy_learning", "robot_log",
                  "robot_abort_sensitivity"):
         assert by_stem()[stem].tables, stem
@@ -104,3 +105,65 @@ def test_index_links_only_what_exists(tmp_path) -> None:
     assert "fig3_ablation.png" not in _links(md)
     out = report.write_figure_index(wb)
     assert out == figs / "README.md" and out.read_text() == md
+
+
+def _makefile_rules() -> dict[str, tuple[set[str], set[str]]]:
+    """Notebook -> (the files its Makefile rule makes, its prerequisites), with ``$(FIG)/``
+    and ``$(DAT)/`` dropped (the Makefile's variables ``TOUR``, ``FIG3``, ..., expanded)."""
+    text = (ROOT / "Makefile").read_text().replace("\\\n", " ")
+    variables = dict(re.findall(r"^([A-Z0-9_]+) :=(.*)$", text, flags=re.M))
+
+    def expand(words: str) -> set[str]:
+        out: set[str] = set()
+        for w in words.split():
+            m = re.fullmatch(r"\$\(([A-Z0-9_]+)\)", w)
+            if m and m.group(1) in variables and m.group(1) not in ("FIG", "DAT", "DEPS"):
+                out |= expand(variables[m.group(1)])
+            elif w.startswith(("$(FIG)/", "$(DAT)/")):
+                out.add(w.split("/", 1)[1])
+            elif w.startswith("notebooks/"):
+                out.add(w)
+        return out
+
+    rules = {}
+    for targets, prereqs in re.findall(r"^(\$\([A-Z0-9_]+\)) &:(.*)$", text, flags=re.M):
+        deps = expand(prereqs)
+        (nb,) = [d for d in deps if d.startswith("notebooks/")]
+        rules[Path(nb).stem] = (expand(targets), deps - {nb})
+    return rules
+
+
+def test_registry_matches_the_makefile_targets() -> None:
+    """Each notebook's Makefile rule names each of the registry's figures of that notebook
+    (its thumbnail at least) and no figure file the registry lacks; every table a figure is
+    drawn from is made by a rule or is a rule's prerequisite (``fig5_demos.csv``: written by
+    03 beside ``fig5_runs.csv``, not a target)."""
+    rules = _makefile_rules()
+    notebooks = {f.notebook for f in FIGURES if f.notebook}
+    assert notebooks <= set(rules), notebooks - set(rules)
+    made = set().union(*(targets | deps for targets, deps in rules.values()))
+    for nb in notebooks:
+        targets, _ = rules[nb]
+        mine = [f for f in FIGURES if f.notebook == nb]
+        named = {t for t in targets if t.rsplit(".", 1)[-1] in ("png", "pdf", "gif")}
+        assert {f.files()[0] for f in mine} <= named, nb
+        assert named <= {name for f in mine for name in f.files()}, nb
+    for fig in FIGURES:
+        if fig.notebook:
+            missing = set(fig.tables) - made - {"fig5_demos.csv"}
+            assert not missing, f"{fig.stem}: {missing} made by no Makefile rule"
+        else:
+            assert re.search(rf"^{fig.made_by.split()[-1]}:", (ROOT / "Makefile").read_text(),
+                             flags=re.M), fig.stem
+
+
+def test_every_plot_function_resolves() -> None:
+    from pegexplore.figures import plot_function
+    from pegexplore.redraw import TOUR, plot_arguments
+
+    wb = Workbook.open("smoke")
+    for fig in FIGURES:
+        assert callable(plot_function(fig)), fig.stem
+    table_backed = {f.stem for f in FIGURES if f.notebook and f.stem not in TOUR}
+    assert set(plot_arguments(wb)) == table_backed
+    assert {f.stem for f in FIGURES if f.notebook == "00_tour"} == set(TOUR)

@@ -424,54 +424,6 @@ def test_steps_to_success():
     assert rl.steps_to_success(late) == len(df)
 
 
-def test_visitation_histogram_counts():
-    states = [[0.1, 0.1], [0.1, 0.15], [0.9, 0.9], [1.0, 1.0], [2.0, 0.5]]
-    h = rl.visitation_histogram(states, ((0, 1), (0, 1)), bins=(2, 4))
-    assert h.shape == (2, 4)
-    assert h[0, 0] == 2 and h[1, 3] == 2 and h.sum() == 4  # the last state is outside
-    hn = rl.visitation_histogram(states, ((0, 1), (0, 1)), bins=2, normalize=True)
-    assert hn.sum() == pytest.approx(0.8)
-    with pytest.raises(ValueError, match="bounds"):
-        rl.visitation_histogram(states, ((1, 0), (0, 1)))
-
-
-def test_fraction_near():
-    holes = [[0.0, 0.0], [1.0, 0.0]]
-    states = [[0.0, 0.05], [1.0, -0.099], [0.5, 0.0], [0.0, 0.2]]
-    assert rl.fraction_near(states, holes, 0.1) == 0.5
-    assert rl.fraction_near(states, holes, 0.3) == 0.75
-    assert rl.fraction_near(states, holes, 0.6) == 1.0
-    assert math.isnan(rl.fraction_near(np.zeros((0, 2)), holes, 0.1))
-    with pytest.raises(ValueError, match="radius"):
-        rl.fraction_near(states, holes, 0.0)
-
-
-def test_uniform_fraction_near_matches_geometry():
-    box = ((-1.0, 1.0), (-1.0, 1.0))
-    r = 0.3
-    assert rl.uniform_fraction_near([[0, 0]], r, box) == pytest.approx(math.pi * r * r / 4, 1e-4)
-    # a disc centred on an edge: half of it inside the box
-    assert rl.uniform_fraction_near([[0, -1]], r, box) == pytest.approx(math.pi * r * r / 8, 1e-4)
-    # the same landmark twice covers the same area; two disjoint discs twice
-    assert rl.uniform_fraction_near([[0, 0], [0, 0]], r, box) == pytest.approx(
-        rl.uniform_fraction_near([[0, 0]], r, box))
-    assert rl.uniform_fraction_near([[-0.5, 0], [0.5, 0]], r, box) == pytest.approx(
-        2 * math.pi * r * r / 4, 1e-4)
-    # a uniform sample agrees with the expectation
-    pts = np.random.default_rng(0).uniform(-1, 1, (40000, 2))
-    holes = [[-0.2, 0.1], [0.1, 0.0], [0.9, 0.9]]
-    assert rl.fraction_near(pts, holes, r) == pytest.approx(
-        rl.uniform_fraction_near(holes, r, box), abs=0.01)
-
-
-def test_sample_outline_spacing():
-    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
-    pts = rl.sample_outline(square, 0.25)
-    assert len(pts) == 16
-    assert rl.fraction_near([[0.5, 0.5]], pts, 0.49) == 0.0
-    assert rl.fraction_near([[0.5, 0.02]], pts, 0.03) == 1.0
-
-
 def test_abort_summary_and_episode_table():
     df = rl.load_robot_log(SAMPLE)
     s = rl.abort_summary(df)

@@ -15,6 +15,8 @@ from pegexplore.cli import UserError, main
 from pegexplore.config import ConfigError
 from pegexplore.notebook import NotebookConfig, execute, strip_outputs
 from pegexplore.profiles import PROFILE_NAMES, load_profile
+from pegexplore.redraw import redraw
+from pegexplore.rundir import run_hash
 from pegexplore.sweep import expand
 from pegexplore.workbook import Workbook
 
@@ -147,7 +149,7 @@ def test_table_is_reused_only_for_the_same_runs(tmp_path) -> None:
 
     def summarise(paths):
         calls.append(len(paths))
-        return pd.DataFrame({"hash": [p.name.rsplit("-", 1)[-1] for p in paths]})
+        return pd.DataFrame({"hash": [run_hash(p) for p in paths]})
 
     first = wb.table("toy", [spec], summarise)
     assert calls == [1]
@@ -175,7 +177,7 @@ def test_table_runs_only_what_no_partial_or_reused_row_holds(tmp_path) -> None:
 
     def summarise(paths):
         ran.append([p.name for p in paths])
-        return pd.DataFrame({"hash": [p.name.rsplit("-", 1)[-1] for p in paths],
+        return pd.DataFrame({"hash": [run_hash(p) for p in paths],
                              "sweep": "toy", "point": ""})
 
     wb.run([SweepSpec("toy", "explore", base, {}, [0])])  # a session finished seed 0 only
@@ -229,7 +231,7 @@ def test_committed_figures_regenerate_from_committed_tables(profile, tmp_path) -
 
     wb = Workbook.open(profile)
     base = json.dumps(wb.profile.base, sort_keys=True, default=str)
-    figures = ex.redraw(wb, tour=base not in _TOURED)
+    figures = redraw(wb, tour=base not in _TOURED)
     _TOURED.add(base)
     assert "fig3_ablation" in figures
     for stem, fig in figures.items():

@@ -57,7 +57,7 @@ SUBCOMMANDS: dict[str, str] = {
     "robot-log": "pegexplore.robot_log:COMMAND",
     "ft-calibrate": "pegexplore.envs.calibration:COMMAND",
     "notebook": "pegexplore.notebook:COMMAND",
-    "partial": "pegexplore.experiments:COMMAND",
+    "partial": "pegexplore.experiments.partial:COMMAND",
     "screen": "pegexplore.screening:COMMAND",
 }
 """Subcommand name -> ``module:attribute`` of its :class:`Command`."""

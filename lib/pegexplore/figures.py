@@ -3,8 +3,9 @@
 One :class:`Figure` per figure (showyourwork's rule: a figure names the script that makes it and
 the data it depends on). :data:`FIGURES` is the single list; the figure index
 (:func:`pegexplore.report.write_figure_index`, ``figures/README.md``) is written from it, and it
-is meant to be what the redraw check, the report and the provenance read as well, so that
-adding a figure is one entry here.
+is what the redraw check (:mod:`pegexplore.redraw`), the report and the provenance
+(:meth:`pegexplore.workbook.Workbook.record`) read as well, so that adding a figure is one entry
+here and one rule in the Makefile (``tests/test_figures.py`` holds the two together).
 
 A figure's files are ``<figures folder>/<stem>.<format>`` for each of its ``formats``; its
 tables are files of the profile's data folder (``data/`` or ``data/<profile>/``); its notebook
@@ -14,8 +15,11 @@ tables are files of the profile's data folder (``data/`` or ``data/<profile>/``)
 from __future__ import annotations
 
 import dataclasses
+import importlib
+from collections.abc import Callable
+from typing import Any
 
-__all__ = ["FIGURES", "Figure", "by_stem", "claims_line"]
+__all__ = ["FIGURES", "Figure", "by_stem", "claims_line", "plot_function"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,3 +166,9 @@ FIGURES: tuple[Figure, ...] = (
 def by_stem() -> dict[str, Figure]:
     """Stem -> figure."""
     return {f.stem: f for f in FIGURES}
+
+
+def plot_function(fig: Figure) -> Callable[..., Any]:
+    """The library function ``fig.plot`` names (``module.function`` under ``pegexplore``)."""
+    module, _, name = fig.plot.rpartition(".")
+    return getattr(importlib.import_module(f"pegexplore.{module}"), name)

@@ -70,7 +70,6 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from scipy.spatial import cKDTree
 
 from .cli import Command, UserError
 from .config import Config, require
@@ -86,15 +85,11 @@ __all__ = [
     "RobotLogError",
     "abort_summary",
     "episode_table",
-    "fraction_near",
     "from_exploration",
     "load_robot_log",
-    "sample_outline",
     "steps_to_success",
     "summary_line",
-    "uniform_fraction_near",
     "validate_frame",
-    "visitation_histogram",
     "write_robot_log",
 ]
 
@@ -578,7 +573,7 @@ def _rows_from_transitions(
 
 
 # ---------------------------------------------------------------------------------------------
-# Analysis (claims C11, C12)
+# Analysis (claim C11; the C12 measure and the visitation histogram: pegexplore.visits)
 # ---------------------------------------------------------------------------------------------
 def steps_to_success(df: pd.DataFrame) -> int | None:
     """Environment steps (rows, counted over all episodes, aborted actions included) up to and
@@ -588,102 +583,6 @@ def steps_to_success(df: pd.DataFrame) -> int | None:
     """
     hits = np.flatnonzero(df["success"].to_numpy(dtype=bool))
     return int(hits[0]) + 1 if hits.size else None
-
-
-def _xy(states_xy: Any) -> np.ndarray:
-    a = np.asarray(states_xy, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise ValueError(f"states must have shape (N, 2), got {a.shape}")
-    return a
-
-
-def _bounds(bounds: Any) -> np.ndarray:
-    b = np.asarray(bounds, dtype=np.float64)
-    if b.shape != (2, 2) or not np.all(b[:, 1] > b[:, 0]):
-        raise ValueError(
-            f"bounds must be ((xmin, xmax), (ymin, ymax)) with min < max, got {bounds}")
-    return b
-
-
-def visitation_histogram(
-    states_xy: Any, bounds: Any, bins: int | tuple[int, int] = 40, normalize: bool = False
-) -> np.ndarray:
-    """2-D histogram of visited (x, y) over the state box, shape ``(bins_x, bins_y)``.
-
-    ``hist[i, j]`` counts states in x bin i and y bin j (``numpy.histogram2d`` convention; the
-    edges are ``linspace`` over ``bounds = ((xmin, xmax), (ymin, ymax))``). States outside the
-    box are not counted. ``normalize`` divides by the number of states given, so cells hold the
-    share of visits.
-    """
-    xy, b = _xy(states_xy), _bounds(bounds)
-    nx, ny = (bins, bins) if isinstance(bins, int) else bins
-    if nx < 1 or ny < 1:
-        raise ValueError(f"bins must be positive, got {bins}")
-    hist, _, _ = np.histogram2d(xy[:, 0], xy[:, 1], bins=(nx, ny), range=b)
-    return hist / max(len(xy), 1) if normalize else hist
-
-
-def _landmarks(points: Any, radius: float) -> np.ndarray:
-    pts = _xy(points)
-    if not (math.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius must be a positive number, got {radius}")
-    return pts
-
-
-def fraction_near(states_xy: Any, points: Any, radius: float) -> float:
-    """Share of visited states within ``radius`` (metres, Euclidean in x-y) of any landmark.
-
-    The C12 measure (Sec. VI: exploration visits "the holes of the object rather than its
-    contour in general"): with ``points`` the hole mouths, a method that concentrates on the
-    holes scores higher. Compare it with :func:`uniform_fraction_near` (what visiting the box
-    uniformly would give) and with the same measure for the object's outline
-    (:func:`sample_outline`). ``nan`` for no states.
-    """
-    xy, pts = _xy(states_xy), _landmarks(points, radius)
-    if len(xy) == 0:
-        return float("nan")
-    dist, _ = cKDTree(pts).query(xy, k=1)
-    return float(np.mean(dist <= radius))
-
-
-def uniform_fraction_near(points: Any, radius: float, bounds: Any, n: int = 4001) -> float:
-    """The share of the box's area within ``radius`` of any landmark: :func:`fraction_near` of
-    a uniform visitation of the box (its expectation).
-
-    Exact in y (union of the discs' chords per x) and the midpoint rule over ``n`` columns in x,
-    so the error is O(1/n^2) away from tangencies.
-    """
-    pts, b = _landmarks(points, radius), _bounds(bounds)
-    (x0, x1), (y0, y1) = b
-    x = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
-    half = np.sqrt(np.clip(radius**2 - (x[:, None] - pts[None, :, 0]) ** 2, 0.0, None))
-    lo = np.clip(pts[None, :, 1] - half, y0, y1)
-    hi = np.clip(pts[None, :, 1] + half, y0, y1)
-    hi = np.where(half > 0, hi, lo)  # columns a disc does not reach: empty chord
-    order = np.argsort(lo, axis=1)
-    lo, hi = np.take_along_axis(lo, order, 1), np.take_along_axis(hi, order, 1)
-    covered = np.zeros(n)
-    start, end = lo[:, 0].copy(), hi[:, 0].copy()
-    for k in range(1, pts.shape[0]):  # sweep the sorted chords, merging overlaps
-        gap = lo[:, k] > end
-        covered += np.where(gap, end - start, 0.0)
-        start = np.where(gap, lo[:, k], start)
-        end = np.where(gap, hi[:, k], np.maximum(end, hi[:, k]))
-    covered += end - start
-    return float(covered.mean() / (y1 - y0))
-
-
-def sample_outline(vertices: Any, spacing: float) -> np.ndarray:
-    """Points every ``spacing`` metres along a closed polygon (e.g. ``landmarks["object"]``),
-    to measure closeness to the object's contour with :func:`fraction_near`."""
-    v = _xy(vertices)
-    if not (math.isfinite(spacing) and spacing > 0):
-        raise ValueError(f"spacing must be a positive number, got {spacing}")
-    out = []
-    for a, b in zip(v, np.roll(v, -1, axis=0), strict=True):
-        k = max(int(np.ceil(np.linalg.norm(b - a) / spacing)), 1)
-        out.append(a + (b - a) * (np.arange(k)[:, None] / k))
-    return np.concatenate(out)
 
 
 def episode_table(df: pd.DataFrame) -> pd.DataFrame:

@@ -18,7 +18,8 @@ from typing import Any
 from .config import Config
 from .io import atomic_write_json
 
-__all__ = ["MARKER", "git_commit", "is_complete", "mark_complete", "prepare", "run_dir"]
+__all__ = ["MARKER", "git_commit", "is_complete", "mark_complete", "prepare", "read_config",
+           "run_dir", "run_hash"]
 
 MARKER = "complete.json"
 
@@ -26,6 +27,11 @@ MARKER = "complete.json"
 def run_dir(root: str | Path, kind: str, cfg: Config) -> Path:
     """``root/<kind>-<config hash>`` (deterministic: no timestamps, so caching works)."""
     return Path(root) / f"{kind}-{cfg.hash()}"
+
+
+def run_hash(path: str | Path) -> str:
+    """The config hash of the run directory ``path`` (``<kind>-<hash>``, :func:`run_dir`)."""
+    return Path(path).name.rsplit("-", 1)[-1]
 
 
 def is_complete(path: str | Path) -> bool:

@@ -26,7 +26,8 @@ import pandas as pd
 
 from .cli import Command, UserError
 from .config import Config, ConfigError, require
-from .experiments import _summarise, exploration_spec
+from .experiments.common import _summarise, exploration_spec
+from .methods import PAPER_METHODS
 from .profiles import PROFILE_NAMES, load_profile
 from .sweep import SweepSpec, expand, flatten_table
 from .workbook import Workbook
@@ -210,7 +211,8 @@ HEALTH_PLOT_MEASURES = ("dead_heads", "ucb_range", "ucb_spread", "novelty_ratio"
 THRESHOLDS = {"dead_heads": DEAD_HEADS_MAX, "ucb_range": UCB_RANGE_MIN,
               "novelty_ratio": NOVELTY_RATIO_MIN}
 """Measure -> the selection rule's threshold."""
-HEALTH_METHODS = ("ours", "qnet", "ucb-greedy")
+HEALTH_METHODS = PAPER_METHODS
+"""The methods whose learners the health figure draws (the paper's three)."""
 
 
 def series_matrix(rows: pd.DataFrame, measure: str) -> tuple[np.ndarray, np.ndarray]:

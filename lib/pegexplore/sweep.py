@@ -39,7 +39,7 @@ from typing import Any, Literal
 from .cli import Command, UserError
 from .config import Config, ConfigError, from_mapping, load_toml, merge, require, set_dotted
 from .io import atomic_write_json
-from .rundir import is_complete, read_config, run_dir
+from .rundir import is_complete, read_config, run_dir, run_hash
 
 __all__ = [
     "RUN_KINDS",
@@ -368,7 +368,7 @@ def load_runs(root: str | Path, kind: str = "explore", complete_only: bool = Tru
         if not (d / "config.json").is_file() or (complete_only and not is_complete(d)):
             continue
         row = flatten_table(read_config(d))
-        row.update(path=str(d), hash=d.name.rsplit("-", 1)[-1], complete=is_complete(d))
+        row.update(path=str(d), hash=run_hash(d), complete=is_complete(d))
         rows.append(row)
     return pd.DataFrame(rows)
 

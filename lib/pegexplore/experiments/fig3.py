@@ -1,0 +1,125 @@
+"""Fig. 3 (exploration methods, Sec. V-A) and the design ablations of task A (C9: bhat = b;
+C10: more sampled actions): sweeps, tables, the figure."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..methods import METHOD_ORDER
+from ..plotting import plot_mean_sem, rc_context
+from ..sweep import SweepSpec
+from ..workbook import Workbook
+from .common import (
+    LITERAL,
+    SELECTED,
+    _has_selection,
+    _relabel,
+    _summarise,
+    best_point,
+    best_runs,
+    exploration_spec,
+    has_selected,
+    success_matrix,
+    with_preset,
+)
+
+
+# ---- Fig. 3 ---------------------------------------------------------------------------------
+def fig3_specs(wb: Workbook) -> list[SweepSpec]:
+    """One sweep per (task, method): the method's grid times the profile's seeds, with the
+    paper's literal learner; when the profile lists ``fig3`` in ``selected_figures``, also
+    one sweep ``fig3-<task>-<method>-selected`` per task of ``selected_tasks`` and method
+    with a selected learner configuration (:mod:`pegexplore.presets`; the same grid)."""
+    p = wb.profile
+    specs = [exploration_spec(wb, f"fig3-{task}-{m}",
+                              {"task": task, "method": m, "episodes": p.episodes[task]},
+                              grid=p.grid.get(m, {}))
+             for task in p.tasks for m in p.methods]
+    if "fig3" in p.selected_figures:
+        specs += [exploration_spec(wb, f"fig3-{task}-{m}-selected",
+                                   {"task": task, "method": m, "episodes": p.episodes[task],
+                                    "learner_preset": "selected"}, grid=p.grid.get(m, {}))
+                  for task in p.tasks if task in p.selected_tasks
+                  for m in p.methods if _has_selection(m)]
+    return specs
+
+
+def run_fig3(wb: Workbook) -> pd.DataFrame:
+    """Fig. 3's runs (cached) summarised into ``data/fig3_runs.csv``; rows already in that
+    table are kept (adding the selected sweeps runs only those)."""
+    specs = fig3_specs(wb)
+    return wb.table("fig3_runs", specs, _summarise(specs), reuse=["fig3_runs"],
+                    relabel=_relabel(specs))
+
+
+def plot_fig3(runs: pd.DataFrame) -> Any:
+    """Fig. 3: mean cumulative successful episodes vs episode, one standard error shaded,
+    for the best configuration of each method, one panel per task. On a task with selected
+    configurations (issue 10) each method is drawn at its selection (solid) and, where that
+    differs, at the paper's literal learner (lighter, dashed)."""
+    import matplotlib.pyplot as plt
+
+    runs = with_preset(runs)
+    tasks = sorted(runs.task.unique())
+    with rc_context():
+        fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
+        for ax, task in zip(axes[0], tasks, strict=True):
+            mine = runs[runs.task == task]
+            both = has_selected(mine)
+            for method in _method_order(mine.method.unique()):
+                sel = best_runs(mine, task, method, SELECTED if both else LITERAL)
+                curves = np.cumsum(success_matrix(sel), axis=1)
+                x = np.arange(1, curves.shape[1] + 1)
+                own = both and (sel.learner_preset == SELECTED).all()
+                tag = " selected" if own else (" literal" if both else "")
+                plot_mean_sem(ax, x, curves, key=method, label=f"{method}{tag} (n={len(sel)})")
+                if own:
+                    lit = best_runs(mine, task, method)
+                    lc = np.cumsum(success_matrix(lit), axis=1)
+                    plot_mean_sem(ax, np.arange(1, lc.shape[1] + 1), lc, key=method,
+                                  label=f"{method} literal (n={len(lit)})", alpha=0.08,
+                                  linestyle="--", linewidth=1.0, zorder=1)
+            ax.set_title(f"Task {task}" + (" (solid: selected learner; dashed: literal)"
+                                           if both else ""))
+            ax.set_xlabel("episode")
+            ax.set_ylabel("cumulative successful episodes")
+            ax.legend(loc="upper left", fontsize=7 if both else 8)
+        fig.tight_layout()
+    return fig
+
+
+def _method_order(methods: Sequence[str]) -> list[str]:
+    return [m for m in METHOD_ORDER if m in set(methods)] + sorted(set(methods) - set(METHOD_ORDER))
+
+
+# ---- design ablations (C9, C10) -------------------------------------------------------------
+def design_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
+    """C9 (bhat = b) and C10 (more sampled actions) on task A with ours' best point."""
+    p = wb.profile
+    point = best_point(fig3, "A", "ours")
+    fields = {"task": "A", "method": "ours", "episodes": p.episodes["A"], **point}
+    specs = [exploration_spec(wb, "c9-bhat-same", {**fields, "learner.bhat": "same"})]
+    specs += [exploration_spec(wb, f"c10-samples-{n}", {**fields, "learner.n_samples": n})
+              for n in p.n_samples_ablation]
+    return specs
+
+
+def run_design_ablations(wb: Workbook, fig3: pd.DataFrame) -> pd.DataFrame:
+    """C9/C10 runs summarised into ``data/fig3_design.csv`` (empty if the profile skips them)."""
+    if not wb.profile.design_ablations or "A" not in wb.profile.tasks:
+        return pd.DataFrame()
+    specs = design_specs(wb, fig3)
+    return wb.table("fig3_design", specs, _summarise(specs))
+
+
+def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame) -> pd.DataFrame:
+    """Mean +- s.e. of successful episodes: ours' best point on task A vs each variant."""
+    ref = best_runs(fig3, "A", "ours").assign(variant="ours (bhat != b, 100 actions)")
+    parts = [ref] + ([design.assign(variant=design["sweep"])] if len(design) else [])
+    df = pd.concat(parts, ignore_index=True)
+    return (df.groupby("variant", sort=False)["successes"]
+            .agg(["mean", "sem", "count"]).rename(columns={"count": "seeds"}))

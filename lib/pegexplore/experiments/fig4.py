@@ -1,0 +1,105 @@
+"""Fig. 4 (Sec. V-B): ours' best task-A configuration under corrupted steering."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..sweep import SweepSpec
+from ..workbook import Workbook
+from .common import (
+    _relabel,
+    _summarise,
+    best_configs,
+    best_point,
+    best_runs,
+    exploration_spec,
+    success_matrix,
+)
+
+
+# ---- Fig. 4 ---------------------------------------------------------------------------------
+def fig4_conditions(wb: Workbook) -> dict[str, dict[str, Any]]:
+    """Condition label -> steering fields: undisturbed, normal-STD, X deg 1D, X deg 3D."""
+    out: dict[str, dict[str, Any]] = {"undisturbed": {}}
+    for std in wb.profile.steering_noise:
+        out[f"normal-{std:g}"] = {"steer_noise_std": std}
+    for axes in ("1d", "3d"):
+        for deg in wb.profile.steering_rotation:
+            out[f"{deg:g} deg {axes.upper()}"] = {"steer_rotation_deg": deg,
+                                                  "steer_rotation_axes": axes}
+    return out
+
+
+def fig4_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
+    """Ours' best task-A configuration under each steering perturbation (the undisturbed
+    condition is the very same runs as Fig. 3's, shared through the cache)."""
+    point = best_point(fig3, "A", "ours")
+    fields = {"task": "A", "method": "ours", "episodes": wb.profile.episodes["A"], **point}
+    return [exploration_spec(wb, f"fig4-{label}", {**fields, **extra})
+            for label, extra in fig4_conditions(wb).items()]
+
+
+def run_fig4(wb: Workbook) -> pd.DataFrame:
+    """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (column ``condition``); the
+    undisturbed condition's rows come from Fig. 3's table when its run directories are not
+    here (the same config hashes: the same runs)."""
+    fig3 = wb.fig3_runs()
+    specs = fig4_specs(wb, fig3)
+    return _with_condition(wb.table("fig4_runs", specs, _summarise(specs),
+                                    reuse=["fig3_runs"], relabel=_relabel(specs)))
+
+
+def read_fig4(wb: Workbook) -> pd.DataFrame:
+    """Fig. 4's table (written by 02_steering_robustness) with its ``condition`` column."""
+    return _with_condition(wb.read_table("fig4_runs"))
+
+
+def _with_condition(df: pd.DataFrame) -> pd.DataFrame:
+    return df.assign(condition=df["sweep"].str.removeprefix("fig4-"))
+
+
+def fig4_summary(runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean +- s.e. of successful episodes per steering condition."""
+    return (runs.groupby("condition", sort=False)["successes"].agg(["mean", "sem", "count"])
+            .rename(columns={"count": "seeds"}))
+
+
+def best_baseline(fig3: pd.DataFrame, task: str = "A") -> str:
+    """The Fig. 3 baseline (qnet or ucb-greedy) with the highest best-configuration mean."""
+    best = best_configs(fig3)
+    b = best[(best.task == task) & best.method.isin(["qnet", "ucb-greedy"])]
+    return str(b.sort_values("mean_successes", ascending=False).iloc[0].method)
+
+
+def plot_fig4(runs: pd.DataFrame, fig3: pd.DataFrame) -> Any:
+    """Fig. 4: cumulative successes per steering condition; grey = undisturbed s.e.;
+    dotted = the best Fig. 3 baseline's mean."""
+    import matplotlib.pyplot as plt
+
+    from ..plotting import plot_reference_band, rc_context, sequential_colors
+
+    conds = [c for c in runs["condition"].unique() if c != "undisturbed"]
+    colors = dict(zip(conds, sequential_colors(len(conds)), strict=True))
+    with rc_context():
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        ref = np.cumsum(success_matrix(runs[runs.condition == "undisturbed"]), axis=1)
+        x = np.arange(1, ref.shape[1] + 1)
+        plot_reference_band(ax, x, ref)
+        for c in conds:
+            cur = np.cumsum(success_matrix(runs[runs.condition == c]), axis=1)
+            ls = "--" if "3D" in c else ("-." if c.startswith("normal") else "-")
+            ax.plot(x, cur.mean(axis=0), color=colors[c], linestyle=ls, label=c)
+        base = best_baseline(fig3)
+        bcur = np.cumsum(success_matrix(best_runs(fig3, "A", base)), axis=1)
+        ax.plot(x[: bcur.shape[1]], bcur.mean(axis=0), color="k", linestyle=":",
+                label=f"best baseline ({base})")
+        ax.plot(x, ref.mean(axis=0), color="0.35", label="undisturbed")
+        ax.set_xlabel("episode")
+        ax.set_ylabel("cumulative successful episodes")
+        ax.set_title("Task A: corrupted steering function")
+        ax.legend(fontsize=7, ncol=2, loc="upper left")
+        fig.tight_layout()
+    return fig

@@ -1,0 +1,231 @@
+"""Fig. 5 (Sec. V-B): DDPG from scratch vs DDPG from our exploration data (C5-C7) and
+behaviour cloning on it (C8): the demonstrations, the sweeps, the table and its curves."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..ddpg.demos import closest_index
+from ..envs import ENV_IDS
+from ..exploration import ExplorationConfig
+from ..io import load_npz
+from ..rundir import read_config, run_hash
+from ..stats import wilson_interval
+from ..sweep import SweepSpec, expand
+from ..workbook import Workbook
+from .common import best_runs, success_matrix
+
+EPISODE_STEPS: int = ExplorationConfig.episode_steps
+"""Steps per episode of the exploration runs (their config's default; paper footnote 2)."""
+
+
+def fig5_demos(wb: Workbook) -> pd.DataFrame:
+    """Per task, the exploration run used as demonstrations: among the seeds of ours' best
+    configuration, the one closest to average (:func:`pegexplore.ddpg.demos.closest_index`,
+    on the cumulative-success curves of Fig. 3's table)."""
+    fig3 = wb.fig3_runs()
+    rows = []
+    for task in wb.profile.tasks:
+        runs = best_runs(fig3, task, "ours")
+        curves = np.cumsum(success_matrix(runs), axis=1)
+        i = closest_index(curves)
+        row = runs.iloc[i]
+        n = wb.profile.demo_episodes[task]
+        rows.append({"task": task, "seed": int(row.seed), "hash": row.hash,
+                     "run": f"explore-{row.hash}", "demo_episodes": n,
+                     "random_episodes": int(row.random_episodes),
+                     "successes_in_demo": int(sum(c == "1" for c in row.success[:n])),
+                     "mean_successes_of_config": float(runs.successes.mean()),
+                     "successes": int(row.successes)})
+    df = pd.DataFrame(rows)
+    wb.write_table("fig5_demos", df)
+    return df
+
+
+def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str) -> dict[str, dict[str, Any]]:
+    """Variant label -> DDPGConfig fields for ``task``: DDPG from scratch per noise, DDPG from
+    exploration data (``ddpgfd``) and the same with successful episodes removed (C7)."""
+    p = wb.profile
+    d = demos[demos.task == task].iloc[0]
+    common = {"env": ENV_IDS[task], "total_steps": p.ddpg_steps[task],
+              "eval_every": p.ddpg_eval_every, "eval_episodes": p.ddpg_eval_episodes,
+              **p.ddpg_base}
+    # DDPG from scratch also gets the env steps the exploration data cost (Fig. 5's x offset),
+    # so that both kinds of curve span the same range of total episodes.
+    extra = int(d.demo_episodes) * EPISODE_STEPS
+    out = {f"scratch {n}": {**common, "total_steps": p.ddpg_steps[task] + extra, "noise": n}
+           for n in p.ddpg_noises}
+    fd = {**common, "noise": p.ddpgfd_noise, "demos": [str(wb.paths.runs / d.run)],
+          "demo_episodes": int(d.demo_episodes)}
+    out["ddpgfd"] = fd
+    out["ddpgfd no-success"] = {**fd, "demo_drop_success": True}
+    return out
+
+
+def fig5_specs(wb: Workbook, demos: pd.DataFrame) -> list[SweepSpec]:
+    """One DDPG sweep per (task, variant) over the profile's seeds, plus behaviour cloning on
+    the same exploration data (claim C8, kind ``bc``)."""
+    p = wb.profile
+    specs = []
+    for task in p.tasks:
+        for label, fields in fig5_variants(wb, demos, task).items():
+            specs.append(SweepSpec(name=f"fig5-{task}-{label.replace(' ', '-', 1)}", kind="ddpg",
+                                   base=dict(fields), grid={}, seeds=list(p.seeds)))
+        fd = fig5_variants(wb, demos, task)["ddpgfd"]
+        bc = {"env": fd["env"], "demos": fd["demos"], "demo_episodes": fd["demo_episodes"],
+              "gradient_steps": p.bc_steps, "eval_every": max(1, p.bc_steps // 4),
+              "eval_episodes": p.ddpg_eval_episodes}
+        specs.append(SweepSpec(name=f"fig5-{task}-bc", kind="bc", base=bc, grid={},
+                               seeds=list(p.seeds)))
+    return specs
+
+
+def exploration_steps(run_dirs: Sequence[str | Path], episodes: int) -> int:
+    """Env steps of the first ``episodes`` episodes (random ones counted) of each exploration
+    run: what the exploration data DDPGfD learns from cost in samples (Fig. 5's env-steps
+    offset; its episodes offset is ``episodes``, as :func:`pegexplore.ddpg.demos.load_demos`
+    counts them)."""
+    total = 0
+    for d in run_dirs:
+        ep = load_npz(Path(d) / "transitions.npz")["episode"]
+        numbers = np.unique(ep)[:episodes or None]  # 0 = all, as load_exploration
+        total += int(np.isin(ep, numbers).sum())
+    return total
+
+
+def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
+    names = {}
+    for spec in specs:
+        for cfg in expand(spec):
+            names[cfg.hash()] = spec.name
+
+    def summarise(paths: list[Path]) -> pd.DataFrame:
+        rows = []
+        for p in paths:
+            cfg = read_config(p)
+            h = run_hash(p)
+            name = names[h]
+            task, variant = name.split("-", 2)[1:]
+            variant = variant.replace("-", " ", 1)  # undo fig5_specs' name encoding
+            ev = pd.read_csv(p / "eval.csv")
+            offset = offset_steps = 0
+            if cfg.get("demos"):
+                offset = int(demos[demos.task == task].iloc[0].demo_episodes)
+                offset_steps = exploration_steps(cfg["demos"], offset)
+            if "gradient_step" in ev:  # behaviour cloning: no training episodes
+                ev = ev.assign(episode=0, env_steps=0)
+            rows.append({"hash": h, "sweep": name, "task": task, "variant": variant,
+                         "seed": int(cfg["seed"]), "noise": cfg.get("noise", ""),
+                         "offset_episodes": offset,
+                         "eval_episode": " ".join(map(str, ev["episode"])),
+                         "eval_success": "".join(str(int(s)) for s in ev["success"]),
+                         "eval_success_rate": " ".join(f"{r:.3g}" for r in ev["success_rate"]),
+                         "final_success_rate": float(ev["success_rate"].iloc[-1]),
+                         "env_steps": int(ev["env_steps"].iloc[-1]),
+                         "wall_s": json.loads((p / "complete.json").read_text()).get("wall_s"),
+                         "eval_env_steps": " ".join(map(str, ev["env_steps"])),
+                         "offset_env_steps": offset_steps})
+        return pd.DataFrame(rows)
+
+    return summarise
+
+
+def run_fig5(wb: Workbook, demos: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 5's DDPG runs summarised into ``data/fig5_runs.csv`` (one row per run with its
+    evaluation curve)."""
+    specs = fig5_specs(wb, demos)
+    return wb.table("fig5_runs", specs, _summarise_ddpg(specs, demos))
+
+
+FIG5_VIEWS = ("episodes", "env_steps")
+"""Fig. 5's two x-axes: episodes (exploration + training; what C5-C7 are judged on) and env
+steps (exploration data + training: samples, where DDPGfD's short successful episodes count
+for little)."""
+
+
+def success_curve(run: pd.Series, view: str = "episodes") -> tuple[np.ndarray, np.ndarray]:
+    """(x, success) of one DDPG run: x = exploration episodes (DDPGfD's data, Fig. 5's
+    offset) + training episodes at each evaluation, or with ``view="env_steps"`` the env
+    steps of the exploration data + of training; success = the evaluation succeeded."""
+    if view == "episodes":
+        x = np.array([int(v) for v in str(run.eval_episode).split()]) + int(run.offset_episodes)
+    elif view == "env_steps":
+        if not has_env_steps(run):
+            raise ValueError("this fig5_runs row has no eval_env_steps (a table written before "
+                             "they were recorded: re-summarise the runs)")
+        x = np.array([int(v) for v in str(run.eval_env_steps).split()]) + \
+            int(run.offset_env_steps)
+    else:
+        raise ValueError(f"view must be one of {FIG5_VIEWS}, got {view!r}")
+    return x, np.array([c == "1" for c in str(run.eval_success)], dtype=np.float64)
+
+
+def has_env_steps(run: pd.Series) -> bool:
+    """Whether a ``fig5_runs`` row records the env steps of each evaluation (tables written
+    before they were recorded lack ``eval_env_steps`` and ``offset_env_steps``)."""
+    steps = run.get("eval_env_steps")
+    return isinstance(steps, str) and bool(steps.strip()) and \
+        bool(pd.notna(run.get("offset_env_steps")))
+
+
+def _step_values(x: np.ndarray, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The 0/1 'policy succeeds' step function of evaluations (x, s) at ``grid``: the last
+    evaluation at or before each point, 0 before the first."""
+    idx = np.searchsorted(x, grid, side="right") - 1
+    return np.where(idx >= 0, s[np.clip(idx, 0, None)], 0.0)
+
+
+def success_auc(run: pd.Series, horizon: int) -> float:
+    """Mean of the 0/1 'policy succeeds' step function over episodes [0, horizon) (0 before
+    the first evaluation, so DDPGfD pays for its exploration episodes): Fig. 5's 'learns
+    faster' as one number per seed."""
+    return float(_step_values(*success_curve(run), np.arange(horizon)).mean())
+
+
+def fig5_horizon(runs: pd.DataFrame, task: str, view: str = "episodes") -> int:
+    """The common range of every DDPG variant's runs on ``task``, in episodes (C5-C7's
+    comparison range) or env steps."""
+    sel = runs[(runs.task == task) & (runs.variant != "bc")]
+    return int(min(success_curve(r, view)[0][-1] for _, r in sel.iterrows()))
+
+
+def success_ratio(runs: pd.DataFrame, grid: Any, view: str = "episodes",
+                  confidence: float = 0.95) -> pd.DataFrame:
+    """Fig. 5's curve for one variant at ``grid`` (episodes or env steps): per point, the
+    seeds whose run reaches it (``seeds``), the ratio of those whose policy succeeds
+    (``ratio``) and its Wilson interval over seeds (``low``, ``high``;
+    :func:`pegexplore.stats.wilson_interval`)."""
+    g = np.asarray(grid, dtype=np.float64)
+    vals, covered = [], []
+    for _, r in runs.iterrows():
+        x, s = success_curve(r, view)
+        vals.append(_step_values(x, s, g))
+        covered.append(g <= x[-1])
+    v, c = np.array(vals), np.array(covered)
+    n = c.sum(axis=0)
+    k = (v * c).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(n > 0, k / np.maximum(n, 1), np.nan)
+    low, high = wilson_interval(k, n, confidence)
+    return pd.DataFrame({"x": g, "seeds": n, "ratio": ratio, "low": low, "high": high})
+
+
+def fig5_summary(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per task and variant: seeds, AUC of success (see :func:`success_auc`), final ratio."""
+    rows = []
+    for task in sorted(runs.task.unique()):
+        h = fig5_horizon(runs, task)
+        for variant, g in runs[runs.task == task].groupby("variant", sort=False):
+            auc = [math.nan if variant == "bc" else success_auc(r, h) for _, r in g.iterrows()]
+            rows.append({"task": task, "variant": variant, "seeds": len(g),
+                         "auc_mean": float(np.mean(auc)), "auc_sem": float(pd.Series(auc).sem()),
+                         "final_success_ratio": float((g.final_success_rate >= 0.5).mean()),
+                         "horizon_episodes": h})
+    return pd.DataFrame(rows)

@@ -1,0 +1,82 @@
+"""``pegexplore partial``: carry the finished runs of an unfinished profile to another
+machine as rows of ``data/<table>.partial.csv``."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ..cli import Command
+from ..config import Config, require
+from ..profiles import PROFILE_NAMES
+from ..sweep import SweepSpec
+from ..workbook import Workbook
+from .common import _summarise
+from .fig3 import fig3_specs
+from .fig4 import fig4_specs
+from .fig5 import _summarise_ddpg, fig5_specs
+
+
+# ---- carrying finished runs to another machine ----------------------------------------------
+def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..., Any]]]:
+    """Table name -> (specs, summarise) of the big sweeps (Figs. 3-5) whose inputs are here."""
+    out: dict[str, tuple[list[SweepSpec], Callable[..., Any]]] = {}
+    specs = fig3_specs(wb)
+    out["fig3_runs"] = (specs, _summarise(specs))
+    data = wb.paths.data
+    if (data / "fig3_runs.csv").is_file():
+        specs = fig4_specs(wb, wb.fig3_runs())
+        out["fig4_runs"] = (specs, _summarise(specs))
+    if (data / "fig5_demos.csv").is_file():
+        demos = wb.read_table("fig5_demos")
+        specs = fig5_specs(wb, demos)
+        out["fig5_runs"] = (specs, _summarise_ddpg(specs, demos))
+    return out
+
+
+def save_partial_tables(wb: Workbook) -> dict[str, Path]:
+    """For each of Figs. 3-5 whose table does not exist yet, save the rows of its finished
+    runs into ``data/<table>.partial.csv`` (:meth:`Workbook.save_partial`): committed, they
+    let another machine, without this one's ``data/runs/``, run only the rest."""
+    out = {}
+    for name, (specs, summarise) in partial_tables(wb).items():
+        if (wb.paths.data / f"{name}.csv").is_file():
+            continue
+        path = wb.save_partial(name, specs, summarise)
+        if path is not None:
+            out[name] = path
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class PartialConfig(Config):
+    """How ``pegexplore partial`` saves finished runs of an unfinished profile."""
+
+    profile: str = "default"
+    """Experiment scale: smoke, quick, default or paper."""
+
+    def check(self) -> None:
+        require(self.profile in PROFILE_NAMES, "profile", "one of " + ", ".join(PROFILE_NAMES),
+                self.profile)
+
+
+def _save_partial(cfg: PartialConfig, args: Any) -> int:
+    wb = Workbook.open(cfg.profile)
+    saved = save_partial_tables(wb)
+    for name, path in saved.items():
+        rows = sum(1 for _ in path.open()) - 1
+        print(f"{name}: {rows} finished run(s) saved in {path}")
+    if not saved:
+        print("nothing to save: every table is complete or no run has finished")
+    return 0
+
+
+COMMAND = Command(
+    name="partial",
+    help="save the finished runs of Figs. 3-5 whose tables are unfinished into "
+    "data/<table>.partial.csv, so that another machine runs only the rest",
+    config_cls=PartialConfig,
+    run=_save_partial,
+)

@@ -1,0 +1,288 @@
+"""The robot experiment (Sec. V-C), emulated: the force-torque guard's calibration, the
+emulated run's log (C11, C12) and the abort-threshold sensitivity (C11)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..envs import geometry as geo
+from ..envs.calibration import calibrate_ft_guard, check_geometry
+from ..io import atomic_write_json
+from ..plotting import heatmap_with_landmarks, plot_mean_sem, rc_context, sequential_colors
+from ..robot_log import (
+    RobotLogError,
+    abort_summary,
+    from_exploration,
+    load_robot_log,
+    steps_to_success,
+    write_robot_log,
+)
+from ..rundir import run_hash
+from ..sweep import SweepSpec, expand
+from ..visits import HOLE_RADIUS, hole_focus, peg_tips, visitation_histogram
+from ..workbook import Workbook
+from .common import _summarise, best_point, exploration_spec, success_matrix
+
+# ---- the robot experiment (Sec. V-C), emulated ------------------------------------------------
+ROBOT_STEPS = 1200
+"""Claim C11: on the robot both pegs were in "after less than 1200 steps" (Sec. V-C)."""
+
+
+def robot_ft_calibration(wb: Workbook) -> pd.DataFrame:
+    """The force-torque guard's calibration rule recomputed
+    (:func:`pegexplore.envs.calibration.calibrate_ft_guard`), written to
+    ``data/robot_ft_calibration.json``; raises if the thresholds in :mod:`~.envs.geometry` are
+    not the ones it gives. Returns the quantiles, the multiple and the thresholds as a table."""
+    cal = calibrate_ft_guard()
+    atomic_write_json(wb.paths.data / "robot_ft_calibration.json", cal)
+    check_geometry(cal)
+    q = f"{cal['quantile']:g} quantile"
+    return pd.DataFrame([
+        {"reading": "force (N)", "median peak": cal["force_peak_median_n"],
+         q: cal["force_peak_quantile_n"], "max": cal["force_peak_max_n"],
+         "multiple": cal["multiple"], "threshold": cal["force_threshold_n"]},
+        {"reading": "|torque| (N m)", "median peak": cal["torque_peak_median_nm"],
+         q: cal["torque_peak_quantile_nm"], "max": cal["torque_peak_max_nm"],
+         "multiple": cal["multiple"], "threshold": cal["torque_threshold_nm"]},
+    ]).assign(insertions=f"{cal['successes']}/{cal['episodes']}")
+
+
+def robot_env_kwargs(scale: float = 1.0) -> dict[str, float]:
+    """The emulated robot's sensor model and guard, explicit in every robot run's config (so
+    its hash changes with them): the calibrated thresholds of :mod:`~.envs.geometry` times
+    ``scale`` and the force-torque filter's time constant."""
+    return {"ft_force_threshold": round(geo.FT_FORCE_THRESHOLD * scale, 6),
+            "ft_torque_threshold": round(geo.FT_TORQUE_THRESHOLD * scale, 6),
+            "ft_filter_tau": geo.FT_FILTER_TAU}
+
+
+def _robot_fields(wb: Workbook) -> dict[str, Any]:
+    fig3 = wb.fig3_runs()
+    task = "B" if "B" in wb.profile.tasks else wb.profile.tasks[0]
+    point = best_point(fig3, task, "ours")
+    return {"task": "robot", "method": "ours", "episodes": wb.profile.robot_episodes,
+            "random_episodes": 2, "env_kwargs": robot_env_kwargs(), **point}
+
+
+def robot_spec(wb: Workbook) -> SweepSpec:
+    """The emulated robot run: ours' best task-B configuration on ``DoublePegRobot-v0`` with
+    2 random episodes (Sec. V-C), one seed (the first of the profile)."""
+    return exploration_spec(wb, "robot-emulated", _robot_fields(wb),
+                            seeds=[wb.profile.seeds[0]])
+
+
+def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
+    """C11's sensitivity to the "manually set threshold" of the force-torque guard (Sec. V-C):
+    the emulated robot run over all the profile's seeds, with the abort thresholds scaled by
+    each factor of ``robot_abort_scales`` (factor 1 is the calibrated guard and shares its
+    config hash with :func:`robot_spec`'s run)."""
+    fields = _robot_fields(wb)
+    return [exploration_spec(wb, f"robot-abort-x{scale:g}",
+                             {**fields, "env_kwargs": robot_env_kwargs(scale)})
+            for scale in wb.profile.robot_abort_scales]
+
+
+def _summarise_robot_abort(specs: Sequence[SweepSpec]):
+    base = _summarise(specs)
+
+    def summarise(paths: list[Path]) -> pd.DataFrame:
+        extra = []
+        for p in paths:
+            ep = pd.read_csv(p / "episodes.csv")
+            first = ep["first_success_step"].dropna()
+            extra.append({"hash": run_hash(p),
+                          "first_success_step": int(first.iloc[0]) if len(first) else -1,
+                          "aborted_actions": int(ep["aborted"].sum())})
+        df = base(paths).merge(pd.DataFrame(extra), on="hash")
+        scale = df["sweep"].str.removeprefix("robot-abort-x").astype(float)
+        return df.assign(abort_scale=scale,
+                         force_threshold_n=(scale * geo.FT_FORCE_THRESHOLD).round(6),
+                         torque_threshold_nm=(scale * geo.FT_TORQUE_THRESHOLD).round(6))
+
+    return summarise
+
+
+def run_robot_abort(wb: Workbook) -> pd.DataFrame:
+    """The abort-threshold sensitivity runs summarised into ``data/robot_abort_runs.csv``
+    (columns ``abort_scale``, ``force_threshold_n``, ``first_success_step`` (-1: none),
+    ``aborted_actions``)."""
+    specs = robot_abort_specs(wb)
+    return wb.table("robot_abort_runs", specs, _summarise_robot_abort(specs))
+
+
+def first_success_steps(runs: pd.DataFrame) -> np.ndarray:
+    """Run steps until the first success per run, ``inf`` for runs without one."""
+    steps = runs["first_success_step"].to_numpy(np.float64)
+    return np.where(steps < 0, np.inf, steps)
+
+
+def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per abort threshold: successes, share of seeds with both pegs in within 1200 steps
+    (C11), median steps to the first success (NaN when most seeds never succeed) and the
+    share of aborted actions."""
+    rows = []
+    for scale, g in runs.groupby("abort_scale"):
+        first = first_success_steps(g)
+        med = float(np.median(first))
+        rows.append({
+            "force threshold (N)": float(g["force_threshold_n"].iloc[0]),
+            "torque threshold (N m)": float(g["torque_threshold_nm"].iloc[0])
+            if "torque_threshold_nm" in g else round(geo.FT_TORQUE_THRESHOLD * float(scale), 6),
+            "seeds": len(g),
+            "successful episodes (mean)": float(g["successes"].mean()),
+            "s.e.": float(g["successes"].sem()),
+            f"share with both pegs in by {ROBOT_STEPS} steps": float(np.mean(first <= ROBOT_STEPS)),
+            "median steps to first success": med if math.isfinite(med) else math.nan,
+            "aborted actions (share)": float(g["aborted_actions"].sum() / g["steps"].sum()),
+        })
+    return pd.DataFrame(rows)
+
+
+def plot_robot_abort(runs: pd.DataFrame) -> Any:
+    """Cumulative successful episodes vs episode (mean +- s.e. over seeds), the share of
+    seeds with both pegs in by each step (one line per abort threshold), and the share of
+    actions the guard aborted per threshold."""
+    import matplotlib.pyplot as plt
+
+    groups = list(runs.groupby("abort_scale"))
+    colors = sequential_colors(len(groups))
+    with rc_context():
+        fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
+        for i, ((scale, g), color) in enumerate(zip(groups, colors, strict=True)):
+            label = (f"abort at {g['force_threshold_n'].iloc[0]:g} N"
+                     f"{' (calibrated)' if scale == 1.0 else ''} (n={len(g)})")
+            curves = np.cumsum(success_matrix(g), axis=1)
+            plot_mean_sem(axes[0], np.arange(1, curves.shape[1] + 1), curves, label=label,
+                          color=color)
+            first = np.sort(first_success_steps(g))
+            horizon = int(g["steps"].max())
+            t = np.concatenate([[0], first[np.isfinite(first)], [horizon]])
+            share = np.concatenate([[0], np.arange(1, np.isfinite(first).sum() + 1),
+                                    [np.isfinite(first).sum()]]) / len(g)
+            axes[1].step(t, share, where="post", color=color, label=label)
+            per_seed = g["aborted_actions"].to_numpy(np.float64) / g["steps"].to_numpy()
+            axes[2].bar(i, per_seed.mean(), yerr=per_seed.std(ddof=1) / np.sqrt(len(g))
+                        if len(g) > 1 else None, color=color, capsize=3)
+        axes[0].set_xlabel("episode")
+        axes[0].set_ylabel("cumulative successful episodes")
+        axes[0].set_title("Emulated robot: successes per abort threshold")
+        axes[0].legend(fontsize=7, loc="upper left")
+        axes[1].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
+                        label=f"{ROBOT_STEPS} steps (paper)")
+        axes[1].set_xlabel("run step")
+        axes[1].set_ylabel("share of seeds with both pegs in")
+        axes[1].set_ylim(-0.03, 1.03)
+        axes[1].set_title("Emulated robot: first success (C11)")
+        axes[1].legend(fontsize=7, loc="upper left")
+        axes[2].set_xticks(range(len(groups)),
+                           [f"{g['force_threshold_n'].iloc[0]:g} N" for _, g in groups])
+        axes[2].set_xlabel("abort threshold (force; torque scaled alike)")
+        axes[2].set_ylabel("aborted actions (share, mean ± s.e.)")
+        axes[2].set_title("Emulated robot: how often the guard aborts")
+        fig.tight_layout()
+    return fig
+
+
+def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
+    """The log to analyse and its source: a real robot's log at ``log_path`` (validated), or
+    the emulated one, produced (cached) and written to ``data/robot_log_emulated.csv``."""
+    if log_path:
+        df = load_robot_log(log_path)
+        src = "/".join(sorted(df["source"].unique())) if "source" in df else "robot"
+        return df, src
+    out = wb.paths.data / "robot_log_emulated.csv"
+    spec = robot_spec(wb)
+    (cfg,) = expand(spec)
+    if out.is_file():
+        try:
+            cached = load_robot_log(out)
+        except RobotLogError:  # another schema (an older version): regenerate it
+            cached = pd.DataFrame()
+        if "config_hash" in cached and set(cached["config_hash"]) == {cfg.hash()}:
+            return cached, "emulated"
+    (path,) = wb.run([spec])
+    df = from_exploration(path).assign(config_hash=cfg.hash())
+    write_robot_log(df, out)
+    return load_robot_log(out), "emulated"
+
+
+def robot_summary(wb: Workbook, log: pd.DataFrame, source: str) -> dict[str, Any]:
+    """C11 (steps until both pegs are in) and C12 (visits near the holes vs the contour) of a
+    robot log, with the abort statistics; written to ``data/robot_log_summary.json``."""
+    raw = log[["x_m", "y_m", "theta_rad"]].to_numpy(np.float64)
+    explored = (log["phase"] != "random").to_numpy()
+    summary = {
+        "source": source, "steps": len(log), "episodes": int(log["episode"].nunique()),
+        "successful_episodes": int(log.groupby("episode")["success"].any().sum()),
+        "steps_to_success": steps_to_success(log),
+        "hole_focus": hole_focus(raw[explored]),
+        "hole_focus_random_episodes": hole_focus(raw[~explored]),
+        "hole_radius_m": HOLE_RADIUS,
+        **{f"abort_{k}": v for k, v in abort_summary(log).items()},
+    }
+    if "config_hash" in log:
+        summary["config_hash"] = str(log["config_hash"].iloc[0])
+    atomic_write_json(wb.paths.data / "robot_log_summary.json", summary)
+    return summary
+
+
+def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
+    """Visitation of the peg tips over the box with the holes marked (C12), the peak force
+    reading of each step (what the guard acts on) with the aborts and the threshold, and
+    cumulative successes vs step (C11)."""
+    import matplotlib.pyplot as plt
+
+    raw = log[["x_m", "y_m", "theta_rad"]].to_numpy(np.float64)
+    tips = peg_tips(raw).reshape(-1, 2)
+    bounds = ((geo.TASKS["robot"].low[0] - 0.02, geo.TASKS["robot"].high[0] + 0.02),
+              (-geo.HOLE_DEPTH - 0.01, geo.TASKS["robot"].high[1]))
+    hist = visitation_histogram(tips, bounds, bins=(60, 40))
+    label = "EMULATED (simulator at robot scale)" if source == "emulated" else source
+    with rc_context():
+        fig, axes = plt.subplots(1, 3, figsize=(15, 3.9))
+        heatmap_with_landmarks(axes[0], hist, bounds, holes=geo.hole_mouths(),
+                               outline=geo.object_outline(), log=True, label="peg-tip visits")
+        axes[0].set_title(f"Peg-tip visitation — {label}")
+        t = np.arange(1, len(log) + 1)
+        ab = log["aborted"].to_numpy(bool)
+        if "force_threshold_n" in log:  # both readings against their thresholds
+            f_th = float(log["force_threshold_n"].iloc[0])
+            t_th = float(log["torque_threshold_nm"].iloc[0])
+            rf = log["force_peak_n"].to_numpy() / f_th
+            rt = log["torque_peak_nm"].to_numpy() / t_th
+            axes[1].plot(t, rf, lw=0.6, color="#0072B2", label="peak force reading / threshold")
+            axes[1].plot(t, rt, lw=0.6, color="#009E73", alpha=0.7,
+                         label="peak |torque| reading / threshold")
+            axes[1].scatter(t[ab], np.maximum(rf, rt)[ab], s=8, color="#D55E00",
+                            label="aborted action", zorder=3)
+            axes[1].axhline(1.0, color="k", ls=":", lw=0.8,
+                            label=f"abort threshold ({f_th:g} N, {t_th:g} N m)")
+            axes[1].set_ylabel("peak reading within the step / threshold")
+        else:
+            axes[1].plot(t, log["force_peak_n"], lw=0.6, color="#0072B2",
+                         label="peak force reading within the step (N)")
+            axes[1].scatter(t[ab], log["force_peak_n"].to_numpy()[ab], s=8, color="#D55E00",
+                            label="aborted action", zorder=3)
+            axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
+                            label="abort threshold")
+            axes[1].set_ylabel("force (N)")
+        axes[1].set_xlabel("step")
+        axes[1].set_title(f"Force-torque guard — {label}")
+        axes[1].legend(fontsize=7, loc="upper right")
+        succ = log.groupby("episode")["success"].any().cumsum()
+        ends = log.groupby("episode").size().cumsum()
+        axes[2].step(ends.to_numpy(), succ.to_numpy(), where="post", color="#0072B2")
+        axes[2].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
+                        label=f"{ROBOT_STEPS} steps (paper)")
+        axes[2].set_xlabel("step")
+        axes[2].set_ylabel("successful episodes")
+        axes[2].set_title(f"Successes — {label}")
+        axes[2].legend(fontsize=7)
+        fig.tight_layout()
+    return fig
