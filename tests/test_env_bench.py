@@ -3,7 +3,7 @@ its bare replay performs exactly the substeps of the measured steps. No timing i
 
 from __future__ import annotations
 
-from pegexplore.bench import BenchConfig
+from pegexplore.benchmarks import BenchConfig
 from pegexplore.benchmarks import env as env_bench
 
 

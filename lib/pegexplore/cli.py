@@ -48,7 +48,7 @@ class Command:
 
 
 SUBCOMMANDS: dict[str, str] = {
-    "bench": "pegexplore.bench:COMMAND",
+    "bench": "pegexplore.benchmarks:COMMAND",
     "render": "pegexplore.envs.render:COMMAND",
     "explore": "pegexplore.runner:COMMAND",
     "sweep": "pegexplore.sweep:COMMAND",

@@ -1,1 +1,88 @@
-"""Benchmark suites of ``pegexplore bench``: each module has ``run(cfg) -> dict``."""
+"""``pegexplore bench``: the workbook's benchmarks, one JSON object.
+
+Each suite lives in ``pegexplore.benchmarks.<suite>`` and exposes ``run(cfg) -> dict``; its keys
+appear under ``<suite>.`` in the output. Timings are reported as ratios measured within one
+process wherever a target is a ratio, so they do not depend on the machine's speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import sys
+import time
+from typing import Literal
+
+from ..cli import Command
+from ..config import Config, require
+from ..io import atomic_write_json
+
+SUITES = ("env", "nets", "explore", "sweep", "ddpg")
+"""Benchmark suites; ``all`` runs every one except ``ddpg`` (minutes, see ``make bench-ddpg``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchConfig(Config):
+    """What ``pegexplore bench`` measures."""
+
+    suite: Literal["all", "env", "nets", "explore", "sweep", "ddpg"] = "all"
+    """Which suite to run; ``all`` = env, nets, explore, sweep."""
+    quick: bool = False
+    """Shorter measurements (for smoke tests); numbers are noisier."""
+    seed: int = 0
+    """Seed of every random input the benchmarks use."""
+
+    def check(self) -> None:
+        require(self.seed >= 0, "seed", "a non-negative integer", self.seed)
+
+
+def run_bench(cfg: BenchConfig) -> dict:
+    """Run the selected suites; return ``{"suite.key": value, ...}`` plus metadata."""
+    suites = [s for s in SUITES if s != "ddpg"] if cfg.suite == "all" else [cfg.suite]
+    out: dict = {}
+    for suite in suites:
+        try:
+            mod = importlib.import_module(f"pegexplore.benchmarks.{suite}")
+        except ModuleNotFoundError as e:
+            if e.name and e.name.startswith("pegexplore.benchmarks"):
+                continue
+            raise
+        t0 = time.perf_counter()
+        print(f"[bench] {suite} ...", file=sys.stderr, flush=True)
+        res = mod.run(cfg)
+        out.update({f"{suite}.{k}": v for k, v in res.items()})
+        out[f"{suite}.wall_s"] = round(time.perf_counter() - t0, 2)
+    from .rundir import git_commit
+
+    out["meta.commit"] = git_commit()
+    out["meta.quick"] = cfg.quick
+    return out
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--json-out", metavar="FILE", help="also write the JSON object to FILE")
+
+
+def _run(cfg: BenchConfig, args: argparse.Namespace) -> int:
+    res = run_bench(cfg)
+    if args.json_out:
+        atomic_write_json(args.json_out, res)
+    if args.json:
+        print(json.dumps(res, sort_keys=True))
+    else:
+        width = max(map(len, res), default=0)
+        for k in sorted(res):
+            print(f"{k:<{width}}  {res[k]}")
+    return 0
+
+
+COMMAND = Command(
+    name="bench",
+    help="benchmarks of the simulator, the networks and the exploration (JSON with --json)",
+    config_cls=BenchConfig,
+    run=_run,
+    add_arguments=_add_arguments,
+)
