@@ -48,7 +48,7 @@ class Command:
 
 
 SUBCOMMANDS: dict[str, str] = {
-    "bench": "pegexplore.bench:COMMAND",
+    "bench": "pegexplore.benchmarks:COMMAND",
     "render": "pegexplore.envs.render:COMMAND",
     "explore": "pegexplore.runner:COMMAND",
     "sweep": "pegexplore.sweep:COMMAND",
@@ -57,7 +57,7 @@ SUBCOMMANDS: dict[str, str] = {
     "robot-log": "pegexplore.robot_log:COMMAND",
     "ft-calibrate": "pegexplore.envs.calibration:COMMAND",
     "notebook": "pegexplore.notebook:COMMAND",
-    "partial": "pegexplore.experiments:COMMAND",
+    "partial": "pegexplore.experiments.partial:COMMAND",
     "screen": "pegexplore.screening:COMMAND",
 }
 """Subcommand name -> ``module:attribute`` of its :class:`Command`."""
