@@ -175,7 +175,9 @@ def field_docs(cls: type) -> dict[str, str]:
             source = textwrap.dedent(inspect.getsource(klass))
         except (OSError, TypeError):
             continue
-        body = ast.parse(source).body[0].body  # type: ignore[attr-defined]
+        node = ast.parse(source).body[0]
+        assert isinstance(node, ast.ClassDef)  # the source of a class (decorators included)
+        body = node.body
         for prev, node in itertools.pairwise(body):
             if (
                 isinstance(prev, ast.AnnAssign)

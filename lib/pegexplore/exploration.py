@@ -33,12 +33,12 @@ import time
 from collections import deque
 from collections.abc import Mapping
 from enum import IntEnum
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, cast
 
 import numpy as np
 
 from .config import Config, from_mapping, legacy_field, require
-from .envs import MAX_EPISODE_STEPS, make_env
+from .envs import MAX_EPISODE_STEPS, make_env, space_dims
 from .health import HealthMonitor
 from .learner import Learner, LearnerConfig
 from .methods import METHODS, Method, MethodName
@@ -46,6 +46,9 @@ from .planner import Plan, plan_waypoints, ucb_objective
 from .presets import resolve_preset
 from .seeding import spawn
 from .steering import SteeringPerturbation, steer
+
+if TYPE_CHECKING:
+    from .envs.double_peg import DoublePegEnv
 
 __all__ = [
     "METHODS",
@@ -280,11 +283,10 @@ class Explorer:
         self.cfg = cfg
         self.method = METHODS[cfg.method]
         self.env = make_env(cfg.task, max_episode_steps=cfg.episode_steps, **cfg.env_kwargs)
-        base = self.env.unwrapped
+        base = cast("DoublePegEnv", self.env.unwrapped)  # make_env makes only DoublePegEnvs
         self.max_offset = np.asarray(base.max_offset, dtype=np.float64)
         self.goal = np.asarray(base.goal, dtype=np.float64)
-        self.state_dim = int(self.env.observation_space.shape[0])
-        self.action_dim = int(self.env.action_space.shape[0])
+        self.state_dim, self.action_dim = space_dims(self.env)
         self.learner: Any = None
         if self.method.network is not None:
             self.learner = Learner(cfg.learner, self.state_dim, self.action_dim, cfg.seed)
@@ -306,6 +308,7 @@ class Explorer:
     # -- the components the methods swap ----------------------------------------------------
     def is_random_episode(self, index: int) -> bool:
         """The first ``random_episodes`` episodes, and every episode of ``random``."""
+        assert self.cfg.random_episodes is not None  # resolved by the config
         return self.method.strategy == "random" or index < self.cfg.random_episodes
 
     def random_action(self) -> np.ndarray:
@@ -344,6 +347,7 @@ class Explorer:
             plan = self.plan()
             clock["plan_s"] += time.perf_counter() - t0
             if self.health is not None:
+                assert self._plan_actions is not None  # set by self.plan()
                 t0 = time.perf_counter()
                 self.health.on_plan(plan, self._plan_actions)
                 clock["health_s"] += time.perf_counter() - t0

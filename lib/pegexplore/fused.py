@@ -351,6 +351,7 @@ class FusedStep:
             loss_value, d_v = self._loss_grad(v.view(n_heads, n), y_value, 1.0)
             d_fs_v = _backward(on.value, self.grads["value"], v_in, v_pre,
                                d_v.view(1, -1, 1), slope, True)
+            assert d_fs_v is not None
             dfs = dfs + d_fs_v
             stats["loss_value"] = loss_value
         _backward(on.state, self.grads["state"], s_in, s_pre, dfs, slope, False)

@@ -12,11 +12,12 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "atomic_open",
@@ -41,8 +42,9 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
-        text = {} if "b" in mode else {"encoding": "utf-8", "newline": ""}
-        with os.fdopen(fd, mode, **text) as f:
+        f: IO[Any] = (os.fdopen(fd, "wb") if "b" in mode else
+                      os.fdopen(fd, "w", encoding="utf-8", newline=""))
+        with f:
             yield f
             f.flush()
             os.fsync(f.fileno())
@@ -104,10 +106,13 @@ def _csv_cell(v: Any) -> Any:
     return "" if v is None else v
 
 
-def atomic_savez(path: str | Path, compressed: bool = True, **arrays: np.ndarray) -> None:
-    """``np.savez(_compressed)`` to ``path`` atomically (``path`` should end in ``.npz``)."""
+def atomic_savez(path: str | Path, compressed: bool = True, /, **arrays: ArrayLike) -> None:
+    """``np.savez(_compressed)`` to ``path`` atomically (``path`` should end in ``.npz``);
+    ``path`` and ``compressed`` are positional-only, so any name can be an array's."""
+    # Callable[..., None]: numpy's stubs would match ``**arrays`` against ``allow_pickle``
+    save: Callable[..., None] = np.savez_compressed if compressed else np.savez
     with atomic_open(path, "wb") as f:
-        (np.savez_compressed if compressed else np.savez)(f, **arrays)
+        save(f, **arrays)
 
 
 def load_npz(path: str | Path) -> dict[str, np.ndarray]:

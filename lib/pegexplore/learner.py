@@ -224,7 +224,7 @@ def compute_targets(
         head_next = grid[bhat.reshape(-1), rows, pi]  # A_bhat(s', pi(s'))
         reward = batch.reward.reshape(-1)
         discount = (1.0 - batch.terminated.reshape(-1)) * gamma
-        if split:
+        if isinstance(net, AdvantageEnsemble):  # = split
             v = net.value_from_features(fs)
             v2, v1 = v[:k], v[k:]
             if value_target == "greedy":
@@ -321,7 +321,8 @@ class Learner:
         loss_heads = self._loss(pred, y.heads) * self.cfg.n_heads
         loss = loss_heads
         stats = {}
-        if y.value is not None:
+        if y.value is not None:  # the advantage network's value target
+            assert isinstance(net, AdvantageEnsemble)
             loss_value = self._loss(net.value_from_features(fs), y.value)
             loss = loss + loss_value
             stats["loss_value"] = loss_value.detach()

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import torch
 import torch.nn.functional as F
@@ -122,6 +122,10 @@ class HeadMLP(nn.Module):
             wb = self.__dict__["_wb"] = [(ly.weight, ly.bias) for ly in self.layers]
         return wb
 
+    def layer(self, i: int) -> HeadLinear:
+        """Layer ``i`` (typed: indexing the ``ModuleList`` gives a plain ``Module``)."""
+        return cast(HeadLinear, self.layers[i])
+
     def forward(self, x: Tensor) -> Tensor:
         return self.forward_layers(x, 0)
 
@@ -202,7 +206,7 @@ class BootstrappedEnsemble(nn.Module):
     def heads_from_features(self, fs: Tensor, fa: Tensor) -> Tensor:
         """Every head's estimate for paired features: ``fs``, ``fa`` broadcastable to
         ``(heads, N, hidden)`` -> ``(heads, N)``."""
-        first = self.head_mlp.layers[0]
+        first = self.head_mlp.layer(0)
         h1 = torch.baddbmm(first.bias, (fs + fa).expand(self.n_heads, -1, -1), first.weight)
         return self._output(self.head_mlp.forward_from_first(h1)).squeeze(-1)
 
@@ -225,7 +229,7 @@ class BootstrappedEnsemble(nn.Module):
         ``fs (N, hidden)`` state features, ``fa (heads, M, hidden)`` action features
         -> ``(heads, N, M)``. The first head layer is split over the sum (module docstring).
         """
-        return self._grid_from_terms(fs, torch.bmm(fa, self.head_mlp.layers[0].weight))
+        return self._grid_from_terms(fs, torch.bmm(fa, self.head_mlp.layer(0).weight))
 
     def grid(self, s: Tensor, a: Tensor, cache: bool = True) -> Tensor:
         """Every head's estimate at every state ``s (N, S)`` x action ``a (M, A)``:
@@ -241,7 +245,7 @@ class BootstrappedEnsemble(nn.Module):
     def _action_terms(self, a: Tensor, cache: bool) -> Tensor:
         """Action-MLP then the first head layer (no bias) on candidates ``a (M, A)`` ->
         ``(heads, M, head_hidden)``; cached without autograd (see :meth:`grid`)."""
-        first = self.head_mlp.layers[0].weight
+        first = self.head_mlp.layer(0).weight
         if torch.is_grad_enabled() or not cache:
             return torch.bmm(self.action_features(a), first)
         key = self._weights_key()
@@ -272,7 +276,7 @@ class BootstrappedEnsemble(nn.Module):
         return self.__dict__.get("_generation", 0), sum(p._version for p in params)
 
     def _grid_from_terms(self, fs: Tensor, pa: Tensor) -> Tensor:
-        first = self.head_mlp.layers[0]
+        first = self.head_mlp.layer(0)
         n, m = fs.shape[0], pa.shape[1]
         ps = torch.baddbmm(first.bias, fs.expand(self.n_heads, -1, -1), first.weight)
         if not (torch.is_grad_enabled() and (ps.requires_grad or pa.requires_grad)):
@@ -430,7 +434,7 @@ class AdvantageEnsemble(BootstrappedEnsemble):
         self.output = output
         self.value_mlp = HeadMLP(1, hidden, hidden, 1, slope, generator)
         with torch.no_grad():
-            self.head_mlp.layers[-1].bias.fill_(output_bias)
+            self.head_mlp.layer(-1).bias.fill_(output_bias)
 
     def _output(self, x: Tensor) -> Tensor:
         """``A = -g(x) <= 0`` (Sec. IV: advantages of the optimal policy are not positive),

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 import torch
 from torch import nn
@@ -21,6 +21,15 @@ from torch import nn
 __all__ = ["FlatAdam", "FlatOptimiser", "flatten", "flatten_parameters"]
 
 
+@overload
+def flatten(params: Sequence[nn.Parameter],
+            with_grad: Literal[True] = ...) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def flatten(params: Sequence[nn.Parameter],
+            with_grad: Literal[False]) -> tuple[torch.Tensor, None]: ...
+@overload
+def flatten(params: Sequence[nn.Parameter],
+            with_grad: bool) -> tuple[torch.Tensor, torch.Tensor | None]: ...
 @torch.no_grad()
 def flatten(params: Sequence[nn.Parameter], with_grad: bool = True) -> tuple[torch.Tensor,
                                                                               torch.Tensor | None]:

@@ -14,7 +14,7 @@ import contextlib
 import io
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib as mpl
 import numpy as np
@@ -28,6 +28,9 @@ from matplotlib.patches import Polygon
 from .io import atomic_write_bytes
 from .methods import METHOD_ORDER
 from .stats import mean_sem
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 __all__ = [
     "COLORS",
@@ -79,7 +82,7 @@ LABELS: dict[str, str] = {
 }
 """Legend label per key."""
 
-RC: dict[str, Any] = {
+RC: dict[RcKeyType, Any] = {
     "figure.dpi": 100,
     "savefig.dpi": 150,
     "font.size": 9,

@@ -18,7 +18,7 @@ reached) of float32 arrays shaped ``(n_heads, capacity, dim)``, saved to and loa
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal, NamedTuple
+from typing import Literal, NamedTuple, cast
 
 import numpy as np
 import torch
@@ -157,7 +157,8 @@ class EnsembleReplay:
         """Read a file written by :meth:`save`."""
         z = load_npz(path)
         h, c, s, a = (int(v) for v in z["shape"])
-        mem = cls(h, c, s, a, str(z["choice"]))  # type: ignore[arg-type]
+        # the constructor checks the name (save() wrote a checked one)
+        mem = cls(h, c, s, a, cast(MemoryChoice, str(z["choice"])))
         n = z["obs"].shape[1]
         for f in _FIELDS:
             getattr(mem, f)[:, :n] = z[f]

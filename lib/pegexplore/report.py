@@ -405,7 +405,7 @@ def _seeds(runs: pd.DataFrame) -> str:
 
 def _verdict_on_tasks(ctx: ResultsContext, names: dict[str, str]) -> str:
     """``*v* on both tasks`` when the verdicts of ``{task: claim}`` agree, else per task."""
-    got = {t: ctx.claim(c).verdict for t, c in names.items() if ctx.claim(c)}
+    got = {t: ctx.verdicts[c].verdict for t, c in names.items() if ctx.claim(c)}
     if len(set(got.values())) == 1 and len(got) > 1:
         return f"*{next(iter(got.values()))}* on both tasks"
     return ", ".join(f"*{v}* on {t}" for t, v in got.items())
@@ -498,7 +498,7 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
     c1 = "C1 task {}: ours > {} (successful episodes)"
     greedy = {t: c1.format(t, "ucb-greedy") for t in tasks if ctx.claim(c1.format(t, "ucb-greedy"))}
     if greedy:
-        vs = [ctx.claim(c) for c in greedy.values()]
+        vs = [ctx.verdicts[c] for c in greedy.values()]
         lead = ("**Trajectory optimisation over the UCB is what helps**: "
                 if all(v.verdict == "supported" for v in vs) else "")
         effects = " and ".join(
@@ -510,7 +510,7 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
                    f"{_verdict_on_tasks(ctx, greedy)}{paper}.")
     qnet = {t: c1.format(t, "qnet") for t in tasks if ctx.claim(c1.format(t, "qnet"))}
     if qnet:
-        vs = [ctx.claim(c) for c in qnet.values()]
+        vs = [ctx.verdicts[c] for c in qnet.values()]
         worse = all(v.verdict == "not supported" for v in vs)
         lead = "**The advantage split does not beat a Q ensemble here**: " if worse else ""
         med = []
@@ -548,7 +548,7 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
     for base in ("ucb-greedy", "qnet"):
         names = {t: c12.format(t, base) for t in tasks if ctx.claim(c12.format(t, base))}
         if names:
-            signs = {np.sign(ctx.claim(c).effect) for c in names.values()}
+            signs = {np.sign(ctx.verdicts[c].effect) for c in names.values()}
             how = {1.0: "more often than", -1.0: "less often than"}.get(
                 signs.pop(), "as often as") if len(signs) == 1 else "vs"
             parts.append(f"{how} {METHOD_LABELS.get(base, base).split(' (')[0]} "
@@ -622,6 +622,7 @@ def results_robot(ctx: ResultsContext) -> str:
 
 def _fig5_table(ctx: ResultsContext) -> str:
     fig5 = ctx.fig5
+    assert fig5 is not None  # the caller returns early without Fig. 5's table
     summary = ex.fig5_summary(fig5)
     tasks = sorted(fig5.task.unique())
     horizon = {t: int(summary[summary.task == t].horizon_episodes.iloc[0]) for t in tasks}
@@ -657,6 +658,7 @@ def _fig5_table(ctx: ResultsContext) -> str:
 
 def _fig5_bullets(ctx: ResultsContext) -> str:
     fig5, p, out = ctx.fig5, ctx.wb.profile, []
+    assert fig5 is not None  # the caller returns early without Fig. 5's table
     tasks = sorted(fig5.task.unique())
     for t in tasks:
         c5 = [v for c, v in ctx.verdicts.items() if c.startswith(f"C5 task {t}:")]
@@ -704,7 +706,7 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
             f"{k} of {fd[fd.task == t].seed.nunique()} seeds on {t}" for t, k in ends.items())
             + ("; its exploration data are Fig. 3's runs of the same config hash ("
                + ", ".join(f"seed {r.seed} on {r.task}" for r in demos.itertuples()) + ")"
-               if same else "") + ".")
+               if demos is not None and same else "") + ".")
     return "".join(f"- {b}\n" for b in out)
 
 

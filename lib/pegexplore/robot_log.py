@@ -432,10 +432,11 @@ def _phase_table(phase_names: Sequence[str] | Mapping[Any, Any] | None) -> dict[
     """Phase code -> log phase name, from ``phase_names`` or ``exploration.PHASES``."""
     if phase_names is None:
         try:
-            from .exploration import PHASES as phase_names  # type: ignore[no-redef]
+            from .exploration import PHASES
         except ImportError:
             raise RobotLogError("pegexplore.exploration.PHASES is not available; pass "
                                 "phase_names (the name of each phase code)") from None
+        phase_names = PHASES
     if isinstance(phase_names, Mapping):
         items = [(v, k) if isinstance(k, str) else (k, v) for k, v in phase_names.items()]
     else:

@@ -106,7 +106,7 @@ def _collect(cfg: ExplorationConfig, logs: list[EpisodeLog], wall: list[float]) 
     planned = [(log.summary["episode"], log.plan, log.waypoint_status)
                for log in logs if log.plan is not None]
     h = cfg.n_waypoints
-    waypoints = {
+    waypoints: dict[str, np.ndarray] = {
         "episode": np.array([e for e, _, _ in planned], np.int32),
         "waypoints": np.array([p.waypoints for _, p, _ in planned], np.float64).reshape(-1, h, 3),
         "start": np.array([p.start for _, p, _ in planned], np.float64).reshape(-1, h, 3),

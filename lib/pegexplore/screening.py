@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Set
 from pathlib import Path
 from typing import Any
 
@@ -145,7 +146,7 @@ def select_configs(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def selection_entries(selection: pd.DataFrame, base: dict[str, Any],
-                      keep_grid: set[str] = frozenset()) -> dict[str, dict[str, Any]]:
+                      keep_grid: Set[str] = frozenset()) -> dict[str, dict[str, Any]]:
     """Per method, the entry of the selection file (:mod:`pegexplore.presets`): its label,
     task, mean successes, health medians and ``overrides`` (learner field -> value): the
     selected point's fields plus the screening base's learner fields (e.g. ``update_impl =

@@ -131,7 +131,7 @@ def read_csv_table(path: Path) -> pd.DataFrame:
     return pd.read_csv(path, dtype=TEXT_COLUMNS)
 
 
-class SavedFigure(list):  # type: ignore[type-arg]
+class SavedFigure(list):
     """The paths :meth:`Workbook.save_figure` wrote; shown in a notebook as the saved PNG."""
 
     def __repr__(self) -> str:

@@ -56,10 +56,11 @@ def _reference(seed: int, steps: int, eval_every: int, eval_episodes: int) -> di
     from stable_baselines3.common.noise import NormalActionNoise
 
     from ..ddpg.evaluation import Evaluator
+    from ..envs import space_dims
 
     torch.set_num_threads(1)
     env = gym.make(ENV)
-    n_act = env.action_space.shape[0]
+    n_act = space_dims(env)[1]
     std = float(NOISE.split("_")[1])
     model = DDPG("MlpPolicy", env, buffer_size=1_000_000, batch_size=64, tau=0.01, gamma=0.99,
                  train_freq=(100, "step"), gradient_steps=50,

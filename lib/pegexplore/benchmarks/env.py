@@ -26,7 +26,7 @@ measurement is repeated and the fastest run kept (see :func:`run`).
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -42,7 +42,7 @@ def _replay(task: str, actions: np.ndarray, seed: int) -> dict[str, Any]:
     env, copy = make_env(task), DoublePegEnv(task=task)
     env.reset(seed=seed)
     copy.reset(seed=seed)
-    u, clock, dt = env.unwrapped, time.perf_counter, copy.dt
+    u, clock, dt = cast(DoublePegEnv, env.unwrapped), time.perf_counter, copy.dt
     wall = bare = 0.0
     substeps: list[int] = []
     exact, episode = True, 0
@@ -52,6 +52,7 @@ def _replay(task: str, actions: np.ndarray, seed: int) -> dict[str, Any]:
         wall += clock() - t0
         n = info["substeps"]
         copy._set_target(*a.tolist())
+        assert copy.space is not None  # reset() has built one
         step = copy.space.step
         t0 = clock()
         for _ in range(n):
@@ -73,7 +74,8 @@ def _timed_substeps(task: str, actions: np.ndarray, seed: int, timed: bool) -> d
     clock, physics = time.perf_counter, [0.0]
 
     def instrument() -> None:
-        space = env.unwrapped.space
+        space = cast(DoublePegEnv, env.unwrapped).space
+        assert space is not None  # env.reset() has built one
         bare = type(space).step
 
         def step(dt: float) -> None:
@@ -81,7 +83,8 @@ def _timed_substeps(task: str, actions: np.ndarray, seed: int, timed: bool) -> d
             bare(space, dt)
             physics[0] += clock() - t0
 
-        space.step = step  # an instance attribute: the environment calls self.space.step
+        # an instance attribute: the environment calls self.space.step (mypy: method-assign)
+        space.step = step  # type: ignore[method-assign]
 
     env.reset(seed=seed)
     if timed:

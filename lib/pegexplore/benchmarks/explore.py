@@ -17,13 +17,13 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import Any
+from typing import Any, Literal
 
 from ..exploration import TIMERS
 from ..learner import LearnerConfig
 from ..runner import ExplorationConfig, run_exploration
 
-IMPLS = {"": "autograd", "fused_": "fused"}
+IMPLS: dict[str, Literal["autograd", "fused"]] = {"": "autograd", "fused_": "fused"}
 """Key prefix -> ``learner.update_impl``: the per-run (autograd) path and the fused one
 (:mod:`pegexplore.fused`), measured one after the other in this process."""
 
@@ -49,7 +49,7 @@ def run(cfg: Any) -> dict[str, Any]:
     return out
 
 
-def _one(seed: int, episodes: int, impl: str) -> dict[str, Any]:
+def _one(seed: int, episodes: int, impl: Literal["autograd", "fused"]) -> dict[str, Any]:
     """One ``ours`` run on task A with ``learner.update_impl=impl``."""
     ecfg = ExplorationConfig(task="A", method="ours", seed=seed, episodes=episodes,
                              learner=LearnerConfig(update_impl=impl), learner_preset="literal")

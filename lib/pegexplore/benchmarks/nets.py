@@ -112,7 +112,8 @@ def _q_width(cfg: LearnerConfig) -> int:
 # -- the reference: one Python iteration per head --------------------------------------------
 def _head(mlp: HeadMLP, b: int, x: torch.Tensor) -> torch.Tensor:
     """Head ``b`` of ``mlp`` on ``x (rows, d_in)``, one ``addmm`` per layer."""
-    for i, layer in enumerate(mlp.layers):
+    for i in range(len(mlp.layers)):
+        layer = mlp.layer(i)
         x = torch.addmm(layer.bias[b, 0], x, layer.weight[b])
         if i < len(mlp.layers) - 1:
             x = F.leaky_relu(x, mlp.slope)
@@ -140,7 +141,7 @@ def looped_targets(
         pi = grid.mean(0).argmax(1)
         nxt = grid[bhat.reshape(-1), torch.arange(heads * n), pi]
         r, disc = batch.reward.reshape(-1), gamma * (1 - batch.terminated.reshape(-1))
-        if not is_adv:
+        if not isinstance(net, AdvantageEnsemble):  # = not is_adv
             return None, (r + disc * nxt).view(heads, n)
         v2 = _head(net.value_mlp, 0, fs2)[:, 0]
         v = _head(net.value_mlp, 0, _head(net.state_mlp, 0, batch.obs.reshape(heads * n, -1)))
@@ -162,7 +163,8 @@ def looped_gradient_step(
         out = _head(net.head_mlp, b, fs + fa)[:, 0]
         pred = -torch.relu(out) if is_adv else out
         loss = loss + F.mse_loss(pred, y_h[b])
-        if is_adv:
+        if isinstance(net, AdvantageEnsemble):  # = is_adv
+            assert y_v is not None  # the advantage network's value target
             v = _head(net.value_mlp, 0, fs)[:, 0]
             loss = loss + F.mse_loss(v, y_v[b]) / cfg.n_heads
     learner.apply_gradients(loss)

@@ -18,6 +18,7 @@ every training phase, on observations normalised by the running statistics.
 from __future__ import annotations
 
 import copy
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -31,6 +32,16 @@ from .normalization import RunningMeanStd
 from .replay import ReplayBatch, ReplayMemory
 
 __all__ = ["DDPGAgent"]
+
+
+class _Tensors(NamedTuple):
+    """A batch as tensors: (s, a, r, s', discount), the first arguments of a gradient step."""
+
+    obs0: torch.Tensor
+    act: torch.Tensor
+    rew: torch.Tensor
+    obs1: torch.Tensor
+    disc: torch.Tensor
 
 
 class DDPGAgent:
@@ -111,15 +122,16 @@ class DDPGAgent:
         return np.clip(a, -1.0, 1.0)
 
     # ---- learning ---------------------------------------------------------------------------
-    def _tensors(self, b: ReplayBatch) -> list[torch.Tensor]:
+    def _tensors(self, b: ReplayBatch) -> _Tensors:
         """(s, a, r, s', discount) of a batch as tensors, states normalised with the current
         statistics (as baselines normalises inside its graph)."""
         def states(x: np.ndarray) -> torch.Tensor:
             return torch.from_numpy(self.obs_rms.normalize(x).astype(np.float32))
 
         reward = b.reward * np.float32(self.cfg.reward_scale)
-        return [states(b.obs), torch.from_numpy(b.action), torch.from_numpy(reward)[:, None],
-                states(b.next_obs), torch.from_numpy(b.discount)[:, None]]
+        return _Tensors(states(b.obs), torch.from_numpy(b.action),
+                        torch.from_numpy(reward)[:, None], states(b.next_obs),
+                        torch.from_numpy(b.discount)[:, None])
 
     def train(self, memory: ReplayMemory, rng: np.random.Generator, steps: int) -> dict:
         """``steps`` gradient steps on batches from ``memory`` (uniform batches are drawn and
@@ -130,7 +142,7 @@ class DDPGAgent:
         whole = None if memory.prioritized else self._tensors(memory.sample(rng, steps * bs))
         for i in range(steps):
             if whole is not None:
-                batch, weights = [t[i * bs:(i + 1) * bs] for t in whole], None
+                batch, weights = _Tensors._make(t[i * bs:(i + 1) * bs] for t in whole), None
             else:
                 b = memory.sample(rng, bs)
                 batch, weights = self._tensors(b), torch.from_numpy(b.weights)[:, None]

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from ..config import Config, ConfigError, require
+from ..envs import space_dims
 from ..io import atomic_write_csv
 from ..optim import FlatAdam, flatten
 from ..rundir import is_complete, mark_complete, prepare, run_dir
@@ -132,11 +133,10 @@ def train_bc(cfg: BCConfig, out: str | Path | None = None) -> BCResult:
     obs = np.concatenate([ep.obs for ep in episodes])
     act = np.concatenate([ep.action for ep in episodes])
     env = make_env(cfg.env)
-    if obs.shape[1] != env.observation_space.shape[0] or \
-            act.shape[1] != env.action_space.shape[0]:
+    obs_dim, act_dim = space_dims(env)
+    if obs.shape[1] != obs_dim or act.shape[1] != act_dim:
         raise ConfigError(f"demos: exploration data has obs/action sizes {obs.shape[1]}/"
-                          f"{act.shape[1]}, {cfg.env} has {env.observation_space.shape[0]}/"
-                          f"{env.action_space.shape[0]}")
+                          f"{act.shape[1]}, {cfg.env} has {obs_dim}/{act_dim}")
     env.close()
     rms = RunningMeanStd(obs.shape[1], cfg.normalize_observations, cfg.obs_clip)
     rms.update(obs)

@@ -174,5 +174,7 @@ class DDPGConfig(Config):
 def hash_without_data_location(cfg: Config) -> str:
     """Config hash with each directory of the ``demos`` field reduced to its name (which holds
     the exploration config hash), so moving the data does not change the run's name."""
+    # cfg is a DDPGConfig or a BCConfig (both have demos; bc.py imports this module, so the
+    # annotation cannot name BCConfig without an import circle)
     names = [Path(d).name for d in cfg.demos]  # type: ignore[attr-defined]
-    return config_hash(dataclasses.replace(cfg, demos=names))
+    return config_hash(cfg.replace(demos=names))

@@ -14,7 +14,7 @@ pegexplore tasks terminate only when both pegs are inserted, and report both). A
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -56,6 +56,13 @@ def make_env(env_id: str) -> gym.Env:
         raise ConfigError(f"env={env_id!r} is invalid: needs a 1-D Box observation space, "
                           f"not {obs}")
     return env
+
+
+def action_box(env: gym.Env) -> gym.spaces.Box:
+    """The action space of an env from :func:`make_env` (a bounded Box, checked there)."""
+    space = env.action_space
+    assert isinstance(space, gym.spaces.Box)
+    return space
 
 
 class ActionScaler:
@@ -126,7 +133,7 @@ def run_episode(env: gym.Env, policy: Policy, scaler: ActionScaler, seed: int | 
             return total, steps, signal.success
 
 
-def evaluate(env: gym.Env, policy: Policy, scaler: ActionScaler, seeds: Sequence[int]) -> \
+def evaluate(env: gym.Env, policy: Policy, scaler: ActionScaler, seeds: Iterable[int]) -> \
         EvalResult:
     """Run the deterministic ``policy`` once from each reset seed."""
     out = [run_episode(env, policy, scaler, int(s)) for s in seeds]
@@ -153,7 +160,7 @@ class Evaluator:
 
     def __init__(self, env_id: str, seed: int, episodes: int, threshold: float) -> None:
         self.env = make_env(env_id)
-        self.scaler = ActionScaler(self.env.action_space)
+        self.scaler = ActionScaler(action_box(self.env))
         self.rng = spawn(seed, "eval")
         self.episodes, self.threshold = episodes, threshold
         self.seconds = 0.0

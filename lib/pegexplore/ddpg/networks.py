@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import torch
@@ -59,11 +60,16 @@ class _MLP(nn.Module):
                 return d(lin.weight), d(lin.bias), d(norm.weight), d(norm.bias), norm.eps
             return d(lin.weight), d(lin.bias), None, None, 0.0
 
-        pairs = list(zip(self.linears, self.norms, strict=True))
+        pairs = list(zip(self.dense_layers(), self.norms, strict=True))
         self._layers = [layer(lin, n, False) for lin, n in pairs]
         self._frozen = [layer(lin, n, True) for lin, n in pairs]
         self._out = (self.out.weight, self.out.bias)
         self._out_frozen = (self.out.weight.detach(), self.out.bias.detach())
+
+    def dense_layers(self) -> list[nn.Linear]:
+        """The hidden layers' ``nn.Linear`` modules (typed: indexing the ``ModuleList`` gives
+        a plain ``Module``)."""
+        return [cast(nn.Linear, lin) for lin in self.linears]
 
     def __deepcopy__(self, memo: dict) -> _MLP:
         new = type(self).__new__(type(self))
@@ -117,9 +123,9 @@ class Critic(_MLP):
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         return self.head(self.features(obs), act)
 
-    def l2_weights(self) -> list[nn.Parameter]:
+    def l2_weights(self) -> list[torch.Tensor]:
         """The weight matrices that carry the critic's L2 penalty (all but the output's)."""
-        return [lin.weight for lin in self.linears]
+        return [lin.weight for lin in self.dense_layers()]
 
 
 def perturbable_mask(actor: Actor) -> list[bool]:
@@ -146,10 +152,13 @@ class ActorSnapshot:
     """A numpy copy of an :class:`Actor` that maps one (normalised) observation to an action."""
 
     def __init__(self, actor: Actor) -> None:
-        def arr(t: torch.Tensor | None) -> np.ndarray | None:
-            return None if t is None else t.detach().numpy().astype(np.float64, copy=True)
+        def arr(t: torch.Tensor) -> np.ndarray:
+            return t.detach().numpy().astype(np.float64, copy=True)
 
-        self.layers = [(arr(w).T.copy(), arr(b), arr(g), arr(beta), eps)
+        def opt(t: torch.Tensor | None) -> np.ndarray | None:
+            return None if t is None else arr(t)
+
+        self.layers = [(arr(w).T.copy(), arr(b), opt(g), opt(beta), eps)
                        for w, b, g, beta, eps in actor._layers]
         self.w_out = arr(actor.out.weight).T.copy()
         self.b_out = arr(actor.out.bias)

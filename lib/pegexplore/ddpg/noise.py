@@ -98,6 +98,7 @@ class OrnsteinUhlenbeckActionNoise:
             float(sigma), float(theta), float(dt), float(mu), float(x0))
         self.size = int(size)
         self.rng = rng
+        self.x: np.ndarray
         self.reset()
 
     def __call__(self) -> np.ndarray:

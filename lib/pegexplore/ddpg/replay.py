@@ -12,7 +12,7 @@ Transitions are stored as (s, a, r, s', discount) with discount = gamma * (1 - t
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, SupportsFloat
 
 import numpy as np
 
@@ -100,8 +100,8 @@ class ReplayMemory:
     def __len__(self) -> int:
         return self.n_demo + self.n_agent
 
-    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray,
-            discount: float) -> None:
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: SupportsFloat,
+            next_obs: np.ndarray, discount: float) -> None:
         """Append one agent transition (overwrites the oldest one when full)."""
         i = self.demo_capacity + self._next
         self.obs[i] = obs

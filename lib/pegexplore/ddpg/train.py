@@ -24,13 +24,14 @@ import torch
 from tqdm import tqdm
 
 from ..config import ConfigError
+from ..envs import space_dims
 from ..io import atomic_write_csv
 from ..rundir import is_complete, mark_complete, prepare, run_dir
 from ..seeding import spawn
 from .agent import DDPGAgent
 from .config import DDPGConfig
 from .demos import DemoFeeder, load_demos
-from .evaluation import ActionScaler, Evaluator, SuccessSignal, make_env
+from .evaluation import ActionScaler, Evaluator, SuccessSignal, action_box, make_env
 from .replay import ReplayMemory
 
 __all__ = ["EPISODE_COLUMNS", "EVAL_COLUMNS", "RUN_KIND", "TrainResult", "run_in", "train_ddpg"]
@@ -81,8 +82,8 @@ def train_ddpg(cfg: DDPGConfig, out: str | Path | None = None,
     torch.set_flush_denormal(True)  # denormal floats make small-network steps 2-3x slower
     t_start = time.perf_counter()
     env = make_env(cfg.env)
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    scaler = ActionScaler(env.action_space)
+    obs_dim, act_dim = space_dims(env)
+    scaler = ActionScaler(action_box(env))
     feeder = None
     if cfg.demos:
         try:

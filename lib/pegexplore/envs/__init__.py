@@ -16,7 +16,7 @@ from typing import Any
 
 import gymnasium
 
-__all__ = ["ENV_IDS", "MAX_EPISODE_STEPS", "make_env"]
+__all__ = ["ENV_IDS", "MAX_EPISODE_STEPS", "make_env", "space_dims"]
 
 MAX_EPISODE_STEPS = 200
 """Episode length (paper footnote 2), enforced by gymnasium's TimeLimit (``truncated``)."""
@@ -44,3 +44,11 @@ def make_env(task: str, **kwargs: Any) -> gymnasium.Env:
     if task not in ENV_IDS:
         raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(ENV_IDS)}")
     return gymnasium.make(ENV_IDS[task], **kwargs)
+
+
+def space_dims(env: gymnasium.Env) -> tuple[int, int]:
+    """Observation and action sizes of ``env``, whose spaces are flat Boxes (every task's are;
+    :func:`pegexplore.ddpg.evaluation.make_env` checks other ids')."""
+    obs, act = env.observation_space.shape, env.action_space.shape
+    assert obs is not None and act is not None, "flat Box spaces have a shape"
+    return obs[0], act[0]

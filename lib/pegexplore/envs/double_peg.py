@@ -12,7 +12,7 @@ parameters live in :mod:`pegexplore.envs.geometry`; the table is appended to the
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -139,7 +139,8 @@ class DoublePegEnv(gym.Env):
     ## Physical parameters
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    # gym.Env declares metadata an instance variable (mypy: no ClassVar), set per class (RUF012)
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
 
     def __init__(
         self,
@@ -259,7 +260,9 @@ class DoublePegEnv(gym.Env):
             r = self.np_random
             start = np.array([r.uniform(-1.0, 1.0), 1.0, r.uniform(-1.0, 1.0)])
         self._build(tuple(self.unscale(start).tolist()))
-        overlap = max(_overlap(self.space, shape) for shape in self._blue_shapes)
+        space = self.space
+        assert space is not None  # made by _build
+        overlap = max(_overlap(space, shape) for shape in self._blue_shapes)
         if overlap > G.PENETRATION_TOLERANCE:
             self.space = None
             raise ValueError(
@@ -387,8 +390,8 @@ class DoublePegEnv(gym.Env):
         gear.max_force = G.MAX_TORQUE / _T  # ... within the force and speed limits
         gear.max_bias = self.max_spin
         gear.error_bias = 0.0
-        for j in (pivot, gear):
-            j.collide_bodies = False
+        for joint in (pivot, gear):
+            joint.collide_bodies = False
         s.add(ctrl, pivot, gear)
 
         self.space, self._bar, self._pegs, self._ctrl = s, bar, pegs, ctrl
@@ -429,6 +432,7 @@ class DoublePegEnv(gym.Env):
         its limit (a Chipmunk limit joint acts only once violated) does not count as motion.
         Per substep the Python cost is one loop iteration around ``space.step``.
         """
+        assert self.space is not None  # reset() has built one
         step, dt, probe, still = self.space.step, G.DT, self._probe, _within_one
         block, every = range(G.CHECK_EVERY), G.CHECK_EVERY
         quiet, cap, need = 0, self.max_substeps, G.QUIET_CHECKS
@@ -461,6 +465,7 @@ class DoublePegEnv(gym.Env):
         reading of the step, the largest force reading in the substeps after the first abort
         other than those that triggered a retreat)).
         """
+        assert self.space is not None  # reset() has built one
         step, dt, probe, sense = self.space.step, G.DT, self._probe, self._sense
         bar, ctrl, pivot = self._bar, self._ctrl, self._pivot
         f_max, t_max = self.ft_force_threshold, self.ft_torque_threshold
@@ -547,6 +552,7 @@ class DoublePegEnv(gym.Env):
             return False
         acc[0] = acc[1] = acc[2] = acc[3] = acc[4] = 0.0
         acc[5], acc[6] = c.x, c.y
+        assert self.space is not None  # reset() has built one
         self.space.static_body.each_arbiter(self._add_contact)
         return True
 
@@ -579,22 +585,24 @@ class DoublePegEnv(gym.Env):
     def peg_tips(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """World coordinates (m) of the two lower corners of each peg, left peg first."""
         w, length = G.PEG_WIDTH, G.PEG_LENGTH
-        out = []
+        out: list[tuple[tuple[float, float], tuple[float, float]]] = []
         if self.task_spec.dangling:
             axis = -G.PEG_PIVOT_X
             for peg in self._pegs:
                 p, a = peg.position, peg.angle
                 c, s = math.cos(a), math.sin(a)
                 ox, oy = p.x / _U, p.y / _U
-                out.append(tuple((ox + c * lx + s * length, oy + s * lx - c * length)
-                                 for lx in (axis - w / 2, axis + w / 2)))
+                left, right = ((ox + c * lx + s * length, oy + s * lx - c * length)
+                               for lx in (axis - w / 2, axis + w / 2))
+                out.append((left, right))
         else:
             x, y, a = self._raw
             c, s = math.cos(a), math.sin(a)
             ly = -G.BAR_THICKNESS / 2 - length
             for px in G.peg_offsets_x():
-                out.append(tuple((x + c * lx - s * ly, y + s * lx + c * ly)
-                                 for lx in (px - w / 2, px + w / 2)))
+                left, right = ((x + c * lx - s * ly, y + s * lx + c * ly)
+                               for lx in (px - w / 2, px + w / 2))
+                out.append((left, right))
         return out
 
     def inserted(self) -> tuple[bool, bool]:

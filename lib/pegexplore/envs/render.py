@@ -121,7 +121,9 @@ def render_rollout(cfg: RenderConfig) -> list[np.ndarray]:
             if cfg.policy == "random":
                 action = rng.uniform(-1.0, 1.0, size=3).astype(np.float32)
             elif cfg.policy == "steer-to-goal":
-                action = straight_line_action(env, env.unwrapped.goal)
+                # the env's own attributes, read as draw() and the demo policies do
+                base: Any = env.unwrapped
+                action = straight_line_action(env, base.goal)
             else:
                 action = script()
             _, reward, terminated, truncated, info = env.step(action)

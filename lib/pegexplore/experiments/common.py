@@ -8,7 +8,7 @@ import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -17,6 +17,7 @@ from ..config import set_dotted
 from ..exploration import ExplorationConfig
 from ..health import health_summary
 from ..io import load_npz
+from ..methods import MethodName
 from ..rundir import is_complete, read_config, run_hash
 from ..sweep import SweepSpec, expand, flatten_table
 from ..visits import hole_focus
@@ -129,7 +130,8 @@ def success_matrix(runs: pd.DataFrame) -> np.ndarray:
 
 def _has_selection(method: str) -> bool:
     """Whether ``method``'s selected learner differs from the literal one."""
-    return ExplorationConfig(method=method).learner_preset == "selected"
+    # the config checks the name (a ConfigError names the valid ones)
+    return ExplorationConfig(method=cast(MethodName, method)).learner_preset == "selected"
 
 
 def with_preset(runs: pd.DataFrame) -> pd.DataFrame:

@@ -3,7 +3,7 @@ rollout and UCB landscape, and the grid the figures search."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -73,7 +73,8 @@ def tour_run(wb: Workbook, episodes: int = 8, random_episodes: int = 3, seed: in
         logs = [explorer.run_episode() for _ in range(episodes - 1)]
         explorer.env = RenderCollection(explorer.env)  # record the last episode only
         logs.append(explorer.run_episode())            # (rendering does not touch the physics)
-        frames = explorer.env.render()
+        # RenderCollection of an rgb_array env: the episode's frames, one array per step
+        frames = cast(list[np.ndarray], explorer.env.render())
     finally:
         torch.set_num_threads(threads)
     return Tour(explorer, logs, frames[:: max(1, len(frames) // 80)])

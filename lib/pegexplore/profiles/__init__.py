@@ -96,7 +96,7 @@ class Profile(Config):
         require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), "seeds",
                 "a non-empty list of distinct integers", self.seeds)
         require(all(s >= 0 for s in self.seeds), "seeds", "non-negative", self.seeds)
-        require(set(self.tasks) <= {"A", "B"} and self.tasks, "tasks", "a subset of A, B",
+        require(set(self.tasks) <= {"A", "B"} and bool(self.tasks), "tasks", "a subset of A, B",
                 self.tasks)
         for key in ("episodes", "demo_episodes", "ddpg_steps"):
             d = getattr(self, key)
@@ -135,7 +135,7 @@ class Profile(Config):
             n = sc.get("episodes")
             require(isinstance(n, int) and n >= 1, "screening.episodes", "an integer >= 1", n)
             grid = sc.get("grid")
-            require(isinstance(grid, dict) and grid
+            require(isinstance(grid, dict) and bool(grid)
                     and all(isinstance(g, dict) and all(isinstance(v, list) and v
                                                         for v in g.values())
                             for g in grid.values()),
