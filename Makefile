@@ -29,7 +29,7 @@ help:
 	@echo "make bench-ddpg our DDPG against the reference implementation (minutes)"
 	@echo "make lab        JupyterLab on the workbook's kernel (LAB_PORT=8888, LAB_IP=localhost;"
 	@echo "                LAB_IP=0.0.0.0 inside a container); prints the URL to open"
-	@echo "make lint       ruff"
+	@echo "make lint       ruff and mypy (the type checker, on lib/)"
 	@echo "make mutation   mutation score of the core modules (MUTATE=\"stats report\" for some; hours)"
 	@echo "make clean      remove build outputs (keeps .venv, data/runs and committed results)"
 
@@ -64,6 +64,7 @@ git-filter:
 # ---- tests ----------------------------------------------------------------------------------
 test: $(STAMP)
 	$(PY) -m ruff check lib tests
+	$(PY) -m mypy
 	$(PY) -m pytest -m "not slow" -q
 	$(MAKE) --no-print-directory figures PROFILE=smoke
 
@@ -72,6 +73,7 @@ test-all: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check lib tests
+	$(PY) -m mypy
 
 # ---- mutation testing (not in CI: hours on 2 cores) -------------------------------------------
 # One mutmut run per module against its own test files, one worker; scores in data/mutation.json
@@ -176,5 +178,5 @@ lab: $(STAMP)
 	  --FileContentsManager.pre_save_hook=pegexplore.notebook.strip_before_save $(LAB_ARGS)
 
 clean:
-	rm -rf build .pytest_cache .ruff_cache
+	rm -rf build .pytest_cache .ruff_cache .mypy_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
