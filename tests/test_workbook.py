@@ -43,9 +43,10 @@ def test_bad_parameters_fail_before_any_cell(tmp_path, capsys) -> None:
     assert "workers" in capsys.readouterr().err
 
 
-def _notebook(path, *sources: str) -> None:
+def _notebook(path, *sources: str,
+              parameters: str = 'profile = "smoke"\nworkers = 1\nray_address = ""') -> None:
     nb = nbformat.v4.new_notebook()
-    params = nbformat.v4.new_code_cell('profile = "smoke"\nworkers = 1\nray_address = ""')
+    params = nbformat.v4.new_code_cell(parameters)
     params.metadata["tags"] = ["parameters"]
     nb.cells = [params] + [nbformat.v4.new_code_cell(s) for s in sources]
     nb.metadata["kernelspec"] = {"name": "pegexplore", "display_name": "pegexplore",
@@ -70,6 +71,25 @@ def test_cell_timeout_is_reported(tmp_path) -> None:
     with pytest.raises(UserError, match="exceeded timeout_s=2"):
         execute(nb, NotebookConfig(profile="smoke", timeout_s=2,
                                    out=str(tmp_path / "out.ipynb")))
+
+
+def test_notebook_gets_only_the_parameters_it_declares(tmp_path) -> None:
+    from pegexplore.notebook import declared_parameters
+
+    nb = tmp_path / "profile_only.ipynb"
+    _notebook(nb, 'assert profile == "smoke"\n'
+                  'assert "workers" not in dir() and "ray_address" not in dir()',
+              parameters='profile = "default"  # the only parameter')
+    assert declared_parameters(nb) == {"profile"}
+    out = execute(nb, NotebookConfig(profile="smoke", workers=3, ray_address="ray://x:1",
+                                     out=str(tmp_path / "out.ipynb")))
+    injected = [c for c in nbformat.read(out, as_version=4).cells
+                if "injected-parameters" in c.metadata.get("tags", [])]
+    assert len(injected) == 1 and 'profile = "smoke"' in injected[0].source
+    assert "workers" not in injected[0].source and "ray_address" not in injected[0].source
+    bare = tmp_path / "no_parameters.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")]), bare)
+    assert declared_parameters(bare) == set()
 
 
 def test_strip_outputs(tmp_path) -> None:

@@ -2,8 +2,10 @@
 
 What ``make figures`` calls for each notebook. Before any cell runs, the parameters are validated
 (:class:`NotebookConfig`; an unknown profile or a parameter of the wrong type fails here, so no
-run starts). A failing cell fails the command with the notebook and the cell named on one line;
-a cell that exceeds ``timeout_s`` is reported the same way (papermill does not mark it).
+run starts); the notebook gets those of them its ``parameters`` cell declares
+(:func:`declared_parameters`). A failing cell fails the command with the notebook and the cell
+named on one line; a cell that exceeds ``timeout_s`` is reported the same way (papermill does
+not mark it).
 The executed notebook goes to a build folder that is not committed
 (``build/<profile>/notebooks/``), and an HTML copy of it to ``build/<profile>/html/`` so the
 results can be browsed without starting Jupyter.
@@ -39,9 +41,10 @@ class NotebookConfig(Config):
     timeout_s: int = 4 * 3600
     """Per-cell execution timeout in seconds (a timed-out cell fails the run, named)."""
     workers: int = 2
-    """Parallel worker processes for the notebook's sweeps."""
+    """Parallel worker processes for the notebook's sweeps (passed if it declares ``workers``)."""
     ray_address: str = ""
-    """Run the sweeps on this Ray cluster instead of local processes (``paper`` profile)."""
+    """Run the sweeps on this Ray cluster instead of local processes (``paper`` profile;
+    passed if the notebook declares ``ray_address``)."""
     kernel: str = KERNEL
     """Jupyter kernel name."""
 
@@ -65,7 +68,9 @@ def execute(notebook: str | Path, cfg: NotebookConfig) -> Path:
     root = nb.parent.parent
     out = Path(cfg.out) if cfg.out else root / "build" / cfg.profile / "notebooks" / nb.name
     out.parent.mkdir(parents=True, exist_ok=True)
-    params = {"profile": cfg.profile, "workers": cfg.workers, "ray_address": cfg.ray_address}
+    offered = {"profile": cfg.profile, "workers": cfg.workers, "ray_address": cfg.ray_address}
+    declared = declared_parameters(nb)
+    params = {k: v for k, v in offered.items() if k in declared}
     t0 = time.perf_counter()
     env_before = os.environ.get("MPLBACKEND")
     os.environ["MPLBACKEND"] = "Agg"
@@ -92,6 +97,16 @@ def execute(notebook: str | Path, cfg: NotebookConfig) -> Path:
     print(f"{nb.name}: ok in {time.perf_counter() - t0:.1f} s ({cfg.profile}) -> {out}, {html}",
           file=sys.stderr)
     return out
+
+
+def declared_parameters(notebook: str | Path) -> set[str]:
+    """The names the notebook's ``parameters``-tagged cell assigns (papermill's inspection,
+    which reads the cell without running it); empty without such a cell. Only these are
+    passed, so papermill warns of no unknown parameter and a notebook declares no parameter
+    it ignores."""
+    from papermill.inspection import inspect_notebook
+
+    return set(inspect_notebook(str(notebook)))
 
 
 def html_path(executed: str | Path, custom: bool = False) -> Path:
