@@ -92,7 +92,12 @@ def test_the_later_figures_keep_their_committed_tables(plant_selection, monkeypa
     def hashes(specs) -> set[str]:
         return {cfg.hash() for spec in specs for cfg in expand(spec)}
 
-    assert hashes(experiments.fig4_specs(wb, fig3)) == set(read["fig4_runs"]["hash"])
+    fig4 = experiments.fig4_specs(wb, fig3)
+    literal = [s for s in fig4 if not s.name.endswith("-selected")]
+    assert hashes(literal) == set(
+        experiments.with_preset(read["fig4_runs"]).query("learner_preset == 'literal'")["hash"])
+    if "fig4" in wb.profile.selected_figures and "A" in wb.profile.selected_tasks:
+        assert len(literal) < len(fig4) and not hashes(fig4[len(literal):]) & hashes(literal)
     assert hashes(experiments.design_specs(wb, fig3)) == set(read["fig3_design"]["hash"])
     assert hashes(experiments.robot_abort_specs(wb)) == set(read["robot_abort_runs"]["hash"])
     assert hashes([experiments.robot_spec(wb)]) == \

@@ -12,6 +12,7 @@ import pytest
 
 from pegexplore import experiments as ex
 from pegexplore import report, screening
+from pegexplore.experiments.fig4 import _with_condition
 from pegexplore.paths import ROOT
 from pegexplore.workbook import TEXT_COLUMNS
 
@@ -132,3 +133,56 @@ def test_fig3_without_selected_rows_is_drawn_as_before() -> None:
     fig = ex.plot_fig3(_fig3_runs(selected=False))
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
     assert labels[:3] == ["ours (n=3)", "qnet (n=3)", "random (n=3)"]
+
+
+def _fig4_runs(fig3: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 4 with both learners: the undisturbed rows are Fig. 3's ours rows; the literal
+    learner loses 1 success per condition, the selected one gains 4 under noise."""
+    rows = []
+    for preset in ("literal", "selected"):
+        ours = ex.best_runs(fig3, "A", "ours", preset)
+        suffix = "-selected" if preset == "selected" else ""
+        for cond, delta in (("undisturbed", 0), ("normal-0.3", 4 if preset == "selected"
+                                                 else -1), ("30 deg 1D", -1)):
+            for _, r in ours.iterrows():
+                s = int(r.successes) + delta
+                rows.append({**r.to_dict(), "hash": f"{r.hash}{cond}",
+                             "sweep": f"fig4-{cond}{suffix}", "successes": s,
+                             "success": "1" * s + "0" * (20 - s)})
+    return _with_condition(pd.DataFrame(rows))
+
+
+def test_fig4_with_selected_rows_has_a_panel_per_learner_and_judges_both() -> None:
+    fig3 = _fig3_runs(selected=True)
+    fig4 = _fig4_runs(fig3)
+    assert set(fig4.condition) == {"undisturbed", "normal-0.3", "30 deg 1D"}
+    assert ex.fig4_presets(fig4) == ["selected", "literal"]
+    fig = ex.plot_fig4(fig4, fig3)
+    assert len(fig.axes) == 2
+    assert [ax.get_title() for ax in fig.axes] == [
+        "Task A: corrupted steering function (selected learner)",
+        "Task A: corrupted steering function (literal learner)"]
+    summary = ex.fig4_summary(fig4)
+    assert summary.loc[("selected", "normal-0.3"), "mean"] == 12
+    assert summary.loc[("literal", "normal-0.3"), "mean"] == 1
+    claims = {v.claim: v for v in report._fig4_claims(fig4, fig3, {"qnet": report.NO_HEALTHY})}
+    sel = claims["C2 normal-0.3 does not hurt (vs undisturbed)"]
+    lit = claims["C2 normal-0.3 (literal equations) does not hurt (vs undisturbed)"]
+    assert sel.effect == pytest.approx(4) and lit.effect == pytest.approx(-1)
+    c4 = claims["C4 normal-0.3 beats the best baseline (qnet)"]
+    assert c4.effect == pytest.approx(12 - 5)  # against qnet's literal rows (no selection)
+    assert "qnet: " + report.NO_HEALTHY in c4.detail
+    assert "C4 normal-0.3 (literal equations) beats the best baseline (qnet)" in claims
+
+
+def test_fig4_without_selected_rows_keeps_its_labels() -> None:
+    fig3 = _fig3_runs(selected=True)
+    fig4 = _fig4_runs(fig3)
+    literal = fig4[fig4.learner_preset == "literal"].drop(columns="learner_preset")
+    fig = ex.plot_fig4(_with_condition(literal), fig3)
+    assert len(fig.axes) == 1
+    assert list(ex.fig4_summary(_with_condition(literal)).index) == \
+        ["undisturbed", "normal-0.3", "30 deg 1D"]
+    claims = [v.claim for v in report._fig4_claims(_with_condition(literal), fig3)]
+    assert "C2 normal-0.3 does not hurt (vs undisturbed)" in claims
+    assert not any("literal equations" in c for c in claims)

@@ -115,34 +115,51 @@ def _fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None) -> li
     return out
 
 
-def _fig4_claims(fig4: pd.DataFrame, fig3: pd.DataFrame) -> list[Verdict]:
+def _fig4_claims(fig4: pd.DataFrame, fig3: pd.DataFrame,
+                 labels: dict[str, str] | None = None) -> list[Verdict]:
+    """C2-C4 on Fig. 4's table: on the selected learner's rows where the table has them
+    (labelled as before) and on the literal ones, tagged "(literal equations)" then;
+    ``labels`` as for :func:`_fig3_claims`."""
+    presets = ex.fig4_presets(fig4)
+    tag = {ex.SELECTED: "", ex.LITERAL: " (literal equations)" if len(presets) > 1 else ""}
+    out = []
+    for preset in presets:
+        rows = fig4[ex.with_preset(fig4).learner_preset == preset]
+        out += [_label_detail(v, preset, ("ours", ex.best_baseline(fig3)), labels or {})
+                if v.claim.startswith("C4") else v
+                for v in _fig4_preset_claims(rows, fig3, preset, tag[preset])]
+    return out
+
+
+def _fig4_preset_claims(fig4: pd.DataFrame, fig3: pd.DataFrame, preset: str,
+                        tag: str) -> list[Verdict]:
     ref = _succ(fig4[fig4.condition == "undisturbed"])
     margin = MARGIN * float(ref.mean())
     base = ex.best_baseline(fig3)
-    base_succ = _succ(ex.best_runs(fig3, "A", base))
+    base_succ = _succ(ex.best_runs(fig3, "A", base, preset))
     out = []
     conds = [c for c in fig4.condition.unique() if c != "undisturbed"]
     for c in conds:
         x = _succ(fig4[fig4.condition == c])
         if c.startswith("normal"):
-            out.append(verdict(f"C2 {c} does not hurt (vs undisturbed)", x, ref,
+            out.append(verdict(f"C2 {c}{tag} does not hurt (vs undisturbed)", x, ref,
                                direction="greater", threshold=-margin))
     for c in conds:
         x = _succ(fig4[fig4.condition == c])
         deg = re.match(r"([\d.]+) deg (\dD)", c)
         if deg and deg.group(2) == "1D" and float(deg.group(1)) <= 10:
-            out.append(verdict(f"C3 {c} is tolerated (vs undisturbed)", x, ref,
+            out.append(verdict(f"C3 {c}{tag} is tolerated (vs undisturbed)", x, ref,
                                direction="greater", threshold=-margin))
         elif deg:
-            out.append(verdict(f"C3 {c} lowers performance (vs undisturbed)", x, ref,
+            out.append(verdict(f"C3 {c}{tag} lowers performance (vs undisturbed)", x, ref,
                                direction="less", threshold=0.0))
     for c in conds:
         if c == "30 deg 3D":
             continue
         x = _succ(fig4[fig4.condition == c])
-        v = verdict(f"C4 {c} beats the best baseline ({base})", x, base_succ,
+        v = verdict(f"C4 {c}{tag} beats the best baseline ({base})", x, base_succ,
                     direction="greater", threshold=0.0)
-        if ex.has_selected(fig3, "A"):
+        if preset == ex.LITERAL and ex.has_selected(fig3, "A") and not tag:
             v = dataclasses.replace(v, detail=v.detail + "; literal learner (ours' and the "
                                     "baseline's): Fig. 4 is not rerun with the selected ones "
                                     "yet")
@@ -257,7 +274,8 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     if (data / "fig3_design.csv").is_file():
         verdicts += _design_claims(fig3, wb.read_table("fig3_design"))
     if (data / "fig4_runs.csv").is_file():
-        verdicts += _fig4_claims(ex.read_fig4(wb), fig3)
+        verdicts += _fig4_claims(ex.read_fig4(wb), fig3,
+                                 {m: selection_label(m) for m in ex.PAPER_METHODS})
     if (data / "fig5_runs.csv").is_file():
         verdicts += _fig5_claims(wb.read_table("fig5_runs"))
     if (data / "robot_log_summary.json").is_file():
@@ -723,17 +741,27 @@ def results_fig4(ctx: ResultsContext) -> str:
     if ctx.fig4 is None:
         return ""
     fig4, n = ctx.fig4, ctx.fig4.seed.nunique()
-    summary = ex.fig4_summary(fig4)
-    rows = [f"| {c} | {_mean_se(fig4[fig4.condition == c].successes)} |" for c in summary.index]
+    presets = ex.fig4_presets(fig4)
+    view = ex.with_preset(fig4)
+    conds = list(dict.fromkeys(view.condition))
     base = ex.best_baseline(ctx.fig3)
-    rows.append(f"| best Fig. 3 baseline ({base}) | "
-                f"{_mean_se(ex.best_runs(ctx.fig3, 'A', base).successes)} |")
+    head = " | ".join(f"{p} learner" for p in presets) if len(presets) > 1 else \
+        "successful episodes"
+    rows = [f"| {c} | " + " | ".join(
+        _mean_se(view[(view.condition == c) & (view.learner_preset == p)].successes)
+        for p in presets) + " |" for c in conds]
+    rows.append(f"| best Fig. 3 baseline ({base}) | " + " | ".join(
+        _mean_se(ex.best_runs(ctx.fig3, "A", base, p).successes) for p in presets) + " |")
+    which = ("ours' best task-A configuration with each learner (selected: the screening's "
+             "choice; literal: the paper's equations)" if len(presets) > 1
+             else "ours' best task-A configuration")
     return (f"| Fig. 4 ({ctx.wb.profile.name}, {n} seeds): corrupted steering on task A |\n"
             "|---|\n| ![Fig. 4](figures/fig4_steering.png) |\n\n"
             f"Successful episodes of {int(fig4.episodes.max())} (mean +- s.e. over "
-            f"{_seeds(fig4)}), ours' best task-A configuration under each steering "
+            f"{_seeds(fig4)}), {which} under each steering "
             "perturbation; verdicts C2-C4 in the claims table below:\n\n"
-            "| condition | successful episodes |\n|---|---|\n" + "\n".join(rows) + "\n")
+            f"| condition | {head} |\n|---|" + "---|" * len(presets) + "\n"
+            + "\n".join(rows) + "\n")
 
 
 RESULTS_BLOCKS = (results_status, results_fig3, results_robot, results_fig5, results_fig4)

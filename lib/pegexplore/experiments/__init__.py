@@ -43,6 +43,7 @@ from .fig3 import (
 from .fig4 import (
     best_baseline,
     fig4_conditions,
+    fig4_presets,
     fig4_specs,
     fig4_summary,
     plot_fig4,
@@ -107,6 +108,7 @@ __all__ = [
     "exploration_summary",
     "fig3_specs",
     "fig4_conditions",
+    "fig4_presets",
     "fig4_specs",
     "fig4_summary",
     "fig5_demos",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -10,13 +11,16 @@ import pandas as pd
 from ..sweep import SweepSpec
 from ..workbook import Workbook
 from .common import (
+    LITERAL,
+    SELECTED,
+    _has_selection,
     _relabel,
     _summarise,
     best_configs,
-    best_point,
     best_runs,
     exploration_spec,
     success_matrix,
+    with_preset,
 )
 
 
@@ -35,21 +39,36 @@ def fig4_conditions(wb: Workbook) -> dict[str, dict[str, Any]]:
 
 def fig4_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
     """Ours' best task-A configuration under each steering perturbation (the undisturbed
-    condition is the very same runs as Fig. 3's, shared through the cache)."""
-    point = best_point(fig3, "A", "ours")
-    fields = {"task": "A", "method": "ours", "episodes": wb.profile.episodes["A"], **point}
-    return [exploration_spec(wb, f"fig4-{label}", {**fields, **extra})
+    condition is the very same runs as Fig. 3's, shared through the cache), with the paper's
+    literal learner; when the profile lists ``fig4`` in ``selected_figures`` and Fig. 3's
+    table has ours' selected task-A rows, also one sweep ``fig4-<condition>-selected`` per
+    condition at ours' best selected configuration."""
+    specs = _fig4_preset_specs(wb, fig3, LITERAL)
+    p = wb.profile
+    if ("fig4" in p.selected_figures and "A" in p.selected_tasks and _has_selection("ours")
+            and SELECTED in set(best_runs(fig3, "A", "ours", SELECTED).learner_preset)):
+        specs += _fig4_preset_specs(wb, fig3, SELECTED)
+    return specs
+
+
+def _fig4_preset_specs(wb: Workbook, fig3: pd.DataFrame, preset: str) -> list[SweepSpec]:
+    point = json.loads(best_runs(fig3, "A", "ours", preset).iloc[0]["point"])
+    fields = {"task": "A", "method": "ours", "episodes": wb.profile.episodes["A"], **point,
+              "learner_preset": preset}
+    suffix = "-selected" if preset == SELECTED else ""
+    return [exploration_spec(wb, f"fig4-{label}{suffix}", {**fields, **extra})
             for label, extra in fig4_conditions(wb).items()]
 
 
 def run_fig4(wb: Workbook) -> pd.DataFrame:
-    """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (column ``condition``); the
-    undisturbed condition's rows come from Fig. 3's table when its run directories are not
-    here (the same config hashes: the same runs)."""
+    """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (columns ``condition`` and
+    ``learner_preset``); the undisturbed condition's rows come from Fig. 3's table when its
+    run directories are not here (the same config hashes: the same runs), and rows already in
+    Fig. 4's table are kept (adding the selected sweeps runs only those)."""
     fig3 = wb.fig3_runs()
     specs = fig4_specs(wb, fig3)
     return _with_condition(wb.table("fig4_runs", specs, _summarise(specs),
-                                    reuse=["fig3_runs"], relabel=_relabel(specs)))
+                                    reuse=["fig4_runs", "fig3_runs"], relabel=_relabel(specs)))
 
 
 def read_fig4(wb: Workbook) -> pd.DataFrame:
@@ -58,12 +77,22 @@ def read_fig4(wb: Workbook) -> pd.DataFrame:
 
 
 def _with_condition(df: pd.DataFrame) -> pd.DataFrame:
-    return df.assign(condition=df["sweep"].str.removeprefix("fig4-"))
+    cond = df["sweep"].str.removeprefix("fig4-").str.removesuffix("-selected")
+    return with_preset(df).assign(condition=cond)
+
+
+def fig4_presets(runs: pd.DataFrame) -> list[str]:
+    """The learner presets of Fig. 4's table, the selected one first when it is there."""
+    have = set(with_preset(runs).learner_preset)
+    return [p for p in (SELECTED, LITERAL) if p in have]
 
 
 def fig4_summary(runs: pd.DataFrame) -> pd.DataFrame:
-    """Mean +- s.e. of successful episodes per steering condition."""
-    return (runs.groupby("condition", sort=False)["successes"].agg(["mean", "sem", "count"])
+    """Mean +- s.e. of successful episodes per steering condition (and learner preset, when
+    the table holds more than the literal one)."""
+    runs = with_preset(runs)
+    keys = ["learner_preset", "condition"] if fig4_presets(runs) != [LITERAL] else ["condition"]
+    return (runs.groupby(keys, sort=False)["successes"].agg(["mean", "sem", "count"])
             .rename(columns={"count": "seeds"}))
 
 
@@ -76,30 +105,43 @@ def best_baseline(fig3: pd.DataFrame, task: str = "A") -> str:
 
 def plot_fig4(runs: pd.DataFrame, fig3: pd.DataFrame) -> Any:
     """Fig. 4: cumulative successes per steering condition; grey = undisturbed s.e.;
-    dotted = the best Fig. 3 baseline's mean."""
+    dotted = the best Fig. 3 baseline's mean. One panel per learner preset of the table
+    (selected left, literal right) on one y-scale."""
     import matplotlib.pyplot as plt
 
-    from ..plotting import plot_reference_band, rc_context, sequential_colors
+    from ..plotting import rc_context
+
+    runs = with_preset(runs)
+    presets = fig4_presets(runs)
+    with rc_context():
+        fig, axes = plt.subplots(1, len(presets), figsize=(6.4 * len(presets), 4.2),
+                                 sharey=True, squeeze=False)
+        for ax, preset in zip(axes[0], presets, strict=True):
+            _fig4_panel(ax, runs[runs.learner_preset == preset], fig3)
+            if len(presets) > 1:
+                ax.set_title(f"Task A: corrupted steering function ({preset} learner)")
+        fig.tight_layout()
+    return fig
+
+
+def _fig4_panel(ax: Any, runs: pd.DataFrame, fig3: pd.DataFrame) -> None:
+    from ..plotting import plot_reference_band, sequential_colors
 
     conds = [c for c in runs["condition"].unique() if c != "undisturbed"]
     colors = dict(zip(conds, sequential_colors(len(conds)), strict=True))
-    with rc_context():
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        ref = np.cumsum(success_matrix(runs[runs.condition == "undisturbed"]), axis=1)
-        x = np.arange(1, ref.shape[1] + 1)
-        plot_reference_band(ax, x, ref)
-        for c in conds:
-            cur = np.cumsum(success_matrix(runs[runs.condition == c]), axis=1)
-            ls = "--" if "3D" in c else ("-." if c.startswith("normal") else "-")
-            ax.plot(x, cur.mean(axis=0), color=colors[c], linestyle=ls, label=c)
-        base = best_baseline(fig3)
-        bcur = np.cumsum(success_matrix(best_runs(fig3, "A", base)), axis=1)
-        ax.plot(x[: bcur.shape[1]], bcur.mean(axis=0), color="k", linestyle=":",
-                label=f"best baseline ({base})")
-        ax.plot(x, ref.mean(axis=0), color="0.35", label="undisturbed")
-        ax.set_xlabel("episode")
-        ax.set_ylabel("cumulative successful episodes")
-        ax.set_title("Task A: corrupted steering function")
-        ax.legend(fontsize=7, ncol=2, loc="upper left")
-        fig.tight_layout()
-    return fig
+    ref = np.cumsum(success_matrix(runs[runs.condition == "undisturbed"]), axis=1)
+    x = np.arange(1, ref.shape[1] + 1)
+    plot_reference_band(ax, x, ref)
+    for c in conds:
+        cur = np.cumsum(success_matrix(runs[runs.condition == c]), axis=1)
+        ls = "--" if "3D" in c else ("-." if c.startswith("normal") else "-")
+        ax.plot(x, cur.mean(axis=0), color=colors[c], linestyle=ls, label=c)
+    base = best_baseline(fig3)
+    bcur = np.cumsum(success_matrix(best_runs(fig3, "A", base)), axis=1)
+    ax.plot(x[: bcur.shape[1]], bcur.mean(axis=0), color="k", linestyle=":",
+            label=f"best baseline ({base})")
+    ax.plot(x, ref.mean(axis=0), color="0.35", label="undisturbed")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("cumulative successful episodes")
+    ax.set_title("Task A: corrupted steering function")
+    ax.legend(fontsize=7, ncol=2, loc="upper left")

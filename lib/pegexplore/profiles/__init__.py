@@ -21,7 +21,7 @@ from ..config import Config, ConfigError, from_mapping, load_toml, require
 from ..methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
-SELECTED_FIGURES = ("fig3",)
+SELECTED_FIGURES = ("fig3", "fig4")
 """Figures that can run the selected learner configurations (``selected_figures``)."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
 """The profiles that exist (one TOML file each)."""
@@ -81,8 +81,9 @@ class Profile(Config):
 
     selected_figures: list[str] = dataclasses.field(default_factory=list)
     """Figures that also run every method at its selected learner configuration (issue 10,
-    ``learner_preset="selected"``; :mod:`pegexplore.presets`) beside the literal one. Only
-    ``fig3`` so far: the later figures read their literal tables until they are rerun."""
+    ``learner_preset="selected"``; :mod:`pegexplore.presets`) beside the literal one:
+    ``fig3`` (on ``selected_tasks``) and ``fig4`` (task A, at ours' best selected Fig. 3
+    configuration); the later figures read their literal tables until they are rerun."""
     selected_tasks: list[str] = dataclasses.field(default_factory=lambda: ["A", "B"])
     """Tasks (of ``tasks``) on which the selected configurations are run."""
 
