@@ -1,0 +1,217 @@
+"""The UCB landscape over a whole exploration run (the planner's objective, Sec. IV).
+
+``max_a UCB(s, a)`` over the scaled (x, y) plane at theta = 0 is what Powell's waypoints climb
+(Eq. 4's kappa-weighted spread above the mean). A landscape drawn after a few episodes says
+little; this module records the network of a full run at a few points of training
+(:data:`SNAPSHOT_EPISODES`), together with the waypoints planned with it, and draws the
+landscape from those small saved states, so a figure is redrawn without rerunning the run.
+
+A snapshot file is one ``.npz`` (no pickles: :func:`pegexplore.io.load_npz`) holding, per
+snapshot ``k``, the network's parameters ``k/<name>``, the plan ``k/waypoints`` and the
+episode ``k/episode``, plus the run's config (JSON text), its goal, and the success string of
+the rerun, which the caller compares with the cached run's (the run is deterministic).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .io import atomic_open, load_npz
+
+SNAPSHOT_EPISODES = (11, 40, -1)
+"""Episodes (1-based; -1 = the last) whose plan, and the network it was planned with (after
+the episodes before it), are recorded: the first planned episode after the 10 random ones,
+one early in learning, and the last."""
+
+GRID = 61
+"""Landscape resolution per axis."""
+
+LANDSCAPE_ACTIONS = 400
+"""Uniform candidate actions (one fixed seeded set) for ``max_a``: the landscape is a
+deterministic function of the saved weights."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Snapshot:
+    """One recorded point of a run: the network planning episode ``episode`` and its plan."""
+
+    episode: int
+    """1-based episode whose plan this is (the network after ``episode - 1`` episodes)."""
+    params: dict[str, np.ndarray]
+    """The network's ``state_dict`` as float32 arrays."""
+    waypoints: np.ndarray
+    """(h, dim) scaled waypoints of the episode's plan."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSnapshots:
+    """The snapshots of one run, with what is needed to rebuild its network."""
+
+    config: dict[str, Any]
+    """The run's :class:`~pegexplore.exploration.ExplorationConfig` as a mapping."""
+    goal: np.ndarray
+    """(dim,) the scaled goal."""
+    success: str
+    """The rerun's per-episode successes ("0"/"1"), to compare with the cached run's."""
+    action_dim: int
+    """The environment's action dimension (the state's is ``len(goal)``)."""
+    snapshots: list[Snapshot]
+
+    @property
+    def method(self) -> str:
+        return str(self.config["method"])
+
+    def nbytes(self) -> int:
+        """Bytes of the saved parameters (what the snapshot file is made of)."""
+        return sum(a.nbytes for s in self.snapshots for a in s.params.values())
+
+
+def resolve_episodes(episodes: Sequence[int], total: int) -> list[int]:
+    """``episodes`` with -1 read as ``total``, checked against ``1..total``."""
+    out = [total if e == -1 else int(e) for e in episodes]
+    bad = [e for e in out if not 1 <= e <= total]
+    if bad:
+        raise ValueError(f"snapshot episodes {bad} are outside 1..{total}")
+    return sorted(set(out))
+
+
+def record(cfg: Any, episodes: Sequence[int] = SNAPSHOT_EPISODES) -> RunSnapshots:
+    """Rerun the exploration run ``cfg`` in memory (one thread, as every run) and record the
+    network and plan of each of ``episodes`` (planned episodes only; :data:`SNAPSHOT_EPISODES`).
+    """
+    from .exploration import Explorer
+
+    want = resolve_episodes(episodes, int(cfg.episodes))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        explorer = Explorer(cfg)
+        if explorer.learner is None:
+            raise ValueError(f"method {cfg.method!r} has no network to draw")
+        snaps, success = [], []
+        for k in range(1, int(cfg.episodes) + 1):
+            params = ({n: t.detach().cpu().numpy().astype(np.float32).copy()
+                       for n, t in explorer.learner.net.state_dict().items()}
+                      if k in want else None)
+            log = explorer.run_episode()
+            success.append(str(int(bool(log.summary["success"]))))
+            if params is not None:
+                if log.plan is None:
+                    raise ValueError(f"episode {k} of {cfg.method!r} is not planned: choose "
+                                     f"episodes after the {cfg.random_episodes} random ones")
+                snaps.append(Snapshot(k, params, np.asarray(log.plan.waypoints, np.float64)))
+    finally:
+        torch.set_num_threads(threads)
+    return RunSnapshots(cfg.to_dict(), np.asarray(explorer.goal, np.float64), "".join(success),
+                        explorer.action_dim, snaps)
+
+
+def save(path: str | Path, run: RunSnapshots) -> Path:
+    """Write ``run`` to one ``.npz`` atomically (float32 weights, no object arrays)."""
+    arrays: dict[str, np.ndarray] = {
+        "config": np.array(json.dumps(run.config, sort_keys=True)),
+        "goal": run.goal, "success": np.array(run.success),
+        "action_dim": np.array(run.action_dim, np.int64),
+        "episodes": np.array([s.episode for s in run.snapshots], np.int64)}
+    for s in run.snapshots:
+        arrays[f"{s.episode}/waypoints"] = s.waypoints
+        for name, a in s.params.items():
+            arrays[f"{s.episode}/net/{name}"] = a
+    path = Path(path)
+    with atomic_open(path, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    return path
+
+
+def load(path: str | Path) -> RunSnapshots:
+    """Read a file written by :func:`save` (pickles disallowed)."""
+    z = load_npz(path)
+    snaps = []
+    for ep in z["episodes"].tolist():
+        prefix = f"{ep}/net/"
+        params = {k[len(prefix):]: v for k, v in z.items() if k.startswith(prefix)}
+        snaps.append(Snapshot(int(ep), params, z[f"{ep}/waypoints"]))
+    return RunSnapshots(json.loads(str(z["config"])), z["goal"], str(z["success"]),
+                        int(z["action_dim"]), snaps)
+
+
+def network(run: RunSnapshots, snap: Snapshot) -> Any:
+    """The run's network with ``snap``'s weights."""
+    from .config import from_mapping
+    from .learner import LearnerConfig, make_network
+    from .seeding import torch_generator
+
+    lcfg = from_mapping(LearnerConfig, run.config["learner"])
+    net = make_network(lcfg, len(run.goal), run.action_dim, torch_generator(0, "landscape"))
+    net.load_state_dict({k: torch.from_numpy(v) for k, v in snap.params.items()})
+    return net
+
+
+def landscape(run: RunSnapshots, snap: Snapshot, n: int = GRID) -> np.ndarray:
+    """(n, n) ``max_a UCB(s, a)`` at theta = 0 over the scaled (x, y) box, rows = y."""
+    lcfg = run.config["learner"]
+    net = network(run, snap)
+    xs = np.linspace(-1.0, 1.0, n)
+    X, Y = np.meshgrid(xs, xs, indexing="xy")
+    states = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1).astype(np.float32)
+    gen = torch.Generator().manual_seed(0)
+    actions = torch.rand((LANDSCAPE_ACTIONS, run.action_dim), generator=gen) * 2.0 - 1.0
+    _, score = net.best_action(torch.from_numpy(states), criterion="ucb",
+                               kappa=float(lcfg["kappa"]), spread=lcfg["spread"],
+                               actions=actions)
+    return score.numpy().astype(np.float64).reshape(n, n)
+
+
+def plot(runs: Sequence[RunSnapshots], titles: Sequence[str] | None = None,
+         n: int = GRID) -> Any:
+    """One row per run (method), one panel per snapshot: the landscape with the waypoints
+    planned on it and the goal. Colour is the landscape relative to its panel's peak (<= 0),
+    on one scale per row, so the shape of the objective compares across training even while
+    the value estimate's level drifts; each title gives the peak (in the method's own units:
+    advantages for ours, Q-values for qnet)."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import rc_context
+
+    cols = max(len(r.snapshots) for r in runs)
+    with rc_context():
+        fig, axes = plt.subplots(len(runs), cols, figsize=(3.3 * cols + 0.8, 3.0 * len(runs)),
+                                 squeeze=False, sharex=True, sharey=True)
+        for row, run in enumerate(runs):
+            raw = [landscape(run, s, n) for s in run.snapshots]
+            grids = [g - g.max() for g in raw]
+            lo, hi = min(float(g.min()) for g in grids), 0.0
+            lo = min(lo, -1e-9)
+            im = None
+            for col, (snap, g) in enumerate(zip(run.snapshots, grids, strict=True)):
+                ax = axes[row, col]
+                im = ax.imshow(g, origin="lower", extent=(-1, 1, -1, 1), cmap="viridis",
+                               vmin=lo, vmax=hi, aspect="auto")
+                w = np.asarray(snap.waypoints)
+                ax.plot(w[:, 0], w[:, 1], "w--", lw=1)
+                ax.scatter(w[:, 0], w[:, 1], c="w", edgecolors="k", s=22, zorder=3,
+                           label="planned waypoints")
+                ax.scatter([run.goal[0]], [run.goal[1]], marker="*", s=110, c="r",
+                           label="goal", zorder=4)
+                name = titles[row] if titles else run.method
+                ax.set_title(f"{name}: episode {snap.episode} (peak {raw[col].max():.3g})",
+                             fontsize=9)
+                if row == len(runs) - 1:
+                    ax.set_xlabel("x (scaled)")
+                if col == 0:
+                    ax.set_ylabel("y (scaled)")
+            for ax in axes[row, len(run.snapshots):]:
+                ax.set_visible(False)
+            fig.colorbar(im, ax=list(axes[row]), label="max_a UCB minus the panel's peak",
+                         fraction=0.025, pad=0.02)
+        axes[0, 0].legend(fontsize=6, loc="lower left")
+        fig.suptitle("UCB landscape at theta = 0 over a full run, with the plan drawn on it",
+                     fontsize=10)
+    return fig
