@@ -56,7 +56,8 @@ def test_every_committed_fig3_hash_is_a_config_of_the_default_profile(
                for cfg in expand(spec)}
     selected = {cfg.hash() for spec in specs if spec.name.endswith("-selected")
                 for cfg in expand(spec)}
-    assert set(table["hash"]) == literal
+    preset = experiments.with_preset(table)["learner_preset"]
+    assert set(table.loc[preset == "literal", "hash"]) == literal
     assert len(table) == len(set(table["hash"]))
     # the selected sweeps: the profile's selected_tasks, each method with a selection
     names = sorted(s.name for s in specs if s.name.endswith("-selected"))
@@ -130,3 +131,28 @@ def test_a_legacy_field_at_its_legacy_value_is_left_out_of_the_hash() -> None:
         assert config_hash(_Inner(b="other")) != config_hash(_Inner())
     finally:
         _Inner.__name__ = "_Inner"
+
+
+def test_the_committed_selected_rows_are_the_committed_selection(monkeypatch) -> None:
+    """Fig. 3's selected rows (and Fig. 4's, when run) are exactly the configs the committed
+    ``selected.toml`` gives the default profile: `make figures` reuses them, runs nothing."""
+    from pegexplore import presets
+
+    from pathlib import Path
+
+    committed = Path(presets.__file__).with_name("selected.toml")  # not the session's empty one
+    monkeypatch.setattr(presets, "SELECTION_FILE", committed)
+    monkeypatch.setenv(presets.SELECTION_ENV, str(committed))
+    wb = Workbook.open("default")
+    data = ROOT / "data"
+    fig3 = pd.read_csv(data / "fig3_runs.csv", dtype=TEXT_COLUMNS)
+    specs = experiments.fig3_specs(wb)
+    got = {cfg.hash() for spec in specs if spec.name.endswith("-selected")
+           for cfg in expand(spec)}
+    rows = experiments.with_preset(fig3)
+    assert got == set(rows.loc[rows.learner_preset == "selected", "hash"])
+    fig4 = experiments.with_preset(pd.read_csv(data / "fig4_runs.csv", dtype=TEXT_COLUMNS))
+    if (fig4.learner_preset == "selected").any():
+        got4 = {cfg.hash() for spec in experiments.fig4_specs(wb, fig3)
+                if spec.name.endswith("-selected") for cfg in expand(spec)}
+        assert got4 == set(fig4.loc[fig4.learner_preset == "selected", "hash"])
