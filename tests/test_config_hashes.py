@@ -136,9 +136,9 @@ def test_a_legacy_field_at_its_legacy_value_is_left_out_of_the_hash() -> None:
 def test_the_committed_selected_rows_are_the_committed_selection(monkeypatch) -> None:
     """Fig. 3's selected rows (and Fig. 4's, when run) are exactly the configs the committed
     ``selected.toml`` gives the default profile: `make figures` reuses them, runs nothing."""
-    from pegexplore import presets
-
     from pathlib import Path
+
+    from pegexplore import presets
 
     committed = Path(presets.__file__).with_name("selected.toml")  # not the session's empty one
     monkeypatch.setattr(presets, "SELECTION_FILE", committed)

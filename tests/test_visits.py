@@ -55,3 +55,22 @@ def test_hole_focus_counts_a_state_once_when_either_tip_is_near_a_hole():
                                                              visits.HOLE_RADIUS)
     with pytest.raises(ValueError, match="shape"):
         visits.fraction_near(np.zeros((2, 3)), geo.hole_mouths(), 0.1)
+
+
+def test_tip_distance_is_zero_where_both_pegs_are_inserted_and_grows_with_the_worse_peg() -> None:
+    gx, gy, _ = geo.goal_raw()
+    at_goal = np.array([[gx, gy, 0.0]])  # both tips on the hole floors
+    assert visits.tip_distance(at_goal)[0] == pytest.approx(geo.HOLE_DEPTH - geo.INSERT_DEPTH)
+    inserted = np.array([[gx, gy + geo.HOLE_DEPTH - geo.INSERT_DEPTH, 0.0]])
+    assert visits.tip_distance(inserted)[0] == pytest.approx(0.0, abs=1e-12)
+    shifted = inserted + np.array([[0.004, 0.0, 0.0]])  # both pegs 4 mm to the side
+    assert visits.tip_distance(shifted)[0] == pytest.approx(0.004)
+    tilted = inserted + np.array([[0.0, 0.0, 0.1]])  # one peg up, one down: the farther one counts
+    tips = visits.peg_tips(tilted)
+    target = np.array([(x, -geo.INSERT_DEPTH) for x, _ in geo.hole_mouths()])
+    assert visits.tip_distance(tilted)[0] == pytest.approx(
+        max(np.linalg.norm(tips[0] - target, axis=1)))
+    states = np.concatenate([shifted, inserted, at_goal])
+    got = visits.closest_approach(states, np.array([0, 0, 1]))
+    assert got == {0: pytest.approx(0.0, abs=1e-12),
+                   1: pytest.approx(geo.HOLE_DEPTH - geo.INSERT_DEPTH)}

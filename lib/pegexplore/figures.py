@@ -83,19 +83,21 @@ FIGURES: tuple[Figure, ...] = (
         judges="how exploration moves (Sec. IV).",
     ),
     Figure(
-        stem="tour_ucb", title="The UCB landscape after the tour", notebook="00_tour",
-        plot="experiments.plot_ucb_landscape", tables=(),
-        caption="max_a UCB_A(s, a) over scaled (x, y) at theta = 0 after the tour's run, "
-        "with the last plan's waypoints and the goal.",
-        judges="what the planner maximises (the advantage UCB, Sec. IV).",
-    ),
-    Figure(
         stem="fig3_ablation", title="Fig. 3: exploration methods", notebook="01_ablation",
         plot="experiments.plot_fig3", tables=("fig3_runs.csv",),
         caption="Cumulative successful episodes per method (mean ± s.e. over seeds, best "
         "learning rate): look at the end of each curve and where the curves part.",
         claims=("C1",),
         judges="ours against Q-net and UCB-greedy on tasks A and B (successful episodes).",
+    ),
+    Figure(
+        stem="ucb_landscape", title="The UCB landscape over a full run", notebook="01_ablation",
+        plot="experiments.plot_ucb_landscape",
+        tables=("landscape_ours.npz", "landscape_qnet.npz", "fig3_runs.csv"),
+        caption="max_a UCB over scaled (x, y) at theta = 0 for ours and qnet (best task-A "
+        "configuration, first seed) at the first planned episode, 40% in and the last, with "
+        "each episode's plan: is there a peak, and do the waypoints climb it?",
+        judges="whether the planner's objective carries information over a run (Sec. IV).",
     ),
     Figure(
         stem="fig4_steering", title="Fig. 4: corrupted steering", notebook="02_steering_robustness",
@@ -120,8 +122,9 @@ FIGURES: tuple[Figure, ...] = (
         stem="robot_log", title="The robot experiment (emulated): one run",
         notebook="04_robot_log", plot="experiments.plot_robot_log",
         tables=("robot_log_emulated.csv",),
-        caption="Peg-tip visitation, the force-torque guard and the successes of one emulated "
-        "robot run, in the robot log's schema.",
+        caption="Peg-tip visitation, the peak force and torque of each step against their "
+        "thresholds (which guard fired), and each episode's closest approach to insertion, of "
+        "one emulated robot run in the robot log's schema.",
         claims=("C11",),
         judges="whether both pegs go in within 1,200 steps (one run).",
     ),

@@ -56,6 +56,8 @@ class RunSnapshots:
 
     config: dict[str, Any]
     """The run's :class:`~pegexplore.exploration.ExplorationConfig` as a mapping."""
+    config_hash: str
+    """Its config hash (the run directory's and the compact tables' key)."""
     goal: np.ndarray
     """(dim,) the scaled goal."""
     success: str
@@ -109,14 +111,15 @@ def record(cfg: Any, episodes: Sequence[int] = SNAPSHOT_EPISODES) -> RunSnapshot
                 snaps.append(Snapshot(k, params, np.asarray(log.plan.waypoints, np.float64)))
     finally:
         torch.set_num_threads(threads)
-    return RunSnapshots(cfg.to_dict(), np.asarray(explorer.goal, np.float64), "".join(success),
-                        explorer.action_dim, snaps)
+    return RunSnapshots(cfg.to_dict(), cfg.hash(), np.asarray(explorer.goal, np.float64),
+                        "".join(success), explorer.action_dim, snaps)
 
 
 def save(path: str | Path, run: RunSnapshots) -> Path:
     """Write ``run`` to one ``.npz`` atomically (float32 weights, no object arrays)."""
     arrays: dict[str, np.ndarray] = {
         "config": np.array(json.dumps(run.config, sort_keys=True)),
+        "config_hash": np.array(run.config_hash),
         "goal": run.goal, "success": np.array(run.success),
         "action_dim": np.array(run.action_dim, np.int64),
         "episodes": np.array([s.episode for s in run.snapshots], np.int64)}
@@ -138,8 +141,8 @@ def load(path: str | Path) -> RunSnapshots:
         prefix = f"{ep}/net/"
         params = {k[len(prefix):]: v for k, v in z.items() if k.startswith(prefix)}
         snaps.append(Snapshot(int(ep), params, z[f"{ep}/waypoints"]))
-    return RunSnapshots(json.loads(str(z["config"])), z["goal"], str(z["success"]),
-                        int(z["action_dim"]), snaps)
+    return RunSnapshots(json.loads(str(z["config"])), str(z["config_hash"]), z["goal"],
+                        str(z["success"]), int(z["action_dim"]), snaps)
 
 
 def network(run: RunSnapshots, snap: Snapshot) -> Any:

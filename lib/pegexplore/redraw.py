@@ -10,14 +10,14 @@ from collections.abc import Callable
 from typing import Any
 
 from . import experiments as ex
-from . import screening
+from . import landscape, screening
 from .figures import FIGURES, plot_function
 from .robot_log import load_robot_log
 from .workbook import Workbook, gif_bytes
 
 __all__ = ["TOUR", "plot_arguments", "redraw"]
 
-TOUR = ("tour_tasks", "tour_rollout", "tour_ucb")
+TOUR = ("tour_tasks", "tour_rollout")
 """The tour's figures: drawn from a short in-memory run (deterministic: seconds), no table;
 ``tour_rollout``'s plot function is that run, redrawn as the GIF's bytes."""
 
@@ -31,6 +31,8 @@ def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:
 
     return {
         "fig3_ablation": lambda: (wb.fig3_runs(),),
+        "ucb_landscape": lambda: ([landscape.load(wb.paths.data / f"landscape_{m}.npz")
+                                   for m in ex.LANDSCAPE_METHODS],),
         "fig4_steering": lambda: (ex.read_fig4(wb), wb.fig3_runs()),
         "fig5_policy_learning": lambda: (wb.read_table("fig5_runs"), wb.read_table("fig5_demos")),
         "robot_log": lambda: (wb, load_robot_log(wb.paths.data / "robot_log_emulated.csv"),
@@ -62,7 +64,7 @@ def redraw(wb: Workbook, tour: bool = True) -> dict[str, Any]:
                 run = draw(wb)
                 out[fig.stem] = gif_bytes(run.frames)
             else:
-                out[fig.stem] = draw(run) if fig.stem == "tour_ucb" else draw(wb)
+                out[fig.stem] = draw(wb)
         elif all((data / name).is_file() for name in fig.tables):
             out[fig.stem] = draw(*args[fig.stem]())
     return out

@@ -15,7 +15,8 @@ import numpy as np
 
 from .envs import geometry as geo
 
-__all__ = ["HOLE_RADIUS", "fraction_near", "hole_focus", "peg_tips", "visitation_histogram"]
+__all__ = ["HOLE_RADIUS", "closest_approach", "fraction_near", "hole_focus", "peg_tips",
+           "tip_distance", "visitation_histogram"]
 
 HOLE_RADIUS = 0.005
 """m: a visited state is 'near the holes' when a peg tip is within this distance of a hole
@@ -59,6 +60,23 @@ def hole_focus(raw_state: np.ndarray, radius: float = HOLE_RADIUS) -> float:
         return math.nan
     return fraction_near(peg_tips(np.asarray(raw_state, np.float64)), geo.hole_mouths(),
                          radius)
+
+
+def tip_distance(raw_state: np.ndarray) -> np.ndarray:
+    """(T,): for each state, the larger of the two pegs' distances (m) from its tip
+    (:func:`peg_tips`, rigid-peg estimate) to the point it must reach in its hole: the hole's
+    centre line, ``geometry.INSERT_DEPTH`` below the mouth (0 = both pegs inserted there)."""
+    tips = peg_tips(np.asarray(raw_state, np.float64).reshape(-1, 3))
+    target = np.asarray([(x, y - geo.INSERT_DEPTH) for x, y in geo.hole_mouths()])
+    return np.linalg.norm(tips - target[None], axis=-1).max(axis=1)
+
+
+def closest_approach(raw_state: np.ndarray, episode: np.ndarray) -> dict[int, float]:
+    """Episode -> how near both pegs came to being inserted (m): the minimum over the
+    episode's steps of :func:`tip_distance`."""
+    dist = tip_distance(raw_state)
+    ep = np.asarray(episode)
+    return {int(e): float(dist[ep == e].min()) for e in np.unique(ep)}
 
 
 def visitation_histogram(

@@ -83,13 +83,22 @@ from .robot import (
     robot_summary,
     run_robot_abort,
 )
-from .tour import Tour, grid_table, plot_tasks, plot_ucb_landscape, tour_note, tour_run
+from .tour import Tour, grid_table, plot_tasks, tour_note, tour_run
+from .ucb_landscape import (
+    LANDSCAPE_METHODS,
+    landscape_config,
+    landscape_runs,
+    landscape_table,
+    plot_ucb_landscape,
+    snapshot_episodes,
+)
 
 __all__ = [
     "ENV_IDS",
     "EPISODE_STEPS",
     "FIG5_VIEWS",
     "HOLE_RADIUS",
+    "LANDSCAPE_METHODS",
     "LITERAL",
     "PAPER_METHODS",
     "ROBOT_STEPS",
@@ -121,6 +130,9 @@ __all__ = [
     "has_env_steps",
     "has_selected",
     "hole_focus",
+    "landscape_config",
+    "landscape_runs",
+    "landscape_table",
     "partial_tables",
     "peg_tips",
     "plot_fig3",
@@ -144,6 +156,7 @@ __all__ = [
     "run_fig5",
     "run_robot_abort",
     "save_partial_tables",
+    "snapshot_episodes",
     "success_auc",
     "success_curve",
     "success_matrix",

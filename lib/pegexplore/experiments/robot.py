@@ -25,7 +25,13 @@ from ..robot_log import (
 )
 from ..rundir import run_hash
 from ..sweep import SweepSpec, expand
-from ..visits import HOLE_RADIUS, hole_focus, peg_tips, visitation_histogram
+from ..visits import (
+    HOLE_RADIUS,
+    closest_approach,
+    hole_focus,
+    peg_tips,
+    visitation_histogram,
+)
 from ..workbook import Workbook
 from .common import _summarise, best_point, exploration_spec, success_matrix
 
@@ -234,8 +240,10 @@ def robot_summary(wb: Workbook, log: pd.DataFrame, source: str) -> dict[str, Any
 
 def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
     """Visitation of the peg tips over the box with the holes marked (C12), the peak force
-    reading of each step (what the guard acts on) with the aborts and the threshold, and
-    cumulative successes vs step (C11)."""
+    reading of each step (what the guard acts on) against the thresholds, each abort marked
+    by the guard that fired, and each episode's closest approach (the farther peg tip's
+    distance to its inserted spot, :func:`pegexplore.visits.closest_approach`) vs step,
+    successes starred (C11)."""
     import matplotlib.pyplot as plt
 
     raw = log[["x_m", "y_m", "theta_rad"]].to_numpy(np.float64)
@@ -259,8 +267,11 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
             axes[1].plot(t, rf, lw=0.6, color="#0072B2", label="peak force reading / threshold")
             axes[1].plot(t, rt, lw=0.6, color="#009E73", alpha=0.7,
                          label="peak |torque| reading / threshold")
-            axes[1].scatter(t[ab], np.maximum(rf, rt)[ab], s=8, color="#D55E00",
-                            label="aborted action", zorder=3)
+            for fired, marker, color, what in (
+                    (ab & (rf >= 1), "v", "#D55E00", "aborted: force guard fired"),
+                    (ab & (rf < 1) & (rt >= 1), "^", "#CC79A7", "aborted: torque guard fired")):
+                axes[1].scatter(t[fired], np.maximum(rf, rt)[fired], s=12, marker=marker,
+                                color=color, label=f"{what} ({int(fired.sum())})", zorder=3)
             axes[1].axhline(1.0, color="k", ls=":", lw=0.8,
                             label=f"abort threshold ({f_th:g} N, {t_th:g} N m)")
             axes[1].set_ylabel("peak reading within the step / threshold")
@@ -275,14 +286,22 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
         axes[1].set_xlabel("step")
         axes[1].set_title(f"Force-torque guard — {label}")
         axes[1].legend(fontsize=7, loc="upper right")
-        succ = log.groupby("episode")["success"].any().cumsum()
+        approach = closest_approach(raw, log["episode"].to_numpy())
         ends = log.groupby("episode").size().cumsum()
-        axes[2].step(ends.to_numpy(), succ.to_numpy(), where="post", color="#0072B2")
+        won = log.groupby("episode")["success"].any().to_numpy()
+        dist_mm = np.array([approach[int(e)] for e in ends.index]) * 1e3
+        axes[2].step(ends.to_numpy(), dist_mm, where="pre", color="#0072B2",
+                     label="closest approach in the episode")
+        axes[2].scatter(ends.to_numpy()[won], dist_mm[won], marker="*", s=60,
+                        color="#D55E00", zorder=3, label="successful episode")
+        axes[2].axhline(geo.HOLE_WIDTH * 1e3, color="k", ls="--", lw=0.8,
+                        label=f"one hole width ({geo.HOLE_WIDTH * 1e3:g} mm)")
         axes[2].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
                         label=f"{ROBOT_STEPS} steps (paper)")
-        axes[2].set_xlabel("step")
-        axes[2].set_ylabel("successful episodes")
-        axes[2].set_title(f"Successes — {label}")
-        axes[2].legend(fontsize=7)
+        axes[2].set_yscale("log")
+        axes[2].set_xlabel("step (episode end)")
+        axes[2].set_ylabel("farther peg tip to its inserted spot (mm)")
+        axes[2].set_title(f"How near it comes — {label}")
+        axes[2].legend(fontsize=7, loc="upper left")
         fig.tight_layout()
     return fig

@@ -1,5 +1,6 @@
 """The tour (``00_tour``): the three tasks, a short in-memory run of ``ours`` with its
-rollout and UCB landscape, and the grid the figures search."""
+rollout, and the grid the figures search (the UCB landscape over a full run is Fig. 3's
+notebook's: :mod:`.ucb_landscape`)."""
 
 from __future__ import annotations
 
@@ -103,39 +104,6 @@ def tour_note(wb: Workbook, tour: Tour) -> str:
                      f"episode {med:g} (counting from 0), and {late} of {len(first)} seeds have "
                      f"none within the first {n} episodes: {expect}.")
     return text
-
-
-def plot_ucb_landscape(tour: Tour, n: int = 61) -> Any:
-    """max_a UCB_A(s, a) over scaled (x, y) at theta = 0 after the tour's run, with the
-    waypoints planned for its last planned episode."""
-    import matplotlib.pyplot as plt
-
-    xs = np.linspace(-1, 1, n)
-    X, Y = np.meshgrid(xs, xs, indexing="xy")
-    states = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1).astype(np.float32)
-    ucb = np.asarray(tour.explorer.learner.max_ucb(states)).reshape(n, n)
-    plans = [log.plan for log in tour.logs if log.plan is not None]
-    with rc_context():
-        fig, ax = plt.subplots(figsize=(5.4, 4.4))
-        im = ax.imshow(ucb, origin="lower", extent=(-1, 1, -1, 1), cmap="viridis",
-                       aspect="auto")
-        fig.colorbar(im, ax=ax, label="max_a UCB_A(s, a)")
-        if plans:
-            w = np.asarray(plans[-1].waypoints)
-            ax.plot(w[:, 0], w[:, 1], "w--", lw=1)
-            ax.scatter(w[:, 0], w[:, 1], c="w", edgecolors="k", zorder=3,
-                       label="planned waypoints")
-            for i, (x, y) in enumerate(w[:, :2]):
-                ax.annotate(str(i), (x, y), color="w", xytext=(4, 4),
-                            textcoords="offset points")
-        g = tour.explorer.goal
-        ax.scatter([g[0]], [g[1]], marker="*", s=120, c="r", label="goal")
-        ax.set_xlabel("x (scaled)")
-        ax.set_ylabel("y (scaled)")
-        ax.set_title("UCB landscape at theta = 0 and the last plan")
-        ax.legend(fontsize=7, loc="upper right")
-        fig.tight_layout()
-    return fig
 
 
 def grid_table(wb: Workbook) -> pd.DataFrame:

@@ -1,0 +1,85 @@
+"""The UCB landscape over a whole Fig. 3 run (``01_ablation``; Sec. IV's planner objective).
+
+One run of ``ours`` (its selected learner where Fig. 3's table has it, else the literal one)
+and one of ``qnet``, each its best task-A configuration at the profile's first seed (fixed, no
+seed picking), drawn at three points of training from small saved network states
+(:mod:`pegexplore.landscape`) committed as ``data/landscape_<method>.npz``. A state is recorded
+by rerunning that run in memory (deterministic: the rerun's successes are checked against the
+table's), so the figure redraws from the files without a run.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import pandas as pd
+
+from .. import landscape
+from ..exploration import ExplorationConfig
+from ..sweep import expand
+from ..workbook import Workbook
+from .common import LITERAL, SELECTED, best_runs, has_selected
+from .fig3 import fig3_specs
+
+LANDSCAPE_METHODS = ("ours", "qnet")
+"""The methods drawn, one figure row each."""
+
+
+def landscape_config(wb: Workbook, fig3: pd.DataFrame, method: str
+                     ) -> tuple[ExplorationConfig, pd.Series]:
+    """The config and table row of ``method``'s best task-A configuration (selected learner
+    when Fig. 3 has its rows) at the profile's first seed."""
+    preset = SELECTED if has_selected(fig3[fig3.method == method], "A") else LITERAL
+    runs = best_runs(fig3, "A", method, preset)
+    seed = wb.profile.seeds[0]
+    mine = runs[runs.seed == seed]
+    if mine.empty:
+        raise KeyError(f"Fig. 3's table has no task-A run of {method!r} with seed {seed}")
+    row = mine.iloc[0]
+    for spec in fig3_specs(wb):
+        for cfg in expand(spec):
+            if cfg.hash() == row.hash:
+                return cfg, row
+    raise KeyError(f"run {row.hash} of Fig. 3's table is not a config of profile "
+                   f"{wb.profile.name!r}")
+
+
+def snapshot_episodes(cfg: ExplorationConfig) -> tuple[int, ...]:
+    """The first planned episode, the one at 40% of the run and the last (for the default
+    profile's task A: 11, 40, 100)."""
+    first, total = int(cfg.random_episodes) + 1, int(cfg.episodes)
+    return tuple(sorted({first, max(first, round(0.4 * total)), total}))
+
+
+def landscape_runs(wb: Workbook, fig3: pd.DataFrame) -> list[landscape.RunSnapshots]:
+    """The saved snapshots of each of :data:`LANDSCAPE_METHODS`, recorded (one in-memory rerun
+    per method) when ``data/landscape_<method>.npz`` is missing or holds another run."""
+    out = []
+    for method in LANDSCAPE_METHODS:
+        cfg, row = landscape_config(wb, fig3, method)
+        path = wb.paths.data / f"landscape_{method}.npz"
+        run = landscape.load(path) if path.is_file() else None
+        if run is None or run.config_hash != cfg.hash():
+            run = landscape.record(cfg, snapshot_episodes(cfg))
+            if run.success != str(row.success):
+                warnings.warn(f"the rerun of {method} {cfg.hash()} does not reproduce its "
+                              "table row's successes (another machine's run?)", stacklevel=2)
+            landscape.save(path, run)
+        out.append(run)
+    return out
+
+
+def landscape_table(runs: list[landscape.RunSnapshots]) -> pd.DataFrame:
+    """Per run: its config hash, learner, seed, snapshot episodes and saved bytes."""
+    return pd.DataFrame([{
+        "method": r.method, "hash": r.config_hash, "learner": r.config["learner_preset"],
+        "seed": r.config["seed"], "episodes": [s.episode for s in r.snapshots],
+        "successes": r.success.count("1"), "weights_bytes": r.nbytes()} for r in runs])
+
+
+def plot_ucb_landscape(runs: list[landscape.RunSnapshots]) -> Any:
+    """The landscape of each run (row) at each snapshot (column): :func:`landscape.plot`."""
+    titles = [f"{r.method} ({r.config['learner_preset']}, seed {r.config['seed']})"
+              for r in runs]
+    return landscape.plot(runs, titles)
