@@ -185,7 +185,7 @@ def plot(runs: Sequence[RunSnapshots], titles: Sequence[str] | None = None,
 
     cols = max(len(r.snapshots) for r in runs)
     with rc_context():
-        fig, axes = plt.subplots(len(runs), cols, figsize=(3.3 * cols + 0.8, 3.0 * len(runs)),
+        fig, axes = plt.subplots(len(runs), cols, figsize=(3.6 * cols + 1.0, 3.1 * len(runs)),
                                  squeeze=False, sharex=True, sharey=True)
         for row, run in enumerate(runs):
             raw = [landscape(run, s, n) for s in run.snapshots]
@@ -204,12 +204,11 @@ def plot(runs: Sequence[RunSnapshots], titles: Sequence[str] | None = None,
                 ax.scatter([run.goal[0]], [run.goal[1]], marker="*", s=110, c="r",
                            label="goal", zorder=4)
                 name = titles[row] if titles else run.method
-                ax.set_title(f"{name}: episode {snap.episode} (peak {raw[col].max():.3g})",
-                             fontsize=9)
+                ax.set_title(f"episode {snap.episode} (peak {raw[col].max():.3g})", fontsize=9)
                 if row == len(runs) - 1:
                     ax.set_xlabel("x (scaled)")
                 if col == 0:
-                    ax.set_ylabel("y (scaled)")
+                    ax.set_ylabel(f"{name}\ny (scaled)")
             for ax in axes[row, len(run.snapshots):]:
                 ax.set_visible(False)
             fig.colorbar(im, ax=list(axes[row]), label="max_a UCB minus the panel's peak",

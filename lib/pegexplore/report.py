@@ -467,8 +467,14 @@ def results_status(ctx: ResultsContext) -> str:
             "them. Compute: " + ", ".join(parts) + ".\n")
 
 
+def _preset(fig3: pd.DataFrame, task: str) -> str:
+    """The learner preset C1/C12 are judged on for ``task``: selected where the table has
+    those rows (methods without a selection fall back to their literal rows)."""
+    return ex.SELECTED if ex.has_selected(fig3, task) else ex.LITERAL
+
+
 def _fig3_table(ctx: ResultsContext) -> str:
-    fig3 = ctx.fig3
+    fig3 = ex.with_preset(ctx.fig3)
     tasks = sorted(fig3.task.unique())
     best = ex.best_configs(fig3)
     grid = sorted({v for p in fig3.point for v in json.loads(p).values()})
@@ -479,29 +485,42 @@ def _fig3_table(ctx: ResultsContext) -> str:
     lines = ["| method | " + " | ".join(cols) + " | first success, median episode (" +
              " / ".join(tasks) + ") |", "|---" * (len(tasks) + 2) + "|"]
     for m in _ordered(list(fig3.method.unique()), ex.PAPER_METHODS):
-        cells, medians, never = [], [], []
-        for t in tasks:
-            if best[(best.task == t) & (best.method == m)].empty:
-                cells.append("-")
-                medians.append("-")
-                continue
-            runs = ex.best_runs(fig3, t, m)
-            cell = _mean_se(runs.successes)
-            point = json.loads(runs.iloc[0].point)
-            n_points = fig3[(fig3.task == t) & (fig3.method == m)].point.nunique()
-            if "learner.lr" in point and n_points > 1:
-                cell += f" (lr {_rate(point['learner.lr'])})"
-            cells.append(cell)
-            first = runs.first_success_episode.to_numpy(np.float64)
-            medians.append(_median(np.median(first[first >= 0])) if (first >= 0).any()
-                           else "-")
-            k = int((first < 0).sum())
-            if 0 < k < len(first):
-                never.append(f"{'one seed' if k == 1 else f'{k} seeds'} never, on {t}")
-        med = " / ".join(medians) if set(medians) != {"-"} else "-"
-        med += f" ({'; '.join(never)})" if never else ""
-        lines.append(f"| {METHOD_LABELS.get(m, m)} | " + " | ".join(cells) + f" | {med} |")
+        presets = [p for p in (ex.SELECTED, ex.LITERAL)
+                   if ((fig3.method == m) & (fig3.learner_preset == p)).any()]
+        for preset in presets:
+            label = METHOD_LABELS.get(m, m) + (
+                {ex.SELECTED: ", selected learner", ex.LITERAL: ", literal equations"}[preset]
+                if len(presets) > 1 else "")
+            lines.append(_fig3_row(fig3, best, tasks, m, preset, label))
     return head + "\n".join(lines) + "\n"
+
+
+def _fig3_row(fig3: pd.DataFrame, best: pd.DataFrame, tasks: list[str], m: str, preset: str,
+              label: str) -> str:
+    cells, medians, never = [], [], []
+    for t in tasks:
+        mine = best[(best.task == t) & (best.method == m) & (best.learner_preset == preset)]
+        if mine.empty:
+            cells.append("-")
+            medians.append("-")
+            continue
+        runs = ex.best_runs(fig3, t, m, preset)
+        cell = _mean_se(runs.successes)
+        point = json.loads(runs.iloc[0].point)
+        n_points = fig3[(fig3.task == t) & (fig3.method == m)
+                        & (fig3.learner_preset == preset)].point.nunique()
+        if "learner.lr" in point and n_points > 1:
+            cell += f" (lr {_rate(point['learner.lr'])})"
+        cells.append(cell)
+        first = runs.first_success_episode.to_numpy(np.float64)
+        medians.append(_median(np.median(first[first >= 0])) if (first >= 0).any()
+                       else "-")
+        k = int((first < 0).sum())
+        if 0 < k < len(first):
+            never.append(f"{'one seed' if k == 1 else f'{k} seeds'} never, on {t}")
+    med = " / ".join(medians) if set(medians) != {"-"} else "-"
+    med += f" ({'; '.join(never)})" if never else ""
+    return f"| {label} | " + " | ".join(cells) + f" | {med} |"
 
 
 def _quarters(runs: pd.DataFrame) -> list[int]:
@@ -533,22 +552,25 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
         lead = "**The advantage split does not beat a Q ensemble here**: " if worse else ""
         med = []
         for t in qnet:
-            f = {m: ex.best_runs(fig3, t, m).first_success_episode.to_numpy(np.float64)
-                 for m in ("qnet", "ours")}
+            f = {m: ex.best_runs(fig3, t, m, _preset(fig3, t)).first_success_episode
+                 .to_numpy(np.float64) for m in ("qnet", "ours")}
             med.append(f"{_median(np.median(f['qnet'][f['qnet'] >= 0]))} vs "
                        f"{_median(np.median(f['ours'][f['ours'] >= 0]))} on {t}")
         effects = " and ".join(f"{_signed(v.effect)} on {t} ({_ci(v)})"
                                for t, v in zip(qnet, vs, strict=True))
-        quarters = "; ".join(
-            f"on {t} ours {', '.join(f'{q}%' for q in _quarters(ex.best_runs(fig3, t, 'ours')))}"
-            f" (Q-net: {', '.join(f'{q}%' for q in _quarters(ex.best_runs(fig3, t, 'qnet')))})"
-            for t in qnet)
+        def q(t: str, m: str) -> str:
+            return ", ".join(f"{x}%" for x in _quarters(ex.best_runs(fig3, t, m, _preset(fig3, t))))
+
+        quarters = "; ".join(f"on {t} ours {q(t, 'ours')} (Q-net: {q(t, 'qnet')})" for t in qnet)
+        rows = ex.with_preset(fig3)
         same = all(
-            np.sign(ex.best_runs(fig3, t, "ours").successes.mean()
-                    - ex.best_runs(fig3, t, "qnet").successes.mean())
-            == np.sign(g[g.method == "ours"].successes.mean()
-                       - g[g.method == "qnet"].successes.mean())
-            for t in qnet for _, g in fig3[fig3.task == t].groupby("point")
+            np.sign(ex.best_runs(fig3, t, "ours", _preset(fig3, t)).successes.mean()
+                    - ex.best_runs(fig3, t, "qnet", _preset(fig3, t)).successes.mean())
+            == np.sign(g[(g.method == "ours") & (g.learner_preset == _preset(fig3, t))]
+                       .successes.mean() - g[(g.method == "qnet")
+                                             & (g.learner_preset == ex.LITERAL)]
+                       .successes.mean())
+            for t in qnet for _, g in rows[rows.task == t].groupby("point")
             if {"ours", "qnet"} <= set(g.method))
         grid = ("The learning-rate grid does not explain it (every rate gives the same "
                 "ordering)." if same else "The ordering changes with the learning rate.")
@@ -556,10 +578,11 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
         out.append(
             f"{lead}with the same planner, the parameter-matched Q-net finds its first success "
             f"at median episode {', '.join(med)} (Q-net vs ours); ours - qnet = {effects}. Per "
-            f"quarter of the run, the share of successful episodes is {quarters}. That the "
-            "advantage UCB keeps steering ours away from the holes once it has found them is a "
-            f"hypothesis we have not tested. C1 vs Q-net {_verdict_on_tasks(ctx, qnet)}{paper}. "
-            f"{grid}")
+            f"quarter of the run, the share of successful episodes is {quarters}. "
+            f"C1 vs Q-net {_verdict_on_tasks(ctx, qnet)}{paper}. {grid} How the two UCBs "
+            "differ over a run: `figures/ucb_landscape.png` and \"Why ours collapsed\" "
+            "below.")
+    out += _literal_bullets(ctx)
     out += _design_bullets(ctx)
     c12 = "C12 task {}: ours visits near the holes more than {} (share of visited states)"
     parts = []
@@ -576,6 +599,30 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
     return "".join(f"- {b}\n" for b in out)
 
 
+def _literal_bullets(ctx: ResultsContext) -> list[str]:
+    """The C1 verdicts on the paper's literal equations, where the selected ones lead."""
+    fig3 = ctx.fig3
+    tasks = [t for t in sorted(fig3.task.unique()) if ex.has_selected(fig3, t)]
+    if not tasks:
+        return []
+    parts = []
+    for base in ("qnet", "ucb-greedy"):
+        names = {t: f"C1 task {t} (literal equations): ours > {base} (successful episodes)"
+                 for t in tasks}
+        names = {t: c for t, c in names.items() if ctx.claim(c)}
+        if names:
+            parts.append(f"vs {base} {_verdict_on_tasks(ctx, names)}")
+    got = " and ".join(
+        f"{_n(ex.best_runs(fig3, t, 'ours', ex.LITERAL).successes.mean())} on {t}"
+        for t in tasks)
+    sel = " and ".join(
+        f"{_n(ex.best_runs(fig3, t, 'ours', ex.SELECTED).successes.mean())} on {t}"
+        for t in tasks)
+    return [f"With the paper's literal equations ours finds {got} successful episodes "
+            f"(its selected learner: {sel}); C1 on the literal rows: " + "; ".join(parts)
+            + "."] if parts else []
+
+
 def _design_bullets(ctx: ResultsContext) -> list[str]:
     if ctx.design is None:
         return []
@@ -584,8 +631,9 @@ def _design_bullets(ctx: ResultsContext) -> list[str]:
     c9 = ctx.claim("C9 bhat = b lowers performance (task A)")
     if c9:
         same = ctx.design[ctx.design.sweep == "c9-bhat-same"].successes.mean()
-        out.append(f"C9 *{c9.verdict}*: with bhat = b ours finds {_n(same)} successful episodes "
-                   f"instead of {_n(ref)} ({_signed(c9.effect)}, {_ci(c9)}).")
+        lit = " (literal equations, as C9 and C10 are run)" if ex.has_selected(ctx.fig3) else ""
+        out.append(f"C9 *{c9.verdict}*: with bhat = b ours{lit} finds {_n(same)} successful "
+                   f"episodes instead of {_n(ref)} ({_signed(c9.effect)}, {_ci(c9)}).")
     for sweep, g in ctx.design[ctx.design.sweep.str.startswith("c10")].groupby("sweep"):
         n = sweep.rsplit("-", 1)[-1]
         v = ctx.claim(f"C10 {n} sampled actions do not improve on 100 (task A)")
