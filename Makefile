@@ -62,10 +62,13 @@ git-filter:
 	else echo "not a git checkout: no nbstripout filter installed"; fi
 
 # ---- tests ----------------------------------------------------------------------------------
+# The fast tests on TEST_WORKERS processes (pytest-xdist; a file's tests stay in one process),
+# then the smoke figures with two notebooks side by side (each running its runs in-process).
+TEST_WORKERS ?= 2
 test: $(STAMP)
 	$(PY) -m ruff check lib tests
-	$(PY) -m pytest -m "not slow" -q
-	$(MAKE) --no-print-directory figures PROFILE=smoke
+	$(PY) -m pytest -m "not slow" -q -n $(TEST_WORKERS) --dist loadfile
+	$(MAKE) --no-print-directory -j$(TEST_WORKERS) figures PROFILE=smoke WORKERS=1
 
 test-all: $(STAMP)
 	$(PY) -m pytest -q

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -48,3 +49,29 @@ def test_run_dir_protocol(tmp_path) -> None:
     assert rundir.read_config(d) == {"seed": 3}
     rundir.mark_complete(d, wall_s=1.0)
     assert rundir.is_complete(d)
+
+
+def _bump(path: str, lock: str, n: int) -> None:
+    from pegexplore.io import atomic_write_text, exclusive
+
+    for _ in range(n):
+        with exclusive(lock):
+            p = Path(path)
+            count = int(p.read_text()) if p.is_file() else 0
+            atomic_write_text(p, str(count + 1))
+
+
+def test_exclusive_serialises_read_modify_writes_across_processes(tmp_path) -> None:
+    """Two processes that read, increment and rewrite one file under the lock lose no update
+    (what the manifest relies on when `make -j` runs notebooks side by side)."""
+    import multiprocessing as mp
+
+    path, lock = str(tmp_path / "count.txt"), str(tmp_path / "count.lock")
+    ctx = mp.get_context("fork")
+    procs = [ctx.Process(target=_bump, args=(path, lock, 150)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert [p.exitcode for p in procs] == [0, 0]
+    assert Path(path).read_text() == "300"

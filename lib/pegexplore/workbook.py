@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from .config import ConfigError
-from .io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from .io import atomic_write_bytes, atomic_write_json, atomic_write_text, exclusive
 from .paths import ROOT, Paths, for_profile
 from .profiles import Profile, load_profile
 from .rundir import git_commit, is_complete, run_dir
@@ -390,6 +390,10 @@ class Workbook:
         The file is written only when its content changes; the redraw's own commit and time
         go to ``build/<profile>/redraws.json`` (not committed).
         """
+        with exclusive(self.paths.build / "manifest.lock"):  # notebooks run side by side
+            self._record(stem, notebook, runs)
+
+    def _record(self, stem: str, notebook: str, runs: pd.DataFrame | None) -> None:
         path = self.paths.figures / "manifest.json"
         old_text = path.read_text() if path.is_file() else ""
         manifest = json.loads(old_text) if old_text else {}
