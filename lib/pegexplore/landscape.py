@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .io import atomic_open, load_npz
+from .io import atomic_savez, load_npz
 
 SNAPSHOT_EPISODES = (11, 40, -1)
 """Episodes (1-based; -1 = the last) whose plan, and the network it was planned with (after
@@ -128,8 +128,7 @@ def save(path: str | Path, run: RunSnapshots) -> Path:
         for name, a in s.params.items():
             arrays[f"{s.episode}/net/{name}"] = a
     path = Path(path)
-    with atomic_open(path, "wb") as f:
-        np.savez_compressed(f, **arrays)
+    atomic_savez(path, True, **arrays)
     return path
 
 
@@ -209,6 +208,7 @@ def plot(runs: Sequence[RunSnapshots], titles: Sequence[str] | None = None,
                     ax.set_xlabel("x (scaled)")
                 if col == 0:
                     ax.set_ylabel(f"{name}\ny (scaled)")
+            assert im is not None  # every run has a snapshot (record() refuses none)
             for ax in axes[row, len(run.snapshots):]:
                 ax.set_visible(False)
             fig.colorbar(im, ax=list(axes[row]), label="max_a UCB minus the panel's peak",

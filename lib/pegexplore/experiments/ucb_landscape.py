@@ -40,6 +40,7 @@ def landscape_config(wb: Workbook, fig3: pd.DataFrame, method: str
     for spec in fig3_specs(wb):
         for cfg in expand(spec):
             if cfg.hash() == row.hash:
+                assert isinstance(cfg, ExplorationConfig)  # Fig. 3's sweeps are exploration runs
                 return cfg, row
     raise KeyError(f"run {row.hash} of Fig. 3's table is not a config of profile "
                    f"{wb.profile.name!r}")
@@ -48,7 +49,8 @@ def landscape_config(wb: Workbook, fig3: pd.DataFrame, method: str
 def snapshot_episodes(cfg: ExplorationConfig) -> tuple[int, ...]:
     """The first planned episode, the one at 40% of the run and the last (for the default
     profile's task A: 11, 40, 100)."""
-    first, total = int(cfg.random_episodes) + 1, int(cfg.episodes)
+    assert cfg.random_episodes is not None  # resolved in ExplorationConfig.__post_init__
+    first, total = cfg.random_episodes + 1, int(cfg.episodes)
     return tuple(sorted({first, max(first, round(0.4 * total)), total}))
 
 
