@@ -186,3 +186,22 @@ def test_fig4_without_selected_rows_keeps_its_labels() -> None:
     claims = [v.claim for v in report._fig4_claims(_with_condition(literal), fig3)]
     assert "C2 normal-0.3 does not hurt (vs undisturbed)" in claims
     assert not any("literal equations" in c for c in claims)
+
+
+def test_results_health_lists_the_probed_rows_and_issue_10s_check() -> None:
+    """Fig. 3's rows that carry health columns are judged by the screening's thresholds; the
+    check line covers ours' selected learner on task A, seeds 0-4 only."""
+    fig3 = _fig3_runs(selected=True)
+    probed = fig3.learner_preset == "selected"
+    ours = probed & (fig3.method == "ours")
+    fig3 = fig3.assign(health_dead_heads=np.where(probed, 0.0, np.nan),
+                       health_ucb_range=np.where(ours, 5.0, np.where(probed, 0.01, np.nan)),
+                       health_novelty_ratio=np.where(probed, 1.5, np.nan))
+    ctx = report.ResultsContext(wb=None, fig3=fig3, verdicts={})  # type: ignore[arg-type]
+    text = report.results_health(ctx)
+    assert "| A | ours (selected) | - | 3 | 8.0 +- 0.0 | 0 | 5 | 1.5 | yes |" in text
+    assert "| A | qnet (selected) | - | 3 | 5.0 +- 0.0 | 0 | 0.01 | 1.5 | no |" in text
+    assert "the literal rows were run before the probes existed" in text
+    assert "seeds 0-4: lr -" not in text and "healthy (dead heads 0, UCB range 5" in text
+    assert report.results_health(report.ResultsContext(
+        wb=None, fig3=_fig3_runs(selected=False), verdicts={})) == ""  # type: ignore[arg-type]
