@@ -69,10 +69,12 @@ def test_every_committed_fig3_hash_is_a_config_of_the_default_profile(
 def _with_selected_rows(table: pd.DataFrame) -> pd.DataFrame:
     """Fig. 3's committed table plus selected rows for every paper method on task A, far
     better than the literal ones (a later figure that picked them would change hashes)."""
-    sel = table[(table.task == "A") & table.method.isin(["ours", "qnet", "ucb-greedy"])]
+    table = experiments.with_preset(table)
+    sel = table[(table.task == "A") & table.method.isin(["ours", "qnet", "ucb-greedy"])
+                & (table.learner_preset == "literal")]
     sel = sel.assign(hash=sel["hash"] + "s", sweep=sel["sweep"] + "-selected",
                      learner_preset="selected", successes=sel["successes"] + 50)
-    return pd.concat([table.assign(learner_preset="literal"), sel], ignore_index=True)
+    return pd.concat([table[table.learner_preset == "literal"], sel], ignore_index=True)
 
 
 def test_the_later_figures_keep_their_committed_tables(plant_selection, monkeypatch) -> None:

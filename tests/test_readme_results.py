@@ -4,17 +4,27 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from pegexplore import report
+from pegexplore import presets, report
 from pegexplore.paths import ROOT
 from pegexplore.stats import verdict_table
 from pegexplore.workbook import Workbook
 
 TABLES = ("fig3_runs.csv", "fig3_design.csv", "fig4_runs.csv", "fig5_runs.csv",
           "fig5_demos.csv", "robot_abort_runs.csv", "robot_log_summary.json")
+
+
+@pytest.fixture(autouse=True)
+def _committed_selection(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The README is generated with the committed selection (its labels, e.g. "no healthy
+    configuration", are in the claims' details), not the tests' empty one."""
+    committed = Path(presets.__file__).with_name("selected.toml")
+    monkeypatch.setattr(presets, "SELECTION_FILE", committed)
+    monkeypatch.setenv(presets.SELECTION_ENV, str(committed))
 
 
 def regenerated(wb: Workbook, readme: str) -> tuple[str, pd.DataFrame]:
@@ -63,7 +73,8 @@ def test_extra_columns_and_rows_extend_the_section_without_changing_it(copied) -
     for name in ("fig4_runs", "fig3_design", "robot_abort_runs"):
         wb.write_table(name, wb.read_table(name).assign(dead_heads=0))
     after = report.results_section(wb)
-    assert "| ours-literal | 18.1 +- 1.8 (lr 1e-3) | 17.9 +- 3.2 (lr 3e-4) |" in after
+    assert "| ours-literal, literal equations | 18.1 +- 1.8 (lr 1e-3) | 17.9 +- 3.2 (lr 3e-4) |" \
+        in after
     assert "| ddpgfd literal | 0.47 +- 0.04 |" in after
     new_lines = set(after.splitlines()) - set(before.splitlines())
     # only the new rows, and the compute total (more runs) differ
@@ -76,6 +87,6 @@ def test_missing_tables_leave_their_blocks_out(copied) -> None:
     for name in ("fig4_runs.csv", "fig5_runs.csv", "fig3_design.csv", "robot_abort_runs.csv"):
         (wb.paths.data / name).unlink()
     text = report.results_section(wb)
-    assert "Fig. 3 took" in text and "| ours |" in text
+    assert "Fig. 3 took" in text and "| ours, selected learner |" in text
     assert "Fig. 4" not in text and "Fig. 5" not in text and "C9" not in text
     assert "**Figs. 3**" in text
