@@ -62,9 +62,10 @@ git-filter:
 	else echo "not a git checkout: no nbstripout filter installed"; fi
 
 # ---- tests ----------------------------------------------------------------------------------
-# The fast tests on TEST_WORKERS processes (pytest-xdist; a file's tests stay in one process),
-# then the smoke figures with two notebooks side by side (each running its runs in-process).
-TEST_WORKERS ?= 2
+# The fast tests on TEST_WORKERS processes (pytest-xdist; a file's tests stay in one process;
+# default: the machine's cores, at least 2), then the smoke figures with that many notebooks
+# side by side (each running its runs in-process).
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); [ "$$n" -lt 2 ] && n=2; echo $$n)
 test: $(STAMP)
 	$(PY) -m ruff check lib tests
 	$(PY) -m mypy

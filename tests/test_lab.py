@@ -79,7 +79,9 @@ class Lab:
         port = _free_port()
         env = {**os.environ, "PEGEXPLORE_ROOT": str(root / "checkout"),
                "JUPYTER_RUNTIME_DIR": str(self.runtime), "MPLBACKEND": "Agg",
-               "PYTHONPATH": str(REPO / "lib")}
+               "PYTHONPATH": str(REPO / "lib"),
+               # a user's kernel reads the committed selection, not the tests' empty one
+               "PEGEXPLORE_SELECTION": str(REPO / "lib" / "pegexplore" / "selected.toml")}
         env.pop("JUPYTER_TOKEN", None)
         with self.log.open("w") as out:  # a file, not a pipe: the server logs a lot
             self.proc = subprocess.Popen(  # the Makefile's `lab`, run in the scratch checkout
