@@ -135,7 +135,8 @@ PROFILE_HEALTH := $(if $(filter $(PROFILE),$(SCREENING_PROFILES)),$(HEALTH))
 figures: $(PROFILE_HEALTH)
 $(DAT)/screening_runs.csv:
 	$(PEGEXPLORE) screen --set profile=$(PROFILE) --set workers=$(WORKERS)
-$(HEALTH) &: notebooks/06_learner_health.ipynb $(DAT)/screening_runs.csv $(DEPS)
+# 06 ends with C1's verdicts, which read Fig. 3's table: after 01 (make -j)
+$(HEALTH) &: notebooks/06_learner_health.ipynb $(DAT)/screening_runs.csv $(DAT)/fig3_runs.csv $(DEPS)
 	$(call notebook,$(HEALTH))
 
 TOUR := $(FIG)/tour_tasks.png $(FIG)/tour_rollout.gif
