@@ -122,10 +122,10 @@ def _fig4_claims(fig4: pd.DataFrame, fig3: pd.DataFrame,
     ``labels`` as for :func:`_fig3_claims`."""
     presets = ex.fig4_presets(fig4)
     tag = {ex.SELECTED: "", ex.LITERAL: " (literal equations)" if len(presets) > 1 else ""}
-    out = []
+    out, base = [], ex.best_baseline(fig3)
     for preset in presets:
         rows = fig4[ex.with_preset(fig4).learner_preset == preset]
-        out += [_label_detail(v, preset, ("ours", ex.best_baseline(fig3)), labels or {})
+        out += [_label_detail(v, preset, ("ours", base), labels or {})
                 if v.claim.startswith("C4") else v
                 for v in _fig4_preset_claims(rows, fig3, preset, tag[preset])]
     return out

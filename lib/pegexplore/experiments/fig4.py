@@ -19,6 +19,7 @@ from .common import (
     best_configs,
     best_runs,
     exploration_spec,
+    has_selected,
     success_matrix,
     with_preset,
 )
@@ -46,7 +47,7 @@ def fig4_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
     specs = _fig4_preset_specs(wb, fig3, LITERAL)
     p = wb.profile
     if ("fig4" in p.selected_figures and "A" in p.selected_tasks and _has_selection("ours")
-            and SELECTED in set(best_runs(fig3, "A", "ours", SELECTED).learner_preset)):
+            and has_selected(fig3[fig3.method == "ours"], "A")):
         specs += _fig4_preset_specs(wb, fig3, SELECTED)
     return specs
 
