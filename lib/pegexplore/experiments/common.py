@@ -183,7 +183,32 @@ def best_runs(runs: pd.DataFrame, task: str, method: str,
     return runs[sel].sort_values("seed")
 
 
-def best_point(runs: pd.DataFrame, task: str, method: str) -> dict[str, Any]:
-    """The grid values (dotted keys) of the best literal configuration of ``method`` on
-    ``task`` (the later figures run it until they are rerun with the selected ones)."""
-    return json.loads(best_runs(runs, task, method).iloc[0]["point"])
+def best_point(runs: pd.DataFrame, task: str, method: str,
+               preset: str = LITERAL) -> dict[str, Any]:
+    """The grid values (dotted keys) of the best configuration of ``method`` on ``task`` with
+    the ``preset`` learner."""
+    return json.loads(best_runs(runs, task, method, preset).iloc[0]["point"])
+
+
+def figure_presets(wb: Workbook, fig3: pd.DataFrame, figure: str, task: str) -> list[str]:
+    """The learner presets a later figure runs at ours' best Fig. 3 configuration on
+    ``task``: the literal one, and the selected one too when the profile lists ``figure`` in
+    ``selected_figures`` and ``task`` in ``selected_tasks``, ours has a selection and Fig. 3's
+    table holds its selected rows on ``task``."""
+    p = wb.profile
+    run_selected = (figure in p.selected_figures and task in p.selected_tasks
+                    and _has_selection("ours")
+                    and has_selected(fig3[fig3.method == "ours"], task))
+    return [LITERAL, SELECTED] if run_selected else [LITERAL]
+
+
+def preset_suffix(preset: str) -> str:
+    """The sweep-name suffix of a learner preset's runs in a later figure (``-selected``)."""
+    return "-selected" if preset == SELECTED else ""
+
+
+def split_preset(sweep: str) -> tuple[str, str]:
+    """``(name without the preset suffix, preset)`` of a later figure's sweep name."""
+    if sweep.endswith("-selected"):
+        return sweep.removesuffix("-selected"), SELECTED
+    return sweep, LITERAL

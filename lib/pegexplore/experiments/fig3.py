@@ -22,7 +22,10 @@ from .common import (
     best_point,
     best_runs,
     exploration_spec,
+    figure_presets,
     has_selected,
+    preset_suffix,
+    split_preset,
     success_matrix,
     with_preset,
 )
@@ -98,13 +101,20 @@ def _method_order(methods: Sequence[str]) -> list[str]:
 
 # ---- design ablations (C9, C10) -------------------------------------------------------------
 def design_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
-    """C9 (bhat = b) and C10 (more sampled actions) on task A with ours' best point."""
+    """C9 (bhat = b) and C10 (more sampled actions) on task A with ours' best point, per
+    learner preset (:func:`~.common.figure_presets`; the selected sweeps end in
+    ``-selected``)."""
     p = wb.profile
-    point = best_point(fig3, "A", "ours")
-    fields = {"task": "A", "method": "ours", "episodes": p.episodes["A"], **point}
-    specs = [exploration_spec(wb, "c9-bhat-same", {**fields, "learner.bhat": "same"})]
-    specs += [exploration_spec(wb, f"c10-samples-{n}", {**fields, "learner.n_samples": n})
-              for n in p.n_samples_ablation]
+    specs = []
+    for preset in figure_presets(wb, fig3, "design", "A"):
+        fields = {"task": "A", "method": "ours", "episodes": p.episodes["A"],
+                  **best_point(fig3, "A", "ours", preset), "learner_preset": preset}
+        sfx = preset_suffix(preset)
+        specs.append(exploration_spec(wb, f"c9-bhat-same{sfx}",
+                                      {**fields, "learner.bhat": "same"}))
+        specs += [exploration_spec(wb, f"c10-samples-{n}{sfx}",
+                                   {**fields, "learner.n_samples": n})
+                  for n in p.n_samples_ablation]
     return specs
 
 
@@ -116,10 +126,16 @@ def run_design_ablations(wb: Workbook, fig3: pd.DataFrame) -> pd.DataFrame:
     return wb.table("fig3_design", specs, _summarise(specs))
 
 
-def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame) -> pd.DataFrame:
-    """Mean +- s.e. of successful episodes: ours' best point on task A vs each variant."""
-    ref = best_runs(fig3, "A", "ours").assign(variant="ours (bhat != b, 100 actions)")
-    parts = [ref] + ([design.assign(variant=design["sweep"])] if len(design) else [])
+def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame,
+                          preset: str = LITERAL) -> pd.DataFrame:
+    """Mean +- s.e. of successful episodes: ours' best point on task A with the ``preset``
+    learner vs each of its variants (variant names without the preset suffix)."""
+    ref = best_runs(fig3, "A", "ours", preset).assign(variant="ours (bhat != b, 100 actions)")
+    if len(design):
+        names = design["sweep"].map(split_preset)
+        mine = design[[pr == preset for _, pr in names]]
+        design = mine.assign(variant=[n for n, pr in names if pr == preset])
+    parts = [ref] + ([design] if len(design) else [])
     df = pd.concat(parts, ignore_index=True)
     return (df.groupby("variant", sort=False)["successes"]
             .agg(["mean", "sem", "count"]).rename(columns={"count": "seeds"}))

@@ -13,13 +13,13 @@ from ..workbook import Workbook
 from .common import (
     LITERAL,
     SELECTED,
-    _has_selection,
     _relabel,
     _summarise,
     best_configs,
     best_runs,
     exploration_spec,
-    has_selected,
+    figure_presets,
+    preset_suffix,
     success_matrix,
     with_preset,
 )
@@ -44,20 +44,15 @@ def fig4_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
     literal learner; when the profile lists ``fig4`` in ``selected_figures`` and Fig. 3's
     table has ours' selected task-A rows, also one sweep ``fig4-<condition>-selected`` per
     condition at ours' best selected configuration."""
-    specs = _fig4_preset_specs(wb, fig3, LITERAL)
-    p = wb.profile
-    if ("fig4" in p.selected_figures and "A" in p.selected_tasks and _has_selection("ours")
-            and has_selected(fig3[fig3.method == "ours"], "A")):
-        specs += _fig4_preset_specs(wb, fig3, SELECTED)
-    return specs
+    return [s for preset in figure_presets(wb, fig3, "fig4", "A")
+            for s in _fig4_preset_specs(wb, fig3, preset)]
 
 
 def _fig4_preset_specs(wb: Workbook, fig3: pd.DataFrame, preset: str) -> list[SweepSpec]:
     point = json.loads(best_runs(fig3, "A", "ours", preset).iloc[0]["point"])
     fields = {"task": "A", "method": "ours", "episodes": wb.profile.episodes["A"], **point,
               "learner_preset": preset}
-    suffix = "-selected" if preset == SELECTED else ""
-    return [exploration_spec(wb, f"fig4-{label}{suffix}", {**fields, **extra})
+    return [exploration_spec(wb, f"fig4-{label}{preset_suffix(preset)}", {**fields, **extra})
             for label, extra in fig4_conditions(wb).items()]
 
 

@@ -20,40 +20,63 @@ from ..rundir import read_config, run_hash
 from ..stats import wilson_interval
 from ..sweep import SweepSpec, expand
 from ..workbook import Workbook
-from .common import best_runs, success_matrix
+from .common import (
+    LITERAL,
+    best_runs,
+    figure_presets,
+    preset_suffix,
+    split_preset,
+    success_matrix,
+    with_preset,
+)
 
 EPISODE_STEPS: int = ExplorationConfig.episode_steps
 """Steps per episode of the exploration runs (their config's default; paper footnote 2)."""
 
 
 def fig5_demos(wb: Workbook) -> pd.DataFrame:
-    """Per task, the exploration run used as demonstrations: among the seeds of ours' best
-    configuration, the one closest to average (:func:`pegexplore.ddpg.demos.closest_index`,
-    on the cumulative-success curves of Fig. 3's table)."""
+    """Per task and learner preset (:func:`~.common.figure_presets`), the exploration run
+    used as demonstrations: among the seeds of ours' best configuration, the one closest to
+    average (:func:`pegexplore.ddpg.demos.closest_index`, on the cumulative-success curves of
+    Fig. 3's table)."""
     fig3 = wb.fig3_runs()
     rows = []
     for task in wb.profile.tasks:
-        runs = best_runs(fig3, task, "ours")
-        curves = np.cumsum(success_matrix(runs), axis=1)
-        i = closest_index(curves)
-        row = runs.iloc[i]
-        n = wb.profile.demo_episodes[task]
-        rows.append({"task": task, "seed": int(row.seed), "hash": row.hash,
-                     "run": f"explore-{row.hash}", "demo_episodes": n,
-                     "random_episodes": int(row.random_episodes),
-                     "successes_in_demo": int(sum(c == "1" for c in row.success[:n])),
-                     "mean_successes_of_config": float(runs.successes.mean()),
-                     "successes": int(row.successes)})
+        for preset in figure_presets(wb, fig3, "fig5", task):
+            runs = best_runs(fig3, task, "ours", preset)
+            curves = np.cumsum(success_matrix(runs), axis=1)
+            i = closest_index(curves)
+            row = runs.iloc[i]
+            n = wb.profile.demo_episodes[task]
+            rows.append({"task": task, "seed": int(row.seed), "hash": row.hash,
+                         "run": f"explore-{row.hash}", "demo_episodes": n,
+                         "random_episodes": int(row.random_episodes),
+                         "successes_in_demo": int(sum(c == "1" for c in row.success[:n])),
+                         "mean_successes_of_config": float(runs.successes.mean()),
+                         "successes": int(row.successes), "learner_preset": preset})
     df = pd.DataFrame(rows)
     wb.write_table("fig5_demos", df)
     return df
 
 
-def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str) -> dict[str, dict[str, Any]]:
+def demo_row(demos: pd.DataFrame, task: str, preset: str = LITERAL) -> pd.Series:
+    """The ``fig5_demos`` row of ``task`` and learner ``preset`` (tables written before the
+    presets existed hold the literal rows)."""
+    d = with_preset(demos)
+    sel = d[(d.task == task) & (d.learner_preset == preset)]
+    if sel.empty:
+        raise KeyError(f"fig5_demos has no row for task {task!r} with the {preset} learner")
+    return sel.iloc[0]
+
+
+def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str,
+                  preset: str = LITERAL) -> dict[str, dict[str, Any]]:
     """Variant label -> DDPGConfig fields for ``task``: DDPG from scratch per noise, DDPG from
-    exploration data (``ddpgfd``) and the same with successful episodes removed (C7)."""
+    exploration data (``ddpgfd``) and the same with successful episodes removed (C7). With
+    the selected ``preset`` only the two that learn from the (selected learner's) data: DDPG
+    from scratch does not depend on it."""
     p = wb.profile
-    d = demos[demos.task == task].iloc[0]
+    d = demo_row(demos, task, preset)
     common = {"env": ENV_IDS[task], "total_steps": p.ddpg_steps[task],
               "eval_every": p.ddpg_eval_every, "eval_episodes": p.ddpg_eval_episodes,
               **p.ddpg_base}
@@ -61,7 +84,7 @@ def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str) -> dict[str, dic
     # so that both kinds of curve span the same range of total episodes.
     extra = int(d.demo_episodes) * EPISODE_STEPS
     out = {f"scratch {n}": {**common, "total_steps": p.ddpg_steps[task] + extra, "noise": n}
-           for n in p.ddpg_noises}
+           for n in p.ddpg_noises} if preset == LITERAL else {}
     fd = {**common, "noise": p.ddpgfd_noise, "demos": [str(wb.paths.runs / d.run)],
           "demo_episodes": int(d.demo_episodes)}
     out["ddpgfd"] = fd
@@ -70,20 +93,25 @@ def fig5_variants(wb: Workbook, demos: pd.DataFrame, task: str) -> dict[str, dic
 
 
 def fig5_specs(wb: Workbook, demos: pd.DataFrame) -> list[SweepSpec]:
-    """One DDPG sweep per (task, variant) over the profile's seeds, plus behaviour cloning on
-    the same exploration data (claim C8, kind ``bc``)."""
+    """One DDPG sweep per (task, variant, learner preset of the demonstrations) over the
+    profile's seeds, plus behaviour cloning on the same exploration data (claim C8, kind
+    ``bc``); the selected preset's sweeps end in ``-selected``."""
     p = wb.profile
     specs = []
     for task in p.tasks:
-        for label, fields in fig5_variants(wb, demos, task).items():
-            specs.append(SweepSpec(name=f"fig5-{task}-{label.replace(' ', '-', 1)}", kind="ddpg",
-                                   base=dict(fields), grid={}, seeds=list(p.seeds)))
-        fd = fig5_variants(wb, demos, task)["ddpgfd"]
-        bc = {"env": fd["env"], "demos": fd["demos"], "demo_episodes": fd["demo_episodes"],
-              "gradient_steps": p.bc_steps, "eval_every": max(1, p.bc_steps // 4),
-              "eval_episodes": p.ddpg_eval_episodes}
-        specs.append(SweepSpec(name=f"fig5-{task}-bc", kind="bc", base=bc, grid={},
-                               seeds=list(p.seeds)))
+        for preset in with_preset(demos)[lambda d, t=task: d.task == t].learner_preset:
+            sfx = preset_suffix(preset)
+            variants = fig5_variants(wb, demos, task, preset)
+            for label, fields in variants.items():
+                specs.append(SweepSpec(name=f"fig5-{task}-{label.replace(' ', '-', 1)}{sfx}",
+                                       kind="ddpg", base=dict(fields), grid={},
+                                       seeds=list(p.seeds)))
+            fd = variants["ddpgfd"]
+            bc = {"env": fd["env"], "demos": fd["demos"], "demo_episodes": fd["demo_episodes"],
+                  "gradient_steps": p.bc_steps, "eval_every": max(1, p.bc_steps // 4),
+                  "eval_episodes": p.ddpg_eval_episodes}
+            specs.append(SweepSpec(name=f"fig5-{task}-bc{sfx}", kind="bc", base=bc, grid={},
+                                   seeds=list(p.seeds)))
     return specs
 
 
@@ -111,13 +139,13 @@ def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
         for p in paths:
             cfg = read_config(p)
             h = run_hash(p)
-            name = names[h]
+            name, preset = split_preset(names[h])
             task, variant = name.split("-", 2)[1:]
             variant = variant.replace("-", " ", 1)  # undo fig5_specs' name encoding
             ev = pd.read_csv(p / "eval.csv")
             offset = offset_steps = 0
             if cfg.get("demos"):
-                offset = int(demos[demos.task == task].iloc[0].demo_episodes)
+                offset = int(demo_row(demos, task, preset).demo_episodes)
                 offset_steps = exploration_steps(cfg["demos"], offset)
             if "gradient_step" in ev:  # behaviour cloning: no training episodes
                 ev = ev.assign(episode=0, env_steps=0)
@@ -131,7 +159,9 @@ def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
                          "env_steps": int(ev["env_steps"].iloc[-1]),
                          "wall_s": json.loads((p / "complete.json").read_text()).get("wall_s"),
                          "eval_env_steps": " ".join(map(str, ev["env_steps"])),
-                         "offset_env_steps": offset_steps})
+                         "offset_env_steps": offset_steps,
+                         # the learner whose exploration data it learns from (none: literal)
+                         "learner_preset": preset})
         return pd.DataFrame(rows)
 
     return summarise

@@ -33,7 +33,16 @@ from ..visits import (
     visitation_histogram,
 )
 from ..workbook import Workbook
-from .common import _summarise, best_point, exploration_spec, success_matrix
+from .common import (
+    LITERAL,
+    _summarise,
+    best_point,
+    exploration_spec,
+    figure_presets,
+    preset_suffix,
+    split_preset,
+    success_matrix,
+)
 
 # ---- the robot experiment (Sec. V-C), emulated ------------------------------------------------
 ROBOT_STEPS = 1200
@@ -68,30 +77,45 @@ def robot_env_kwargs(scale: float = 1.0) -> dict[str, float]:
             "ft_filter_tau": geo.FT_FILTER_TAU}
 
 
-def _robot_fields(wb: Workbook) -> dict[str, Any]:
-    fig3 = wb.fig3_runs()
-    task = "B" if "B" in wb.profile.tasks else wb.profile.tasks[0]
-    point = best_point(fig3, task, "ours")
+def _robot_task(wb: Workbook) -> str:
+    """The task whose best configuration the robot runs (Sec. V-C: task B's)."""
+    return "B" if "B" in wb.profile.tasks else wb.profile.tasks[0]
+
+
+def robot_presets(wb: Workbook) -> list[str]:
+    """The learner presets the robot experiment runs (:func:`~.common.figure_presets`)."""
+    return figure_presets(wb, wb.fig3_runs(), "robot", _robot_task(wb))
+
+
+def _robot_fields(wb: Workbook, preset: str = LITERAL) -> dict[str, Any]:
+    task = _robot_task(wb)
+    point = best_point(wb.fig3_runs(), task, "ours", preset)
     return {"task": "robot", "method": "ours", "episodes": wb.profile.robot_episodes,
-            "random_episodes": 2, "env_kwargs": robot_env_kwargs(), **point}
+            "random_episodes": 2, "env_kwargs": robot_env_kwargs(), **point,
+            "learner_preset": preset}
 
 
 def robot_spec(wb: Workbook) -> SweepSpec:
     """The emulated robot run: ours' best task-B configuration on ``DoublePegRobot-v0`` with
-    2 random episodes (Sec. V-C), one seed (the first of the profile)."""
-    return exploration_spec(wb, "robot-emulated", _robot_fields(wb),
-                            seeds=[wb.profile.seeds[0]])
+    2 random episodes (Sec. V-C), one seed (the first of the profile), with the selected
+    learner when the profile runs it for the robot (else the literal one)."""
+    preset = robot_presets(wb)[-1]
+    return exploration_spec(wb, f"robot-emulated{preset_suffix(preset)}",
+                            _robot_fields(wb, preset), seeds=[wb.profile.seeds[0]])
 
 
 def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
     """C11's sensitivity to the "manually set threshold" of the force-torque guard (Sec. V-C):
     the emulated robot run over all the profile's seeds, with the abort thresholds scaled by
     each factor of ``robot_abort_scales`` (factor 1 is the calibrated guard and shares its
-    config hash with :func:`robot_spec`'s run)."""
-    fields = _robot_fields(wb)
-    return [exploration_spec(wb, f"robot-abort-x{scale:g}",
-                             {**fields, "env_kwargs": robot_env_kwargs(scale)})
-            for scale in wb.profile.robot_abort_scales]
+    config hash with :func:`robot_spec`'s run), per learner preset (``-selected`` sweeps)."""
+    specs = []
+    for preset in robot_presets(wb):
+        fields = _robot_fields(wb, preset)
+        specs += [exploration_spec(wb, f"robot-abort-x{scale:g}{preset_suffix(preset)}",
+                                   {**fields, "env_kwargs": robot_env_kwargs(scale)})
+                  for scale in wb.profile.robot_abort_scales]
+    return specs
 
 
 def _summarise_robot_abort(specs: Sequence[SweepSpec]):
@@ -106,7 +130,8 @@ def _summarise_robot_abort(specs: Sequence[SweepSpec]):
                           "first_success_step": int(first.iloc[0]) if len(first) else -1,
                           "aborted_actions": int(ep["aborted"].sum())})
         df = base(paths).merge(pd.DataFrame(extra), on="hash")
-        scale = df["sweep"].str.removeprefix("robot-abort-x").astype(float)
+        scale = (df["sweep"].map(lambda n: split_preset(n)[0])
+                 .str.removeprefix("robot-abort-x").astype(float))
         return df.assign(abort_scale=scale,
                          force_threshold_n=(scale * geo.FT_FORCE_THRESHOLD).round(6),
                          torque_threshold_nm=(scale * geo.FT_TORQUE_THRESHOLD).round(6))

@@ -21,7 +21,7 @@ from ..config import Config, ConfigError, from_mapping, load_toml, require
 from ..methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
-SELECTED_FIGURES = ("fig3", "fig4")
+SELECTED_FIGURES = ("fig3", "fig4", "design", "fig5", "robot")
 """Figures that can run the selected learner configurations (``selected_figures``)."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
 """The profiles that exist (one TOML file each)."""
@@ -82,8 +82,11 @@ class Profile(Config):
     selected_figures: list[str] = dataclasses.field(default_factory=list)
     """Figures that also run every method at its selected learner configuration (issue 10,
     ``learner_preset="selected"``; :mod:`pegexplore.presets`) beside the literal one:
-    ``fig3`` (on ``selected_tasks``) and ``fig4`` (task A, at ours' best selected Fig. 3
-    configuration); the later figures read their literal tables until they are rerun."""
+    ``fig3`` (on ``selected_tasks``), and at ours' best selected Fig. 3 configuration
+    ``fig4`` (task A), ``design`` (C9/C10, task A), ``fig5`` (the demonstrations, DDPGfD and
+    behaviour cloning on each task of ``selected_tasks``) and ``robot`` (the emulated robot run
+    and its abort sensitivity, task B's configuration). A figure not listed keeps its literal
+    rows only."""
     selected_tasks: list[str] = dataclasses.field(default_factory=lambda: ["A", "B"])
     """Tasks (of ``tasks``) on which the selected configurations are run."""
 
@@ -120,8 +123,7 @@ class Profile(Config):
                         for v in scales) and len(set(scales)) == len(scales),
                 "robot_abort_scales", "a non-empty list of distinct positive numbers", scales)
         require(set(self.selected_figures) <= set(SELECTED_FIGURES), "selected_figures",
-                "a subset of " + ", ".join(SELECTED_FIGURES) + " (the later figures keep their "
-                "literal tables until they are rerun)", self.selected_figures)
+                "a subset of " + ", ".join(SELECTED_FIGURES), self.selected_figures)
         require(set(self.selected_tasks) <= {"A", "B"}, "selected_tasks", "a subset of A, B",
                 self.selected_tasks)
         sc = self.screening
