@@ -67,10 +67,10 @@ def test_every_committed_fig3_hash_is_a_config_of_the_default_profile(
 
 
 def _with_selected_rows(table: pd.DataFrame) -> pd.DataFrame:
-    """Fig. 3's committed table plus selected rows for every paper method on task A, far
+    """Fig. 3's committed table plus selected rows for every paper method on both tasks, far
     better than the literal ones (a later figure that picked them would change hashes)."""
     table = experiments.with_preset(table)
-    sel = table[(table.task == "A") & table.method.isin(["ours", "qnet", "ucb-greedy"])
+    sel = table[table.method.isin(["ours", "qnet", "ucb-greedy"])
                 & (table.learner_preset == "literal")]
     sel = sel.assign(hash=sel["hash"] + "s", sweep=sel["sweep"] + "-selected",
                      learner_preset="selected", successes=sel["successes"] + 50)
@@ -84,7 +84,7 @@ def test_the_later_figures_keep_their_committed_tables(plant_selection, monkeypa
     plant_selection(SELECTION)
     data = ROOT / "data"
     read = {n: pd.read_csv(data / f"{n}.csv", dtype=TEXT_COLUMNS)
-            for n in ("fig3_runs", "fig4_runs", "fig3_design", "fig5_demos",
+            for n in ("fig3_runs", "fig4_runs", "fig3_design", "fig5_demos", "fig5_runs",
                       "robot_abort_runs", "robot_log_emulated")}
     fig3 = _with_selected_rows(read["fig3_runs"])
     wb = Workbook.open("default")
@@ -95,22 +95,40 @@ def test_the_later_figures_keep_their_committed_tables(plant_selection, monkeypa
     def hashes(specs) -> set[str]:
         return {cfg.hash() for spec in specs for cfg in expand(spec)}
 
-    fig4 = experiments.fig4_specs(wb, fig3)
-    literal = [s for s in fig4 if not s.name.endswith("-selected")]
-    assert hashes(literal) == set(
-        experiments.with_preset(read["fig4_runs"]).query("learner_preset == 'literal'")["hash"])
-    if "fig4" in wb.profile.selected_figures and "A" in wb.profile.selected_tasks:
-        assert len(literal) < len(fig4) and not hashes(fig4[len(literal):]) & hashes(literal)
-    assert hashes(experiments.design_specs(wb, fig3)) == set(read["fig3_design"]["hash"])
-    assert hashes(experiments.robot_abort_specs(wb)) == set(read["robot_abort_runs"]["hash"])
-    assert hashes([experiments.robot_spec(wb)]) == \
-        set(read["robot_log_emulated"]["config_hash"])
-    demos = experiments.fig5_demos(wb)
-    cols = ["task", "seed", "hash", "demo_episodes"]
-    pd.testing.assert_frame_equal(demos[cols].reset_index(drop=True),
-                                  read["fig5_demos"][cols].reset_index(drop=True),
-                                  check_dtype=False)
+    def literal_of(specs):
+        return [s for s in specs if not s.name.endswith("-selected")]
 
+    def committed_literal(name: str, column: str = "hash") -> set[str]:
+        return set(experiments.with_preset(read[name]).query(
+            "learner_preset == 'literal'")[column])
+
+    for figure, specs, table in (
+            ("fig4", experiments.fig4_specs(wb, fig3), "fig4_runs"),
+            ("design", experiments.design_specs(wb, fig3), "fig3_design"),
+            ("robot", experiments.robot_abort_specs(wb), "robot_abort_runs")):
+        literal = literal_of(specs)
+        assert hashes(literal) == committed_literal(table), figure
+        if figure in wb.profile.selected_figures:  # the selected runs are new configs
+            assert len(literal) < len(specs), figure
+            assert not hashes([s for s in specs if s not in literal]) & hashes(literal), figure
+    robot = experiments.robot_spec(wb)
+    if "robot" not in wb.profile.selected_figures:
+        assert hashes([robot]) == set(read["robot_log_emulated"]["config_hash"])
+    else:  # the emulated log is the selected learner's calibrated-guard run of seed 0
+        assert robot.name.endswith("-selected")
+        assert hashes([robot]) <= hashes(experiments.robot_abort_specs(wb))
+    demos = experiments.with_preset(experiments.fig5_demos(wb))
+    cols = ["task", "seed", "hash", "demo_episodes"]
+    committed = experiments.with_preset(read["fig5_demos"])
+    pd.testing.assert_frame_equal(
+        demos[demos.learner_preset == "literal"][cols].reset_index(drop=True),
+        committed[committed.learner_preset == "literal"][cols].reset_index(drop=True),
+        check_dtype=False)
+    fig5 = experiments.fig5_specs(wb, demos)
+    assert hashes(literal_of(fig5)) == committed_literal("fig5_runs")
+    if "fig5" in wb.profile.selected_figures:
+        assert set(demos.learner_preset) == {"literal", "selected"}
+        assert {s.kind for s in fig5 if s.name.endswith("-selected")} == {"ddpg", "bc"}
 
 @dataclasses.dataclass(frozen=True)
 class _Old(Config):

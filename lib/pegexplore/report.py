@@ -167,19 +167,36 @@ def _fig4_preset_claims(fig4: pd.DataFrame, fig3: pd.DataFrame, preset: str,
     return out
 
 
+def _preset_tags(presets: Sequence[str]) -> dict[str, str]:
+    """Claim-label tag per learner preset of a later figure's table: the literal rows are
+    tagged "literal equations" only when the selected ones are there too (so a table without
+    selected rows keeps its labels)."""
+    return {ex.SELECTED: "", ex.LITERAL: "literal equations" if len(presets) > 1 else ""}
+
+
 def _design_claims(fig3: pd.DataFrame, design: pd.DataFrame) -> list[Verdict]:
+    """C9 and C10 per learner preset of the design table (selected first, labelled as
+    before; the literal rows tagged "literal equations" beside them)."""
     if design is None or design.empty:
         return []
-    ref = _succ(ex.best_runs(fig3, "A", "ours"))
+    design = ex.with_preset(design)
+    presets = ex.table_presets(design)
     out = []
-    same = design[design.sweep == "c9-bhat-same"]
-    if len(same):
-        out.append(verdict("C9 bhat = b lowers performance (task A)", _succ(same), ref,
-                           direction="less", threshold=0.0))
-    for name, g in design[design.sweep.str.startswith("c10")].groupby("sweep"):
-        n = name.rsplit("-", 1)[-1]
-        out.append(verdict(f"C10 {n} sampled actions do not improve on 100 (task A)", _succ(g),
-                           ref, direction="less", threshold=MARGIN * float(ref.mean())))
+    for preset in presets:
+        tag = _preset_tags(presets)[preset]
+        where = f"(task A{', ' + tag if tag else ''})"
+        ref = _succ(ex.best_runs(fig3, "A", "ours", preset))
+        rows = design[design.learner_preset == preset]
+        names = rows.sweep.map(lambda n: ex.split_preset(n)[0])
+        same = rows[names == "c9-bhat-same"]
+        if len(same):
+            out.append(verdict(f"C9 bhat = b lowers performance {where}", _succ(same), ref,
+                               direction="less", threshold=0.0))
+        for name, g in rows[names.str.startswith("c10")].groupby(names, sort=True):
+            n = str(name).rsplit("-", 1)[-1]
+            out.append(verdict(f"C10 {n} sampled actions do not improve on 100 {where}",
+                               _succ(g), ref, direction="less",
+                               threshold=MARGIN * float(ref.mean())))
     return out
 
 
@@ -188,8 +205,17 @@ def _auc(runs: pd.DataFrame, horizon: int) -> np.ndarray:
 
 
 def _fig5_claims(fig5: pd.DataFrame) -> list[Verdict]:
+    """C5-C8 per learner preset of the exploration data (:func:`~.experiments.fig5_view`:
+    DDPG from scratch is the same runs in each view), the selected one labelled as before."""
+    presets = ex.fig5_presets(fig5)
+    return [v for preset in presets
+            for v in _fig5_view_claims(ex.fig5_view(fig5, preset), _preset_tags(presets)[preset])]
+
+
+def _fig5_view_claims(fig5: pd.DataFrame, tag: str) -> list[Verdict]:
     out: list[Verdict] = []
     best_scratch: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    t6, tt = (f" ({tag})", f" ({tag})") if tag else ("", "")
     for task in sorted(fig5.task.unique()):
         sel = fig5[fig5.task == task]
         h = ex.fig5_horizon(fig5, task)
@@ -197,24 +223,24 @@ def _fig5_claims(fig5: pd.DataFrame) -> list[Verdict]:
         scratch = {v: _auc(g, h) for v, g in sel.groupby("variant")
                    if v.startswith("scratch")}
         for v, s in scratch.items():
-            out.append(verdict(f"C5 task {task}: DDPGfD learns faster than DDPG {v[8:]} "
+            out.append(verdict(f"C5 task {task}{tt}: DDPGfD learns faster than DDPG {v[8:]} "
                                f"(success AUC over {h} episodes)", fd, s, direction="greater"))
         if scratch:
             best = max(scratch, key=lambda v: scratch[v].mean())
             best_scratch[task] = (fd, scratch[best])
             nos = sel[sel.variant == "ddpgfd no-success"]
             if len(nos):
-                out.append(verdict(f"C7 task {task}: data without successes still beats DDPG "
-                                   f"{best[8:]} (success AUC)", _auc(nos, h), scratch[best],
-                                   direction="greater"))
+                out.append(verdict(f"C7 task {task}{tt}: data without successes still beats "
+                                   f"DDPG {best[8:]} (success AUC)", _auc(nos, h),
+                                   scratch[best], direction="greater"))
         bc = sel[sel.variant == "bc"]
         if len(bc):
-            out.append(verdict(f"C8 task {task}: behaviour cloning fails (final success rate "
-                               "< 0.1)", bc["final_success_rate"].to_numpy(np.float64),
+            out.append(verdict(f"C8 task {task}{tt}: behaviour cloning fails (final success "
+                               "rate < 0.1)", bc["final_success_rate"].to_numpy(np.float64),
                                direction="less", threshold=0.1))
     if {"A", "B"} <= set(best_scratch):
         (fa, sa), (fb, sb) = best_scratch["A"], best_scratch["B"]
-        out.append(verdict("C6 the gain of DDPGfD over the best DDPG is larger on B than A",
+        out.append(verdict(f"C6{t6} the gain of DDPGfD over the best DDPG is larger on B than A",
                            fb, sb, fa, sa, weights=(1.0, -1.0, -1.0, 1.0), direction="greater"))
     return out
 
@@ -225,23 +251,31 @@ def _robot_claims(summary: dict[str, Any]) -> list[Verdict]:
     label = "emulated" if summary.get("source") == "emulated" else summary.get("source", "")
     outcome = (decide(value, value, "less", float(ex.ROBOT_STEPS)) if steps is not None
                else "not supported")
-    detail = (f"one {label} run; steps counted over all episodes incl. aborted actions and the "
+    learner = summary.get("learner_preset")
+    detail = (f"one {label} run"
+              + (f" ({learner} learner)" if learner else "")
+              + "; steps counted over all episodes incl. aborted actions and the "
               f"2 random episodes; {summary.get('steps')} steps logged")
     return [Verdict(f"C11 ({label}) both pegs in within {ex.ROBOT_STEPS} steps", outcome,
                     value, value, value, (1,), detail)]
 
 
 def _robot_abort_claims(runs: pd.DataFrame) -> list[Verdict]:
-    """C11 over seeds, per abort threshold: the share of emulated runs with both pegs in
-    within 1200 steps exceeds one half (the median run does it)."""
+    """C11 over seeds, per learner preset and abort threshold: the share of emulated runs
+    with both pegs in within 1200 steps exceeds one half (the median run does it)."""
+    runs = ex.with_preset(runs)
+    presets = ex.table_presets(runs)
     out = []
-    for scale, g in runs.groupby("abort_scale"):
-        within = (ex.first_success_steps(g) <= ex.ROBOT_STEPS).astype(np.float64)
-        force = float(g["force_threshold_n"].iloc[0])
-        name = f"abort at {force:g} N" + (" = calibrated" if scale == 1.0 else "")
-        out.append(verdict(f"C11 (emulated, {name}) most seeds have both pegs in within "
-                           f"{ex.ROBOT_STEPS} steps (share of seeds)", within,
-                           direction="greater", threshold=0.5))
+    for preset in presets:
+        tag = _preset_tags(presets)[preset]
+        for scale, g in runs[runs.learner_preset == preset].groupby("abort_scale"):
+            within = (ex.first_success_steps(g) <= ex.ROBOT_STEPS).astype(np.float64)
+            force = float(g["force_threshold_n"].iloc[0])
+            name = (f"abort at {force:g} N" + (" = calibrated" if scale == 1.0 else "")
+                    + (f", {tag}" if tag else ""))
+            out.append(verdict(f"C11 (emulated, {name}) most seeds have both pegs in within "
+                               f"{ex.ROBOT_STEPS} steps (share of seeds)", within,
+                               direction="greater", threshold=0.5))
     return out
 
 
@@ -624,23 +658,36 @@ def _literal_bullets(ctx: ResultsContext) -> list[str]:
 
 
 def _design_bullets(ctx: ResultsContext) -> list[str]:
+    """C9 and C10 on the design table's leading learner (selected where it is there), and a
+    line for the literal equations beside it."""
     if ctx.design is None:
         return []
-    ref = ex.best_runs(ctx.fig3, "A", "ours").successes.mean()
+    design = ex.with_preset(ctx.design)
+    presets = ex.table_presets(design)
     out = []
-    c9 = ctx.claim("C9 bhat = b lowers performance (task A)")
-    if c9:
-        same = ctx.design[ctx.design.sweep == "c9-bhat-same"].successes.mean()
-        lit = " (literal equations, as C9 and C10 are run)" if ex.has_selected(ctx.fig3) else ""
-        out.append(f"C9 *{c9.verdict}*: with bhat = b ours{lit} finds {_n(same)} successful "
-                   f"episodes instead of {_n(ref)} ({_signed(c9.effect)}, {_ci(c9)}).")
-    for sweep, g in ctx.design[ctx.design.sweep.str.startswith("c10")].groupby("sweep"):
-        n = sweep.rsplit("-", 1)[-1]
-        v = ctx.claim(f"C10 {n} sampled actions do not improve on 100 (task A)")
-        if v:
-            out.append(f"C10 *{v.verdict}* ({n} sampled actions: {_n(g.successes.mean())}, "
-                       f"difference {_signed(v.effect)} {_ci(v)}; the {MARGIN:.0%} no-gain "
-                       f"margin is {_n(MARGIN * ref)} episodes).")
+    for preset in presets:
+        tag = _preset_tags(presets)[preset]
+        where = f"(task A{', ' + tag if tag else ''})"
+        ref = ex.best_runs(ctx.fig3, "A", "ours", preset).successes.mean()
+        rows = design[design.learner_preset == preset]
+        names = rows.sweep.map(lambda n: ex.split_preset(n)[0])
+        c9 = ctx.claim(f"C9 bhat = b lowers performance {where}")
+        lit = (" (literal equations, as C9 and C10 are run)"
+               if ex.has_selected(ctx.fig3) and len(presets) == 1 else
+               f" ({preset} learner)" if len(presets) > 1 else "")
+        if c9:
+            same = rows[names == "c9-bhat-same"].successes.mean()
+            out.append(f"C9 *{c9.verdict}*: with bhat = b ours{lit} finds {_n(same)} "
+                       f"successful episodes instead of {_n(ref)} ({_signed(c9.effect)}, "
+                       f"{_ci(c9)}).")
+        for sweep, g in rows[names.str.startswith("c10")].groupby(names, sort=True):
+            n = str(sweep).rsplit("-", 1)[-1]
+            v = ctx.claim(f"C10 {n} sampled actions do not improve on 100 {where}")
+            if v:
+                out.append(f"C10 *{v.verdict}*{lit if len(presets) > 1 else ''} ({n} sampled "
+                           f"actions: {_n(g.successes.mean())}, difference {_signed(v.effect)} "
+                           f"{_ci(v)}; the {MARGIN:.0%} no-gain margin is {_n(MARGIN * ref)} "
+                           "episodes).")
     return out
 
 
@@ -703,7 +750,10 @@ def results_robot(ctx: ResultsContext) -> str:
     """The emulated robot: the two figures and C11 per abort threshold."""
     if ctx.robot is None:
         return ""
-    runs, n = ctx.robot, ctx.robot["seed"].nunique()
+    every = ex.with_preset(ctx.robot)
+    presets = ex.table_presets(every)
+    runs = every[every.learner_preset == presets[0]]
+    n = runs["seed"].nunique()
     table = ex.robot_abort_table(runs)
     share = table[f"share with both pegs in by {ex.ROBOT_STEPS} steps"]
     lines = []
@@ -718,7 +768,8 @@ def results_robot(ctx: ResultsContext) -> str:
                f"({_n(g.steps.max(), 0)} steps)")
         lines.append(f"at {guard}: {got} ({row['aborted actions (share)']:.0%} of the actions "
                      "aborted)")
-    c11 = [v for c, v in ctx.verdicts.items() if c.startswith("C11 (emulated, abort at")]
+    c11 = [v for c, v in ctx.verdicts.items() if c.startswith("C11 (emulated, abort at")
+           and ("literal equations" not in c or len(presets) == 1)]
     verdicts = sorted({v.verdict for v in c11})
     within = ("0 at every threshold" if (share == 0).all() else
               ", ".join(f"{s:.0%} at {f:g} N" for f, s in
@@ -729,36 +780,65 @@ def results_robot(ctx: ResultsContext) -> str:
             "![abort sensitivity](figures/robot_abort_sensitivity.png) |\n\n"
             f"- C11 *{' / '.join(verdicts)}* on the emulation, per force-torque guard: "
             + "; ".join(lines) + f". The share of seeds within the paper's "
-            f"{_n(ex.ROBOT_STEPS, 0)} steps is {within}. The paper's threshold is not given.\n")
+            f"{_n(ex.ROBOT_STEPS, 0)} steps is {within}. The paper's threshold is not given."
+            + (f" Learner: {presets[0]}." if len(presets) > 1 else "") + "\n"
+            + (_robot_literal_bullet(ctx, every[every.learner_preset == presets[1]])
+               if len(presets) > 1 else ""))
+
+
+def _robot_literal_bullet(ctx: ResultsContext, runs: pd.DataFrame) -> str:
+    """One line: the robot runs on the paper's literal equations, beside the selected ones."""
+    table = ex.robot_abort_table(runs)
+    verdicts = sorted({v.verdict for c, v in ctx.verdicts.items()
+                       if c.startswith("C11 (emulated, abort at") and "literal equations" in c})
+    cells = ", ".join(f"{r['successful episodes (mean)']:.1f} successful episodes at "
+                      f"{r['force threshold (N)']:g} N" for _, r in table.iterrows())
+    return (f"- On the paper's literal equations ({runs.seed.nunique()} seeds each): {cells}; "
+            f"C11 *{' / '.join(verdicts)}*.\n")
 
 
 def _fig5_table(ctx: ResultsContext) -> str:
-    fig5 = ctx.fig5
-    assert fig5 is not None  # the caller returns early without Fig. 5's table
+    """Success AUC per variant and task on the leading learner's exploration data (selected
+    where it is there), the literal learner's data-driven variants as extra rows."""
+    assert ctx.fig5 is not None  # the caller returns early without Fig. 5's table
+    presets = ex.fig5_presets(ctx.fig5)
+    fig5 = ex.fig5_view(ctx.fig5, presets[0])
     summary = ex.fig5_summary(fig5)
     tasks = sorted(fig5.task.unique())
     horizon = {t: int(summary[summary.task == t].horizon_episodes.iloc[0]) for t in tasks}
     lines = ["| variant | " + " | ".join(f"task {t}, over {horizon[t]} episodes" for t in tasks)
              + " | policies succeeding at the end (" + " / ".join(tasks) + ") |",
              "|---" * (len(tasks) + 2) + "|"]
-    for variant in _ordered(list(fig5.variant.unique()), tuple(VARIANT_LABELS)):
-        cells, ends, note = [], [], ""
-        for t in tasks:
-            row = summary[(summary.task == t) & (summary.variant == variant)]
-            runs = fig5[(fig5.task == t) & (fig5.variant == variant)]
-            if row.empty:
-                cells.append("-")
-                ends.append("-")
-                continue
-            r = row.iloc[0]
-            cell = "-" if variant == "bc" else f"{r.auc_mean:.2f} +- {r.auc_sem:.2f}"
-            cells.append(f"**{cell}**" if variant == "ddpgfd" else cell)
-            ends.append(str(int((runs.final_success_rate >= 0.5).sum())))
-            top = runs.final_success_rate.max()
-            if variant == "bc" and 0 < top < 0.5:
-                note = f" (best seed's final success rate: {top:g} on {t})"
-        lines.append(f"| {VARIANT_LABELS.get(variant, variant)} | " + " | ".join(cells) +
-                     f" | {' / '.join(ends)} of {fig5.seed.nunique()}{note} |")
+    views = [(presets[0], fig5, list(fig5.variant.unique()))]
+    if len(presets) > 1:
+        lit = ex.fig5_view(ctx.fig5, presets[1])
+        views.append((presets[1], lit, [v for v in lit.variant.unique() if ex.uses_demos(v)]))
+    for preset, view, variants in views:
+        summ = ex.fig5_summary(view)
+        own = preset != presets[0]
+        for variant in _ordered(variants, tuple(VARIANT_LABELS)):
+            cells, ends, note = [], [], ""
+            for t in tasks:
+                row = summ[(summ.task == t) & (summ.variant == variant)]
+                runs = view[(view.task == t) & (view.variant == variant)]
+                if row.empty:
+                    cells.append("-")
+                    ends.append("-")
+                    continue
+                r = row.iloc[0]
+                cell = "-" if variant == "bc" else f"{r.auc_mean:.2f} +- {r.auc_sem:.2f}"
+                if own and variant != "bc" and int(r.horizon_episodes) != horizon[t]:
+                    cell += f" (over {int(r.horizon_episodes)})"
+                cells.append(f"**{cell}**" if variant == "ddpgfd" and not own else cell)
+                ends.append(str(int((runs.final_success_rate >= 0.5).sum())))
+                top = runs.final_success_rate.max()
+                if variant == "bc" and 0 < top < 0.5:
+                    note = f" (best seed's final success rate: {top:g} on {t})"
+            label = VARIANT_LABELS.get(variant, variant)
+            if len(presets) > 1 and ex.uses_demos(variant):
+                label += f" ({preset} learner's data)"
+            lines.append(f"| {label} | " + " | ".join(cells) +
+                         f" | {' / '.join(ends)} of {view.seed.nunique()}{note} |")
     fd = fig5[fig5.variant == "ddpgfd"].groupby("task").offset_episodes.max()
     offsets = ", ".join(f"{int(k)} on {t}" for t, k in fd.items())
     p = ctx.wb.profile
@@ -769,8 +849,11 @@ def _fig5_table(ctx: ResultsContext) -> str:
 
 
 def _fig5_bullets(ctx: ResultsContext) -> str:
-    fig5, p, out = ctx.fig5, ctx.wb.profile, []
-    assert fig5 is not None  # the caller returns early without Fig. 5's table
+    assert ctx.fig5 is not None  # the caller returns early without Fig. 5's table
+    presets = ex.fig5_presets(ctx.fig5)
+    fig5, p, out = ex.fig5_view(ctx.fig5, presets[0]), ctx.wb.profile, []
+    untagged = {c: v for c, v in ctx.verdicts.items() if "(literal equations)" not in c
+                or len(presets) == 1}
     tasks = sorted(fig5.task.unique())
     for t in tasks:
         c5 = [v for c, v in ctx.verdicts.items() if c.startswith(f"C5 task {t}:")]
@@ -786,13 +869,13 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
                    f"ends with a successful policy in {ends.min()}-{ends.max()} of "
                    f"{scratch.seed.nunique()} seeds"
                    + (f" within {steps / 1000:g}k steps" if steps else "") + ".")
-    c6 = next((v for c, v in ctx.verdicts.items() if c.startswith("C6")), None)
+    c6 = next((v for c, v in untagged.items() if c.startswith("C6")), None)
     if c6:
         out.append(f"C6 *{c6.verdict}*: the gain over the best DDPG is "
                    f"{'larger' if c6.effect > 0 else 'smaller'} on B than on A "
                    f"({_signed(c6.effect, 2)}, {_ci(c6, 2)}); the paper reports a larger gain "
                    "on B.")
-    c7 = {c.split(":")[0][3:]: v for c, v in ctx.verdicts.items() if c.startswith("C7")}
+    c7 = {c.split(":")[0][3:]: v for c, v in untagged.items() if c.startswith("C7")}
     if c7:
         auc = ex.fig5_summary(fig5).set_index(["task", "variant"]).auc_mean
         out.append("C7 (DDPGfD on the data without a single successful episode vs the best "
@@ -813,13 +896,35 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
         ends = fd.groupby("task").final_success_rate.apply(lambda s: int((s >= .5).sum()))
         demos = ctx.wb.read_table("fig5_demos") if (ctx.wb.paths.data /
                                                     "fig5_demos.csv").is_file() else None
+        if demos is not None:
+            demos = ex.with_preset(demos)
+            demos = demos[demos.learner_preset == presets[0]]
         same = (demos is not None and demos.hash.isin(ctx.fig3.hash).all())
         out.append("DDPGfD ends with a successful policy in " + " / ".join(
             f"{k} of {fd[fd.task == t].seed.nunique()} seeds on {t}" for t, k in ends.items())
             + ("; its exploration data are Fig. 3's runs of the same config hash ("
                + ", ".join(f"seed {r.seed} on {r.task}" for r in demos.itertuples()) + ")"
                if demos is not None and same else "") + ".")
+    if len(presets) > 1:
+        out.append(_fig5_literal_bullet(ctx, presets[1]))
     return "".join(f"- {b}\n" for b in out)
+
+
+def _fig5_literal_bullet(ctx: ResultsContext, preset: str) -> str:
+    """One line: C5-C8 on the literal learner's exploration data, beside the selected one."""
+    got: dict[str, list[str]] = {}
+    for c, v in ctx.verdicts.items():
+        if c[:2] in ("C5", "C6", "C7", "C8") and "(literal equations)" in c:
+            got.setdefault(c[:2], []).append(v.verdict)
+    parts = [f"{k} " + " / ".join(f"*{x}*" for x in sorted(set(vs)))
+             for k, vs in sorted(got.items())]
+    assert ctx.fig5 is not None
+    view = ex.fig5_view(ctx.fig5, preset)
+    summ = ex.fig5_summary(view).set_index(["task", "variant"]).auc_mean
+    auc = ", ".join(f"{summ[(t, 'ddpgfd')]:.2f} on {t}" for t in sorted(view.task.unique())
+                    if (t, "ddpgfd") in summ.index)
+    return (f"On the paper's literal equations' exploration data (the {preset} rows), DDPGfD's "
+            f"success AUC is {auc}; " + "; ".join(parts) + ".")
 
 
 def results_fig5(ctx: ResultsContext) -> str:

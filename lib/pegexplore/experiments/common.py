@@ -151,6 +151,12 @@ def has_selected(runs: pd.DataFrame, task: str | None = None) -> bool:
     return bool(sel.any())
 
 
+def table_presets(runs: pd.DataFrame) -> list[str]:
+    """The learner presets of a table's rows, the selected one first when it is there."""
+    have = set(with_preset(runs).learner_preset)
+    return [p for p in (SELECTED, LITERAL) if p in have]
+
+
 def best_configs(runs: pd.DataFrame) -> pd.DataFrame:
     """Per (task, method, learner preset) the grid point with the best mean number of
     successful episodes over seeds (Sec. V-A: 'only the set with best performance on

@@ -27,6 +27,7 @@ from .common import (
     preset_suffix,
     split_preset,
     success_matrix,
+    table_presets,
     with_preset,
 )
 
@@ -127,9 +128,17 @@ def run_design_ablations(wb: Workbook, fig3: pd.DataFrame) -> pd.DataFrame:
 
 
 def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame,
-                          preset: str = LITERAL) -> pd.DataFrame:
+                          preset: str | None = None) -> pd.DataFrame:
     """Mean +- s.e. of successful episodes: ours' best point on task A with the ``preset``
-    learner vs each of its variants (variant names without the preset suffix)."""
+    learner vs each of its variants (variant names without the preset suffix). ``None``:
+    every preset of the design table, indexed by (learner_preset, variant) when there are
+    two."""
+    if preset is None:
+        presets = table_presets(design) if len(design) else [LITERAL]
+        if len(presets) == 1:
+            return design_ablation_table(fig3, design, presets[0])
+        return pd.concat({p: design_ablation_table(fig3, design, p) for p in presets},
+                         names=["learner_preset", "variant"])
     ref = best_runs(fig3, "A", "ours", preset).assign(variant="ours (bhat != b, 100 actions)")
     if len(design):
         names = design["sweep"].map(split_preset)

@@ -12,7 +12,6 @@ from ..sweep import SweepSpec
 from ..workbook import Workbook
 from .common import (
     LITERAL,
-    SELECTED,
     _relabel,
     _summarise,
     best_configs,
@@ -21,6 +20,7 @@ from .common import (
     figure_presets,
     preset_suffix,
     success_matrix,
+    table_presets,
     with_preset,
 )
 
@@ -79,8 +79,7 @@ def _with_condition(df: pd.DataFrame) -> pd.DataFrame:
 
 def fig4_presets(runs: pd.DataFrame) -> list[str]:
     """The learner presets of Fig. 4's table, the selected one first when it is there."""
-    have = set(with_preset(runs).learner_preset)
-    return [p for p in (SELECTED, LITERAL) if p in have]
+    return table_presets(runs)
 
 
 def fig4_summary(runs: pd.DataFrame) -> pd.DataFrame:

@@ -27,6 +27,7 @@ from .common import (
     preset_suffix,
     split_preset,
     success_matrix,
+    table_presets,
     with_preset,
 )
 
@@ -247,8 +248,37 @@ def success_ratio(runs: pd.DataFrame, grid: Any, view: str = "episodes",
     return pd.DataFrame({"x": g, "seeds": n, "ratio": ratio, "low": low, "high": high})
 
 
+def fig5_presets(runs: pd.DataFrame) -> list[str]:
+    """The learner presets of Fig. 5's exploration data, the selected one first."""
+    return table_presets(runs[runs.variant.map(uses_demos)])
+
+
+def uses_demos(variant: str) -> bool:
+    """Whether a Fig. 5 variant learns from the exploration data (not DDPG from scratch)."""
+    return not variant.startswith("scratch")
+
+
+def fig5_view(runs: pd.DataFrame, preset: str = LITERAL) -> pd.DataFrame:
+    """Fig. 5 as one learner's exploration data makes it: DDPG from scratch (the same runs
+    for every preset) and the variants that learn from the ``preset`` learner's data."""
+    r = with_preset(runs)
+    return r[~r.variant.map(uses_demos) | (r.learner_preset == preset)]
+
+
 def fig5_summary(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per task and variant: seeds, AUC of success (see :func:`success_auc`), final ratio."""
+    """Per task and variant: seeds, AUC of success (see :func:`success_auc`), final ratio.
+    With the exploration data of both learner presets, one block per preset (its own
+    :func:`fig5_view` and horizon; DDPG from scratch in the first only) with a
+    ``learner_preset`` column."""
+    presets = fig5_presets(runs)
+    if len(presets) > 1:
+        parts = [_view_summary(fig5_view(runs, p)).assign(learner_preset=p) for p in presets]
+        parts[1:] = [p[p.variant.map(uses_demos)] for p in parts[1:]]
+        return pd.concat(parts, ignore_index=True)
+    return _view_summary(runs)
+
+
+def _view_summary(runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for task in sorted(runs.task.unique()):
         h = fig5_horizon(runs, task)

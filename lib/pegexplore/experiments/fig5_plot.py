@@ -10,7 +10,31 @@ import numpy as np
 import pandas as pd
 
 from ..plotting import COLORS, LABELS, rc_context, style
-from .fig5 import fig5_horizon, has_env_steps, success_curve, success_ratio
+from .fig5 import (
+    demo_row,
+    fig5_horizon,
+    fig5_presets,
+    fig5_view,
+    has_env_steps,
+    success_curve,
+    success_ratio,
+)
+
+LITERAL_FD = "ddpgfd literal"
+"""Plot-only variant name: DDPGfD on the literal learner's data, beside the selected one's."""
+
+
+def _with_literal_fd(runs: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    """Fig. 5's rows to draw and their learner preset: the leading preset's view
+    (:func:`.fig5.fig5_view`), plus the literal learner's DDPGfD rows as :data:`LITERAL_FD`
+    when the selected view leads."""
+    presets = fig5_presets(runs)
+    view = fig5_view(runs, presets[0])
+    if len(presets) == 1:
+        return view, presets[0]
+    lit = fig5_view(runs, presets[1])
+    lit = lit[lit.variant == "ddpgfd"].assign(variant=LITERAL_FD)
+    return pd.concat([view, lit], ignore_index=True), presets[0]
 
 
 def _fig5_style(variant: str) -> dict[str, Any]:
@@ -19,6 +43,9 @@ def _fig5_style(variant: str) -> dict[str, Any]:
         key, _, sigma = noise.rpartition("_")
         return {**style(key, from_scratch=True),
                 "label": f"{LABELS[key]} {sigma}, from scratch"}
+    if variant == LITERAL_FD:
+        return {"color": "0.45", "linestyle": "--",
+                "label": LABELS["ddpgfd"] + ", literal learner's data"}
     if "no-success" in variant:
         return {"color": COLORS["ddpgfd-no-success"], "linestyle": "-.",
                 "label": LABELS["ddpgfd-no-success"]}
@@ -69,6 +96,8 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
+    every = runs
+    runs, preset = _with_literal_fd(runs)
     tasks = sorted(runs.task.unique())
     with rc_context():
         fig = plt.figure(figsize=(13.0, 5.6 * len(tasks) + 0.6), layout="constrained")
@@ -78,21 +107,25 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
             ddpg = sel[sel.variant != "bc"]
             variants = list(dict.fromkeys(ddpg.variant))
             scratch = [v for v in variants if v.startswith("scratch")]
-            fds = [v for v in variants if not v.startswith("scratch")]
+            fds = [v for v in variants if not v.startswith("scratch") and v != LITERAL_FD]
+            lit = [LITERAL_FD] if LITERAL_FD in variants else []
             seeds = int(ddpg.groupby("variant").size().min())
-            h = fig5_horizon(runs, task)
-            d = demos[demos.task == task].iloc[0]
+            h = fig5_horizon(fig5_view(every, preset), task)
+            d = demo_row(demos, task, preset)
             ncol = max(1, len(scratch) + (len(fds) > 1))
             gs = sub.add_gridspec(2, 2 * ncol)
             tops = [sub.add_subplot(gs[0, 2 * i:2 * i + 2]) for i in range(ncol)]
-            sub.suptitle(f"Task {task} ({seeds} seeds per variant)", fontsize=11)
-            pairs = [(f"C5: vs {_fig5_style(v)['label'].split(', ', 1)[1]}", [*fds[:1], v])
-                     for v in scratch]
+            sub.suptitle(f"Task {task} ({seeds} seeds per variant"
+                         + (f"; exploration data of ours' {preset} learner, grey dashed: the "
+                            "literal learner's" if lit else "") + ")", fontsize=11)
+            pairs = [(f"C5: vs {_fig5_style(v)['label'].split(', ', 1)[1]}",
+                      [*fds[:1], v, *lit]) for v in scratch]
             if len(fds) > 1:
                 pairs.append(("C7: the data without its successes; C8", fds))
             for i, (ax, (title, names)) in enumerate(zip(tops, pairs, strict=False)):
                 _fig5_panel(ax, sel, "episodes", 0, h, band_until=h, variants=names,
-                            banded=names if i < len(scratch) else names[1:])
+                            banded=[n for n in names if n != LITERAL_FD] if i < len(scratch)
+                            else names[1:])
                 ax.axvline(int(d.demo_episodes), color="0.5", lw=0.8, ls=":",
                            label="end of the exploration episodes")
                 ax.set_title(title, fontsize=9)

@@ -13,8 +13,7 @@ import pandas as pd
 
 from ..envs import geometry as geo
 from ..envs.calibration import calibrate_ft_guard, check_geometry
-from ..io import atomic_write_json
-from ..plotting import heatmap_with_landmarks, plot_mean_sem, rc_context, sequential_colors
+from ..io import atomic_write_json, load_npz
 from ..robot_log import (
     RobotLogError,
     abort_summary,
@@ -29,8 +28,6 @@ from ..visits import (
     HOLE_RADIUS,
     closest_approach,
     hole_focus,
-    peg_tips,
-    visitation_histogram,
 )
 from ..workbook import Workbook
 from .common import (
@@ -41,7 +38,8 @@ from .common import (
     figure_presets,
     preset_suffix,
     split_preset,
-    success_matrix,
+    table_presets,
+    with_preset,
 )
 
 # ---- the robot experiment (Sec. V-C), emulated ------------------------------------------------
@@ -126,9 +124,12 @@ def _summarise_robot_abort(specs: Sequence[SweepSpec]):
         for p in paths:
             ep = pd.read_csv(p / "episodes.csv")
             first = ep["first_success_step"].dropna()
+            tr = load_npz(p / "transitions.npz")
+            near = closest_approach(tr["raw_state"], tr["episode"])
             extra.append({"hash": run_hash(p),
                           "first_success_step": int(first.iloc[0]) if len(first) else -1,
-                          "aborted_actions": int(ep["aborted"].sum())})
+                          "aborted_actions": int(ep["aborted"].sum()),
+                          "closest_mm": " ".join(f"{near[e] * 1e3:.2f}" for e in sorted(near))})
         df = base(paths).merge(pd.DataFrame(extra), on="hash")
         scale = (df["sweep"].map(lambda n: split_preset(n)[0])
                  .str.removeprefix("robot-abort-x").astype(float))
@@ -156,7 +157,13 @@ def first_success_steps(runs: pd.DataFrame) -> np.ndarray:
 def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Per abort threshold: successes, share of seeds with both pegs in within 1200 steps
     (C11), median steps to the first success (NaN when most seeds never succeed) and the
-    share of aborted actions."""
+    share of aborted actions; with both learner presets in the table, per preset too (column
+    ``learner``, the selected one first)."""
+    runs = with_preset(runs)
+    presets = table_presets(runs)
+    if len(presets) > 1:
+        return pd.concat([robot_abort_table(runs[runs.learner_preset == p]).assign(learner=p)
+                          for p in presets], ignore_index=True)
     rows = []
     for scale, g in runs.groupby("abort_scale"):
         first = first_success_steps(g)
@@ -173,51 +180,6 @@ def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
             "aborted actions (share)": float(g["aborted_actions"].sum() / g["steps"].sum()),
         })
     return pd.DataFrame(rows)
-
-
-def plot_robot_abort(runs: pd.DataFrame) -> Any:
-    """Cumulative successful episodes vs episode (mean +- s.e. over seeds), the share of
-    seeds with both pegs in by each step (one line per abort threshold), and the share of
-    actions the guard aborted per threshold."""
-    import matplotlib.pyplot as plt
-
-    groups = list(runs.groupby("abort_scale"))
-    colors = sequential_colors(len(groups))
-    with rc_context():
-        fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
-        for i, ((scale, g), color) in enumerate(zip(groups, colors, strict=True)):
-            label = (f"abort at {g['force_threshold_n'].iloc[0]:g} N"
-                     f"{' (calibrated)' if scale == 1.0 else ''} (n={len(g)})")
-            curves = np.cumsum(success_matrix(g), axis=1)
-            plot_mean_sem(axes[0], np.arange(1, curves.shape[1] + 1), curves, label=label,
-                          color=color)
-            first = np.sort(first_success_steps(g))
-            horizon = int(g["steps"].max())
-            t = np.concatenate([[0], first[np.isfinite(first)], [horizon]])
-            share = np.concatenate([[0], np.arange(1, np.isfinite(first).sum() + 1),
-                                    [np.isfinite(first).sum()]]) / len(g)
-            axes[1].step(t, share, where="post", color=color, label=label)
-            per_seed = g["aborted_actions"].to_numpy(np.float64) / g["steps"].to_numpy()
-            axes[2].bar(i, per_seed.mean(), yerr=per_seed.std(ddof=1) / np.sqrt(len(g))
-                        if len(g) > 1 else None, color=color, capsize=3)
-        axes[0].set_xlabel("episode")
-        axes[0].set_ylabel("cumulative successful episodes")
-        axes[0].set_title("Emulated robot: successes per abort threshold")
-        axes[0].legend(fontsize=7, loc="upper left")
-        axes[1].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
-                        label=f"{ROBOT_STEPS} steps (paper)")
-        axes[1].set_xlabel("run step")
-        axes[1].set_ylabel("share of seeds with both pegs in")
-        axes[1].set_ylim(-0.03, 1.03)
-        axes[1].set_title("Emulated robot: first success (C11)")
-        axes[1].legend(fontsize=7, loc="upper left")
-        axes[2].set_xticks(range(len(groups)),
-                           [f"{g['force_threshold_n'].iloc[0]:g} N" for _, g in groups])
-        axes[2].set_xlabel("abort threshold (force; torque scaled alike)")
-        axes[2].set_ylabel("aborted actions (share, mean ± s.e.)")
-        axes[2].set_title("Emulated robot: how often the guard aborts")
-        fig.tight_layout()
-    return fig
 
 
 def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
@@ -259,74 +221,7 @@ def robot_summary(wb: Workbook, log: pd.DataFrame, source: str) -> dict[str, Any
     }
     if "config_hash" in log:
         summary["config_hash"] = str(log["config_hash"].iloc[0])
+    if source == "emulated":
+        summary["learner_preset"] = robot_presets(wb)[-1]
     atomic_write_json(wb.paths.data / "robot_log_summary.json", summary)
     return summary
-
-
-def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
-    """Visitation of the peg tips over the box with the holes marked (C12), the peak force
-    reading of each step (what the guard acts on) against the thresholds, each abort marked
-    by the guard that fired, and each episode's closest approach (the farther peg tip's
-    distance to its inserted spot, :func:`pegexplore.visits.closest_approach`) vs step,
-    successes starred (C11)."""
-    import matplotlib.pyplot as plt
-
-    raw = log[["x_m", "y_m", "theta_rad"]].to_numpy(np.float64)
-    tips = peg_tips(raw).reshape(-1, 2)
-    bounds = ((geo.TASKS["robot"].low[0] - 0.02, geo.TASKS["robot"].high[0] + 0.02),
-              (-geo.HOLE_DEPTH - 0.01, geo.TASKS["robot"].high[1]))
-    hist = visitation_histogram(tips, bounds, bins=(60, 40))
-    label = "EMULATED (simulator at robot scale)" if source == "emulated" else source
-    with rc_context():
-        fig, axes = plt.subplots(1, 3, figsize=(15, 3.9))
-        heatmap_with_landmarks(axes[0], hist, bounds, holes=geo.hole_mouths(),
-                               outline=geo.object_outline(), log=True, label="peg-tip visits")
-        axes[0].set_title(f"Peg-tip visitation — {label}")
-        t = np.arange(1, len(log) + 1)
-        ab = log["aborted"].to_numpy(bool)
-        if "force_threshold_n" in log:  # both readings against their thresholds
-            f_th = float(log["force_threshold_n"].iloc[0])
-            t_th = float(log["torque_threshold_nm"].iloc[0])
-            rf = log["force_peak_n"].to_numpy() / f_th
-            rt = log["torque_peak_nm"].to_numpy() / t_th
-            axes[1].plot(t, rf, lw=0.6, color="#0072B2", label="peak force reading / threshold")
-            axes[1].plot(t, rt, lw=0.6, color="#009E73", alpha=0.7,
-                         label="peak |torque| reading / threshold")
-            for fired, marker, color, what in (
-                    (ab & (rf >= 1), "v", "#D55E00", "aborted: force guard fired"),
-                    (ab & (rf < 1) & (rt >= 1), "^", "#CC79A7", "aborted: torque guard fired")):
-                axes[1].scatter(t[fired], np.maximum(rf, rt)[fired], s=12, marker=marker,
-                                color=color, label=f"{what} ({int(fired.sum())})", zorder=3)
-            axes[1].axhline(1.0, color="k", ls=":", lw=0.8,
-                            label=f"abort threshold ({f_th:g} N, {t_th:g} N m)")
-            axes[1].set_ylabel("peak reading within the step / threshold")
-        else:
-            axes[1].plot(t, log["force_peak_n"], lw=0.6, color="#0072B2",
-                         label="peak force reading within the step (N)")
-            axes[1].scatter(t[ab], log["force_peak_n"].to_numpy()[ab], s=8, color="#D55E00",
-                            label="aborted action", zorder=3)
-            axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
-                            label="abort threshold")
-            axes[1].set_ylabel("force (N)")
-        axes[1].set_xlabel("step")
-        axes[1].set_title(f"Force-torque guard — {label}")
-        axes[1].legend(fontsize=7, loc="upper right")
-        approach = closest_approach(raw, log["episode"].to_numpy())
-        ends = log.groupby("episode").size().cumsum()
-        won = log.groupby("episode")["success"].any().to_numpy()
-        dist_mm = np.array([approach[int(e)] for e in ends.index]) * 1e3
-        axes[2].step(ends.to_numpy(), dist_mm, where="pre", color="#0072B2",
-                     label="closest approach in the episode")
-        axes[2].scatter(ends.to_numpy()[won], dist_mm[won], marker="*", s=60,
-                        color="#D55E00", zorder=3, label="successful episode")
-        axes[2].axhline(geo.HOLE_WIDTH * 1e3, color="k", ls="--", lw=0.8,
-                        label=f"one hole width ({geo.HOLE_WIDTH * 1e3:g} mm)")
-        axes[2].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
-                        label=f"{ROBOT_STEPS} steps (paper)")
-        axes[2].set_yscale("log")
-        axes[2].set_xlabel("step (episode end)")
-        axes[2].set_ylabel("farther peg tip to its inserted spot (mm)")
-        axes[2].set_title(f"How near it comes — {label}")
-        axes[2].legend(fontsize=7, loc="upper left")
-        fig.tight_layout()
-    return fig
