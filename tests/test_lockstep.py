@@ -1,0 +1,121 @@
+"""Seeds in lockstep (:mod:`pegexplore.lockstep`, issue 12): the stacked learners' step is the
+fused step per run, and a run's numbers do not depend on which runs share its stack."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from pegexplore.benchmarks.lockstep_profile import figures_config
+from pegexplore.learner import Learner, LearnerConfig
+from pegexplore.lockstep import MIN_STACK, StackedLearners
+
+S = A = 3
+SMALL: dict[str, Any] = dict(n_heads=4, hidden=16, batch_size=2, n_samples=20, act_samples=20,
+             update_impl="fused")
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def filled(cfg: LearnerConfig, seed: int) -> Learner:
+    """A learner whose memories each got an episode of random transitions."""
+    learner = Learner(cfg, S, A, seed)
+    rng = np.random.default_rng(seed + 1)
+    for _ in range(cfg.n_heads):
+        learner.begin_episode()
+        for t in range(20):
+            learner.observe(rng.uniform(-1, 1, S), rng.uniform(-1, 1, A),
+                            float(rng.uniform(-2, 1)), rng.uniform(-1, 1, S), t % 5 == 4)
+    return learner
+
+
+def flat(module: torch.nn.Module) -> torch.Tensor:
+    return torch.cat([p.detach().reshape(-1) for p in module.parameters()]).clone()
+
+
+def run_stack(cfg: LearnerConfig, seeds: list[int], steps: int = 12):
+    """Seed ``seeds[0]``'s weights, target and actions after ``steps`` lockstep ticks; it
+    idles for the first 3 ticks, the companions on every 4th tick (runs start at different
+    ticks in an exploration run)."""
+    stk = StackedLearners([filled(cfg, s) for s in seeds])
+    states = np.random.default_rng(9).uniform(-1, 1, (steps, S)).astype(np.float32)
+    acts = []
+    for t in range(steps):
+        stk.update(np.array([t >= 3] + [t % 4 != 1] * (len(seeds) - 1)))
+        acts.append(stk.act(np.repeat(states[t:t + 1], len(seeds), 0),
+                            np.ones(len(seeds), bool))[0])
+    ln = stk.learners[0]
+    return flat(ln.net), flat(ln.target), np.array(acts), ln.n_updates
+
+
+@pytest.mark.parametrize("shapes", ["small", "figures"])
+def test_a_run_does_not_depend_on_its_companions(shapes: str) -> None:
+    cfg = LearnerConfig(**SMALL) if shapes == "small" else figures_config()
+    alone = run_stack(cfg, [0])
+    for seeds in ([0, 1, 2], [0, 3]):
+        other = run_stack(cfg, seeds)
+        assert torch.equal(alone[0], other[0]), seeds
+        assert torch.equal(alone[1], other[1]), seeds
+        assert np.array_equal(alone[2], other[2]), seeds
+        assert alone[3] == other[3] == 9
+
+
+@pytest.mark.parametrize("change", [{}, dict(network="q"), dict(optimiser="sgd"),
+                                    dict(target_network="none"), dict(loss="huber"),
+                                    dict(value_target="greedy"),
+                                    dict(advantage_output="neg_softplus")])
+def test_stacked_step_is_the_fused_step_per_run(change: dict) -> None:
+    cfg = LearnerConfig(**{**SMALL, **change})
+    seeds = [0, 1, 2]
+    separate = [filled(cfg, s) for s in seeds]
+    stk = StackedLearners([filled(cfg, s) for s in seeds])
+    states = np.random.default_rng(4).uniform(-1, 1, (len(seeds), S)).astype(np.float32)
+    first = stk.act(states, np.ones(len(seeds), bool))
+    for r, ln in enumerate(separate):  # same generators, same weights: the same argmax
+        np.testing.assert_array_equal(first[r], ln.act(states[r]))
+    start = [(flat(ln.net), flat(ln.target)) for ln in separate]
+    for _ in range(8):
+        for ln in separate:
+            ln.update()
+        stk.update(np.ones(len(seeds), bool))
+    for ln, st, (p0, t0) in zip(separate, stk.learners, start, strict=False):
+        assert st.n_updates == ln.n_updates == 8
+        assert st._batch_rng.bit_generator.state == ln._batch_rng.bit_generator.state
+        for mine, ref, x0 in ((st.net, ln.net, p0), (st.target, ln.target, t0)):
+            moved = flat(ref) - x0  # the 8 steps' change, to float rounding (equal here)
+            err = (flat(mine) - x0 - moved).abs().max() / moved.abs().max()
+            assert err < 1e-5, (change, float(err))
+
+
+def test_an_idle_run_is_untouched() -> None:
+    cfg = LearnerConfig(**SMALL)
+    stk = StackedLearners([filled(cfg, s) for s in (0, 1)])
+    idle = stk.learners[1]
+    before = flat(idle.net), flat(idle.target), idle._batch_rng.bit_generator.state
+    for _ in range(3):
+        stk.update(np.array([True, False]))
+    assert torch.equal(flat(idle.net), before[0]) and torch.equal(flat(idle.target), before[1])
+    assert idle._batch_rng.bit_generator.state == before[2] and idle.n_updates == 0
+    assert stk.learners[0].n_updates == 3
+    assert not torch.equal(flat(stk.learners[0].net), flat(filled(cfg, 0).net))
+
+
+def test_a_lone_run_gets_a_ghost_companion() -> None:
+    stk = StackedLearners([filled(LearnerConfig(**SMALL), 0)])
+    assert stk.runs == 1 and stk.k == MIN_STACK
+    assert stk.act(np.zeros((1, S), np.float32), np.ones(1, bool)).shape == (1, A)
+
+
+def test_learners_must_be_fresh_and_alike() -> None:
+    a = filled(LearnerConfig(**SMALL), 0)
+    with pytest.raises(ValueError, match="one LearnerConfig"):
+        StackedLearners([a, filled(LearnerConfig(**{**SMALL, "lr": 1e-2}), 1)])
+    a.update()
+    with pytest.raises(ValueError, match="fresh"):
+        StackedLearners([a])
