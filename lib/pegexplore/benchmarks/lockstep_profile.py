@@ -16,6 +16,30 @@ machine's load matters less than for wall time); the best of two rounds is kept.
   simulation and health unchanged: Powell's line searches are sequential per run).
 
 Prints one JSON object.
+
+Measured (2-core machine under a background sweep, load 1.3-3.6; two runs of this script,
+``150 20`` and ``150 0``; ms of process CPU per run):
+
+====  =============  ============  ======  ==========  =========  =====  =====
+K     update sep     update stk    ratio   act sep     act stk    ratio  grid
+====  =============  ============  ======  ==========  =========  =====  =====
+1     2.87-2.89      5.19-5.33     0.55    0.45-0.47   0.72-0.80  0.6    1.33-1.42
+2     2.93-2.94      2.78-2.82     1.05    0.49        0.42-0.43  1.13   1.37-1.44
+4     3.02-3.17      2.48-2.90     1.1-1.2 0.48-0.50   0.34       1.43   1.29-1.40
+8     3.18-3.20      2.55-2.90     1.1-1.25 0.45-0.47  0.30-0.31  1.5    1.35-1.40
+====  =============  ============  ======  ==========  =========  =====  =====
+
+(K = 1 stacks a ghost run, hence twice the cost.) The targets' grid costs 1.3-1.4 ms per run
+per update whatever K (about 0.65 ms of it matmuls at ~150 GFLOP/s, 0.7 ms the add and leaky
+ReLU passes over 640k floats per run): it is bound by arithmetic and memory passes, not by
+per-op overhead, so stacking cannot shrink it. Even if every other op of the update and of
+``act`` were free, a 100-episode ``ours`` run would keep about 25 s of grid, 11 s of planning
+(Powell per run), 4 s of simulation and 1-2 s of health probes: at best about 2.2x the
+autograd per-run path's 91.5 s, short of the 3x target; the measured ratios give about
+1.2-1.3x (``whole_run_*``; 20-episode runs: autograd 11.05, fused 10.36 core-s, K = 8
+lockstep estimate 8.54 core-s). The stacked Adam (per-element factor vectors over a flat
+vector that leaves the L2 cache at K = 8) costs 0.5-0.65 ms per run against 0.13 ms per run
+separately: fixable, but worth at most another ~0.5 ms per update.
 """
 
 from __future__ import annotations
