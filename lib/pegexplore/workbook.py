@@ -40,7 +40,8 @@ __all__ = ["PROVENANCE", "TEXT_COLUMNS", "SavedFigure", "TableError", "Workbook"
            "read_csv_table"]
 
 TEXT_COLUMNS = {c: str for c in ("hash", "point", "success", "eval_episode", "eval_success",
-                                 "eval_success_rate", "eval_env_steps", "health_series")}
+                                 "eval_success_rate", "eval_env_steps", "health_series",
+                                 "closest_mm")}
 """Columns of the compact tables that are strings (0/1 or number lists), never numbers."""
 
 _TEXT_FORMATS = {  # what a cell of these columns may hold (empty allowed)
@@ -48,6 +49,7 @@ _TEXT_FORMATS = {  # what a cell of these columns may hold (empty allowed)
     "eval_success": re.compile(r"[01]*"),
     "eval_episode": re.compile(r"\d+( \d+)*"),
     "eval_success_rate": re.compile(r"[-+0-9.eE]+( [-+0-9.eE]+)*"),
+    "closest_mm": re.compile(r"[0-9.eE+-]+( [0-9.eE+-]+)*"),
 }
 
 PROVENANCE = ("commit", "notebook_wall_s")

@@ -130,10 +130,12 @@ def exploration_steps(run_dirs: Sequence[str | Path], episodes: int) -> int:
 
 
 def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
-    names = {}
+    names, demo_dirs = {}, {}
     for spec in specs:
         for cfg in expand(spec):
             names[cfg.hash()] = spec.name
+            # this workbook's directories (the run's config.json holds where it ran)
+            demo_dirs[cfg.hash()] = list(spec.base.get("demos", []))
 
     def summarise(paths: list[Path]) -> pd.DataFrame:
         rows = []
@@ -147,7 +149,7 @@ def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
             offset = offset_steps = 0
             if cfg.get("demos"):
                 offset = int(demo_row(demos, task, preset).demo_episodes)
-                offset_steps = exploration_steps(cfg["demos"], offset)
+                offset_steps = exploration_steps(demo_dirs[h], offset)
             if "gradient_step" in ev:  # behaviour cloning: no training episodes
                 ev = ev.assign(episode=0, env_steps=0)
             rows.append({"hash": h, "sweep": name, "task": task, "variant": variant,
