@@ -115,8 +115,9 @@ def test_the_later_figures_keep_their_committed_tables(plant_selection, monkeypa
     if "robot" not in wb.profile.selected_figures:
         assert hashes([robot]) == set(read["robot_log_emulated"]["config_hash"])
     else:  # the emulated log is the selected learner's calibrated-guard run of seed 0
-        assert robot.name.endswith("-selected")
-        assert hashes([robot]) <= hashes(experiments.robot_abort_specs(wb))
+        sel = [s for s in experiments.robot_abort_specs(wb) if s.name.endswith("-selected")]
+        assert len(hashes([robot])) == 1 and hashes([robot]) <= hashes(sel)
+        assert not hashes([robot]) & committed_literal("robot_abort_runs")
     demos = experiments.with_preset(experiments.fig5_demos(wb))
     cols = ["task", "seed", "hash", "demo_episodes"]
     committed = experiments.with_preset(read["fig5_demos"])
@@ -128,7 +129,51 @@ def test_the_later_figures_keep_their_committed_tables(plant_selection, monkeypa
     assert hashes(literal_of(fig5)) == committed_literal("fig5_runs")
     if "fig5" in wb.profile.selected_figures:
         assert set(demos.learner_preset) == {"literal", "selected"}
-        assert {s.kind for s in fig5 if s.name.endswith("-selected")} == {"ddpg", "bc"}
+        selected = [s for s in fig5 if s.name.endswith("-selected")]
+        # only what learns from the exploration data: DDPG from scratch is shared
+        assert sorted(s.name for s in selected) == sorted(
+            f"fig5-{t}-{v}-selected" for t in wb.profile.tasks
+            for v in ("ddpgfd", "ddpgfd-no-success", "bc"))
+        assert not hashes(selected) & hashes(literal_of(fig5))
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_the_later_figures_rerun_only_their_selected_runs(plant_selection, monkeypatch,
+                                                            tmp_path) -> None:
+    """Without any run directory (a fresh clone), C9/C10, the robot's abort sensitivity and
+    Fig. 5 reuse every committed literal row and start only the selected runs."""
+    import dataclasses as dc
+
+    plant_selection(SELECTION)
+    data = ROOT / "data"
+    fig3 = _with_selected_rows(pd.read_csv(data / "fig3_runs.csv", dtype=TEXT_COLUMNS))
+    wb = Workbook.open("default")
+    monkeypatch.setattr(wb, "paths", dc.replace(wb.paths, runs=tmp_path / "runs"))
+    monkeypatch.setattr(wb, "fig3_runs", lambda: fig3)
+    started: dict[str, set[str]] = {}
+
+    def run(specs, skip=()):
+        todo = {c.hash() for s in specs for c in expand(s)} - set(skip)
+        started["todo"] = todo
+        started["names"] = {s.name for s in specs for c in expand(s) if c.hash() in todo}
+        raise _Stop
+
+    monkeypatch.setattr(wb, "run", run)
+    demos = pd.read_csv(data / "fig5_demos.csv", dtype=TEXT_COLUMNS)
+    selected_demos = experiments.with_preset(demos).assign(learner_preset="literal")
+    selected_demos = pd.concat([selected_demos, selected_demos.assign(
+        learner_preset="selected", run=selected_demos["run"] + "s")], ignore_index=True)
+    for name, call in (("fig3_design", lambda: experiments.run_design_ablations(wb, fig3)),
+                       ("robot_abort_runs", lambda: experiments.run_robot_abort(wb)),
+                       ("fig5_runs", lambda: experiments.run_fig5(wb, selected_demos))):
+        with pytest.raises(_Stop):
+            call()
+        committed = set(pd.read_csv(data / f"{name}.csv", dtype=TEXT_COLUMNS)["hash"])
+        assert started["todo"] and not started["todo"] & committed, name
+        assert all(n.endswith("-selected") for n in started["names"]), name
 
 @dataclasses.dataclass(frozen=True)
 class _Old(Config):

@@ -118,7 +118,7 @@ def test_fig5_views_share_ddpg_from_scratch_and_judge_each_learners_data() -> No
     literal = fig5[fig5.learner_preset == "literal"].drop(columns="learner_preset")
     names = [v.claim for v in report._fig5_claims(literal)]
     assert not any("literal equations" in c for c in names)
-    assert [v.effect for v in report._fig5_claims(literal)][0] == pytest.approx(lit.effect)
+    assert next(v.effect for v in report._fig5_claims(literal)) == pytest.approx(lit.effect)
 
 
 def test_fig5_draws_the_selected_learners_data_with_the_literal_ddpgfd_beside() -> None:
@@ -201,3 +201,13 @@ def test_the_notebooks_tables_keep_the_learners_apart() -> None:
     assert list(robot.learner) == ["selected", "selected", "literal", "literal"]
     assert robot.iloc[1]["share with both pegs in by 1200 steps"] == 1.0
     assert robot.iloc[3]["share with both pegs in by 1200 steps"] == 0.0
+
+
+def test_a_profile_running_fig5_on_the_selected_learner_needs_every_task() -> None:
+    from pegexplore.config import ConfigError
+    from pegexplore.profiles import load_profile
+
+    base = load_profile("default")
+    with pytest.raises(ConfigError, match="selected_tasks"):
+        base.replace(selected_tasks=["A"]).check()
+    base.replace(selected_tasks=["A"], selected_figures=["fig3", "fig4"]).check()

@@ -133,7 +133,8 @@ FIGURES: tuple[Figure, ...] = (
         notebook="04_robot_log", plot="experiments.plot_robot_abort",
         tables=("robot_abort_runs.csv",),
         caption="Per abort threshold: cumulative successes, the share of seeds with both pegs "
-        "in by each step, and how often the guard aborts.",
+        "in by each step, how often the guard aborts, and each episode's closest approach "
+        "(median, quartiles over seeds); the selected learner solid, the literal one dashed.",
         claims=("C11",),
         judges="the share of seeds with both pegs in within 1,200 steps, per threshold.",
     ),

@@ -899,7 +899,8 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
         if demos is not None:
             demos = ex.with_preset(demos)
             demos = demos[demos.learner_preset == presets[0]]
-        same = (demos is not None and demos.hash.isin(ctx.fig3.hash).all())
+        same = (demos is not None and not demos.empty
+                and demos.hash.isin(ctx.fig3.hash).all())
         out.append("DDPGfD ends with a successful policy in " + " / ".join(
             f"{k} of {fd[fd.task == t].seed.nunique()} seeds on {t}" for t, k in ends.items())
             + ("; its exploration data are Fig. 3's runs of the same config hash ("

@@ -124,7 +124,9 @@ def run_design_ablations(wb: Workbook, fig3: pd.DataFrame) -> pd.DataFrame:
     if not wb.profile.design_ablations or "A" not in wb.profile.tasks:
         return pd.DataFrame()
     specs = design_specs(wb, fig3)
-    return wb.table("fig3_design", specs, _summarise(specs))
+    # the committed rows of the other preset are reused when their run directories are gone
+    return wb.table("fig3_design", specs, _summarise(specs), reuse=["fig3_design"],
+                    relabel=_relabel(specs))
 
 
 def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame,

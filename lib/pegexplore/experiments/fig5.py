@@ -152,7 +152,7 @@ def _summarise_ddpg(specs: Sequence[SweepSpec], demos: pd.DataFrame):
                 offset_steps = exploration_steps(demo_dirs[h], offset)
             if "gradient_step" in ev:  # behaviour cloning: no training episodes
                 ev = ev.assign(episode=0, env_steps=0)
-            rows.append({"hash": h, "sweep": name, "task": task, "variant": variant,
+            rows.append({"hash": h, "sweep": names[h], "task": task, "variant": variant,
                          "seed": int(cfg["seed"]), "noise": cfg.get("noise", ""),
                          "offset_episodes": offset,
                          "eval_episode": " ".join(map(str, ev["episode"])),
@@ -174,7 +174,9 @@ def run_fig5(wb: Workbook, demos: pd.DataFrame) -> pd.DataFrame:
     """Fig. 5's DDPG runs summarised into ``data/fig5_runs.csv`` (one row per run with its
     evaluation curve)."""
     specs = fig5_specs(wb, demos)
-    return wb.table("fig5_runs", specs, _summarise_ddpg(specs, demos))
+    # the committed rows of the other preset are reused when their run directories are gone
+    return wb.table("fig5_runs", specs, _summarise_ddpg(specs, demos), reuse=["fig5_runs"],
+                    relabel=with_preset)
 
 
 FIG5_VIEWS = ("episodes", "env_steps")

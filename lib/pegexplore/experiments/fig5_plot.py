@@ -153,7 +153,7 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
             else:
                 rest.set_axis_off()
             if all(has_env_steps(r) for _, r in ddpg.iterrows()):
-                hs = fig5_horizon(runs, task, "env_steps")
+                hs = fig5_horizon(fig5_view(every, preset), task, "env_steps")
                 ends = max(success_curve(r, "env_steps")[0][-1] for _, r in ddpg.iterrows())
                 _fig5_panel(steps, sel, "env_steps", 0, ends, band_until=hs, banded=fds[:1])
                 fd = ddpg[ddpg.variant == fds[0]] if fds else ddpg.iloc[:0]

@@ -14,21 +14,29 @@ from ..profiles import PROFILE_NAMES
 from ..sweep import SweepSpec
 from ..workbook import Workbook
 from .common import _summarise
-from .fig3 import fig3_specs
+from .fig3 import design_specs, fig3_specs
 from .fig4 import fig4_specs
 from .fig5 import _summarise_ddpg, fig5_specs
+from .robot import _summarise_robot_abort, robot_abort_specs
 
 
 # ---- carrying finished runs to another machine ----------------------------------------------
 def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..., Any]]]:
-    """Table name -> (specs, summarise) of the big sweeps (Figs. 3-5) whose inputs are here."""
+    """Table name -> (specs, summarise) of the big sweeps (Figs. 3-5, C9/C10, the robot's
+    abort sensitivity) whose inputs are here."""
     out: dict[str, tuple[list[SweepSpec], Callable[..., Any]]] = {}
     specs = fig3_specs(wb)
     out["fig3_runs"] = (specs, _summarise(specs))
     data = wb.paths.data
     if (data / "fig3_runs.csv").is_file():
-        specs = fig4_specs(wb, wb.fig3_runs())
+        fig3 = wb.fig3_runs()
+        specs = fig4_specs(wb, fig3)
         out["fig4_runs"] = (specs, _summarise(specs))
+        if wb.profile.design_ablations and "A" in wb.profile.tasks:
+            specs = design_specs(wb, fig3)
+            out["fig3_design"] = (specs, _summarise(specs))
+        specs = robot_abort_specs(wb)
+        out["robot_abort_runs"] = (specs, _summarise_robot_abort(specs))
     if (data / "fig5_demos.csv").is_file():
         demos = wb.read_table("fig5_demos")
         specs = fig5_specs(wb, demos)

@@ -32,6 +32,7 @@ from ..visits import (
 from ..workbook import Workbook
 from .common import (
     LITERAL,
+    _relabel,
     _summarise,
     best_point,
     exploration_spec,
@@ -145,7 +146,9 @@ def run_robot_abort(wb: Workbook) -> pd.DataFrame:
     (columns ``abort_scale``, ``force_threshold_n``, ``first_success_step`` (-1: none),
     ``aborted_actions``)."""
     specs = robot_abort_specs(wb)
-    return wb.table("robot_abort_runs", specs, _summarise_robot_abort(specs))
+    # the committed rows of the other preset are reused when their run directories are gone
+    return wb.table("robot_abort_runs", specs, _summarise_robot_abort(specs),
+                    reuse=["robot_abort_runs"], relabel=_relabel(specs))
 
 
 def first_success_steps(runs: pd.DataFrame) -> np.ndarray:

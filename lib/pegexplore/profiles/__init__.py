@@ -126,6 +126,10 @@ class Profile(Config):
                 "a subset of " + ", ".join(SELECTED_FIGURES), self.selected_figures)
         require(set(self.selected_tasks) <= {"A", "B"}, "selected_tasks", "a subset of A, B",
                 self.selected_tasks)
+        # Fig. 5's views and C6 compare the tasks on one learner's data: all tasks or none
+        require("fig5" not in self.selected_figures or set(self.tasks) <= set(self.selected_tasks),
+                "selected_tasks", "every task of `tasks` when `selected_figures` lists fig5",
+                self.selected_tasks)
         sc = self.screening
         if sc:
             require(set(sc) <= {"task", "seeds", "episodes", "base", "grid"}, "screening",
