@@ -684,7 +684,7 @@ def _design_bullets(ctx: ResultsContext) -> list[str]:
             n = str(sweep).rsplit("-", 1)[-1]
             v = ctx.claim(f"C10 {n} sampled actions do not improve on 100 {where}")
             if v:
-                out.append(f"C10 *{v.verdict}*{lit if len(presets) > 1 else ''} ({n} sampled "
+                out.append(f"C10{lit if len(presets) > 1 else ''} *{v.verdict}* ({n} sampled "
                            f"actions: {_n(g.successes.mean())}, difference {_signed(v.effect)} "
                            f"{_ci(v)}; the {MARGIN:.0%} no-gain margin is {_n(MARGIN * ref)} "
                            "episodes).")
@@ -762,8 +762,10 @@ def results_robot(ctx: ResultsContext) -> str:
         ok = np.isfinite(first)
         guard = (f"{row['force threshold (N)']:g} N / {row['torque threshold (N m)']:g} N m"
                  + (" (our default)" if scale == 1.0 else ""))
-        got = (f"{int(ok.sum())} of {len(g)} seeds insert both pegs, first after "
-               f"{_n(first[ok].min(), 0)}-{_n(first[ok].max(), 0)} steps" if ok.any() else
+        span = (_n(first[ok].min(), 0) if ok.sum() == 1 else
+                f"{_n(first[ok].min(), 0)}-{_n(first[ok].max(), 0)}") if ok.any() else ""
+        got = (f"{int(ok.sum())} of {len(g)} seed{'s' if ok.sum() > 1 else ''} insert"
+               f"{'' if ok.sum() > 1 else 's'} both pegs, first after {span} steps" if ok.any() else
                f"no seed of {len(g)} inserts both pegs in {int(g.episodes.max())} episodes "
                f"({_n(g.steps.max(), 0)} steps)")
         lines.append(f"at {guard}: {got} ({row['aborted actions (share)']:.0%} of the actions "
