@@ -144,10 +144,11 @@ class _Stop(Exception):
 def test_the_later_figures_rerun_only_their_selected_runs(plant_selection, monkeypatch,
                                                             tmp_path) -> None:
     """Without any run directory (a fresh clone), C9/C10, the robot's abort sensitivity and
-    Fig. 5 reuse every committed literal row and start only the selected runs."""
+    Fig. 5 reuse every committed literal row and start only the selected runs (of a
+    selection other than the committed one, so that there are some to start)."""
     import dataclasses as dc
 
-    plant_selection(SELECTION)
+    plant_selection({**SELECTION, "ours": {**SELECTION["ours"], "tau": 0.02}})
     data = ROOT / "data"
     fig3 = _with_selected_rows(pd.read_csv(data / "fig3_runs.csv", dtype=TEXT_COLUMNS))
     wb = Workbook.open("default")
@@ -163,15 +164,16 @@ def test_the_later_figures_rerun_only_their_selected_runs(plant_selection, monke
 
     monkeypatch.setattr(wb, "run", run)
     demos = pd.read_csv(data / "fig5_demos.csv", dtype=TEXT_COLUMNS)
-    selected_demos = experiments.with_preset(demos).assign(learner_preset="literal")
-    selected_demos = pd.concat([selected_demos, selected_demos.assign(
-        learner_preset="selected", run=selected_demos["run"] + "s")], ignore_index=True)
+    literal_demos = experiments.with_preset(demos).query("learner_preset == 'literal'")
+    selected_demos = pd.concat([literal_demos, literal_demos.assign(
+        learner_preset="selected", run=literal_demos["run"] + "s")], ignore_index=True)
     for name, call in (("fig3_design", lambda: experiments.run_design_ablations(wb, fig3)),
                        ("robot_abort_runs", lambda: experiments.run_robot_abort(wb)),
                        ("fig5_runs", lambda: experiments.run_fig5(wb, selected_demos))):
         with pytest.raises(_Stop):
             call()
-        committed = set(pd.read_csv(data / f"{name}.csv", dtype=TEXT_COLUMNS)["hash"])
+        table = experiments.with_preset(pd.read_csv(data / f"{name}.csv", dtype=TEXT_COLUMNS))
+        committed = set(table.loc[table.learner_preset == "literal", "hash"])
         assert started["todo"] and not started["todo"] & committed, name
         assert all(n.endswith("-selected") for n in started["names"]), name
 

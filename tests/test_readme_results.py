@@ -75,7 +75,13 @@ def test_extra_columns_and_rows_extend_the_section_without_changing_it(copied) -
     after = report.results_section(wb)
     assert "| ours-literal, literal equations | 18.1 +- 1.8 (lr 1e-3) | 17.9 +- 3.2 (lr 3e-4) |" \
         in after
-    assert "| ddpgfd literal | 0.47 +- 0.04 |" in after
+    # the extra variant's rows are copies of DDPGfD's (both learners' data): its cells are
+    # DDPGfD's on the leading learner's data, not bold
+    lead = next(line for line in before.splitlines()
+                if line.startswith("| DDPGfD on our exploration data"))
+    cell = lead.split(" | ")[1].strip("*")
+    tag = lead.split(" | ")[0].removeprefix("| DDPGfD on our exploration data")
+    assert f"| ddpgfd literal{tag} | {cell} |" in after
     new_lines = set(after.splitlines()) - set(before.splitlines())
     # only the new rows, and the compute total (more runs) differ
     assert all("literal" in line or line.startswith("**Status.**") for line in new_lines), \
