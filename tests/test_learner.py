@@ -439,3 +439,54 @@ def test_act_picks_a_top_scoring_action(network):
                     score = learner.net.advantage(rep, rand).mean(0)
                     mine = learner.net.advantage(rep[:1], a).mean(0)
             assert float(mine) >= float(torch.quantile(score, 0.5)), criterion
+
+
+# (field, the valid extreme(s), the first invalid value beyond, the stated valid range)
+_BOUNDS = [
+    ("n_heads", [1], 0, ">= 1"),
+    ("hidden", [1, 4096], 4097, "in [1, 4096]"),
+    ("hidden", [1, 4096], 0, "in [1, 4096]"),
+    ("advantage_bias_init", [0.0], -1e-9, ">= 0"),
+    ("leaky_slope", [0.0, 0.999], 1.0, "in [0, 1)"),
+    ("leaky_slope", [0.0], -1e-9, "in [0, 1)"),
+    ("gamma", [0.0, 0.999], 1.0, "in [0, 1)"),
+    ("gamma", [0.0], -1e-9, "in [0, 1)"),
+    ("lr", [1e-12, 1.0], 1.0 + 1e-9, "in (0, 1]"),
+    ("lr", [1.0], 0.0, "in (0, 1]"),
+    ("huber_delta", [1e-12], 0.0, "> 0"),
+    ("batch_size", [1, 65_536], 65_537, "in [1, 65536]"),
+    ("batch_size", [1], 0, "in [1, 65536]"),
+    ("updates_per_step", [1, 1000], 1001, "in [1, 1000]"),
+    ("updates_per_step", [1], 0, "in [1, 1000]"),
+    ("n_samples", [1, 100_000], 100_001, "in [1, 100000]"),
+    ("n_samples", [1], 0, "in [1, 100000]"),
+    ("act_samples", [1, 100_000], 100_001, "in [1, 100000]"),
+    ("act_samples", [1], 0, "in [1, 100000]"),
+    ("kappa", [0.0], -1e-9, ">= 0"),
+    ("tau", [1e-12, 1.0], 1.0 + 1e-9, "in (0, 1]"),
+    ("tau", [1.0], 0.0, "in (0, 1]"),
+]
+
+
+@pytest.mark.parametrize(("field", "valid", "bad", "stated"), _BOUNDS)
+def test_each_bound_is_exact_and_the_error_states_the_valid_range(field, valid, bad, stated):
+    """LearnerConfig.check: the extremes of each range are accepted, the first value beyond
+    is rejected with the one-line message naming the field, the value and the range."""
+    extra = {"capacity": 65_536} if field == "batch_size" else \
+        {"bhat": "same"} if field == "n_heads" else {}
+    for v in valid:
+        assert getattr(LearnerConfig(**{field: v, **extra}), field) == v
+    with pytest.raises(ConfigError) as err:
+        LearnerConfig(**{field: bad, **extra})
+    assert str(err.value) == f"{field}={bad!r} is invalid: must be {stated}"
+
+
+def test_capacity_must_hold_one_batch_and_says_which():
+    assert LearnerConfig(batch_size=8, capacity=8).capacity == 8
+    with pytest.raises(ConfigError) as err:
+        LearnerConfig(batch_size=8, capacity=7)
+    assert str(err.value) == "capacity=7 is invalid: must be >= batch_size (8)"
+    with pytest.raises(ConfigError) as err:
+        LearnerConfig(n_heads=1, bhat="other")
+    assert str(err.value) == ("bhat='other' is invalid: must be 'same' when n_heads == 1 "
+                              "(no other head to draw)")

@@ -75,7 +75,9 @@ def prepare(name: str, work: Path) -> None:
     shutil.copytree(ROOT / "lib" / "pegexplore", work / "src" / "pegexplore",
                     ignore=shutil.ignore_patterns("__pycache__"))
     (work / "tests").mkdir()
-    for f in ["conftest.py", *tests]:
+    # every test module is copied (some import helpers from others: test_ddpg_train imports
+    # test_ddpg_demos); only ``tests`` are run (pytest_add_cli_args_test_selection below)
+    for f in sorted({"conftest.py", *tests, *(p.name for p in (ROOT / "tests").glob("test_*.py"))}):
         shutil.copy2(ROOT / "tests" / f, work / "tests" / f)
     if (ROOT / "tests" / "data").is_dir():
         shutil.copytree(ROOT / "tests" / "data", work / "tests" / "data")
