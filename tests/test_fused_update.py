@@ -44,14 +44,14 @@ def one_thread():
     torch.set_num_threads(1)
 
 
-def filled(cfg: LearnerConfig, seed: int = 0) -> Learner:
-    """A learner whose memories each got an episode of random transitions (rewards spread
-    over [-2, 1], every 5th transition terminal)."""
+def filled(cfg: LearnerConfig, seed: int = 0, data_seed: int = 1, steps: int = 30) -> Learner:
+    """A learner whose memories each got an episode of ``steps`` random transitions (rewards
+    spread over [-2, 1], every 5th transition terminal)."""
     learner = Learner(cfg, S, A, seed)
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(data_seed)
     for _ in range(cfg.n_heads):
         learner.begin_episode()
-        for t in range(30):
+        for t in range(steps):
             learner.observe(rng.uniform(-1, 1, S), rng.uniform(-1, 1, A),
                             float(rng.uniform(-2, 1)), rng.uniform(-1, 1, S), t % 5 == 4)
     return learner

@@ -12,6 +12,7 @@ import torch
 from pegexplore.benchmarks.lockstep_profile import figures_config
 from pegexplore.learner import Learner, LearnerConfig
 from pegexplore.lockstep import MIN_STACK, StackedLearners
+from test_fused_update import filled as fused_filled
 
 S = A = 3
 SMALL: dict[str, Any] = dict(n_heads=4, hidden=16, batch_size=2, n_samples=20, act_samples=20,
@@ -24,15 +25,8 @@ def one_thread():
 
 
 def filled(cfg: LearnerConfig, seed: int) -> Learner:
-    """A learner whose memories each got an episode of random transitions."""
-    learner = Learner(cfg, S, A, seed)
-    rng = np.random.default_rng(seed + 1)
-    for _ in range(cfg.n_heads):
-        learner.begin_episode()
-        for t in range(20):
-            learner.observe(rng.uniform(-1, 1, S), rng.uniform(-1, 1, A),
-                            float(rng.uniform(-2, 1)), rng.uniform(-1, 1, S), t % 5 == 4)
-    return learner
+    """A learner whose memories each got an episode of random transitions of its own."""
+    return fused_filled(cfg, seed, data_seed=seed + 1, steps=20)
 
 
 def flat(module: torch.nn.Module) -> torch.Tensor:
@@ -119,3 +113,12 @@ def test_learners_must_be_fresh_and_alike() -> None:
     a.update()
     with pytest.raises(ValueError, match="fresh"):
         StackedLearners([a])
+
+
+@pytest.mark.parametrize("args", [["0"], ["x"], ["5", "-1"], ["1", "2", "3"]])
+def test_the_profile_rejects_bad_arguments_in_one_line(args, capsys):
+    from pegexplore.benchmarks.lockstep_profile import main
+
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: expected [repeats] [episodes]")

@@ -155,14 +155,23 @@ def grid_feature_major(net: BootstrappedEnsemble, head: Layers, fs: Tensor, pa: 
                        fs.t().expand(heads, -1, -1))  # (H, h, N)
     if weights is None:
         weights = _augmented_t(head[1:])
-    slope = net.head_mlp.slope
-    rows = n * m
-    c = max(1, min(heads, net.chunk_bytes // (4 * (2 * h + 1) * rows)))
+    c = max(1, min(heads, net.chunk_bytes // (4 * (2 * h + 1) * n * m)))
     c = -(-heads // -(-heads // c))  # balanced chunks
+    return net._output(chunked_grid(ps, pa, weights, net.head_mlp.slope, c))
+
+
+def chunked_grid(ps: Tensor, pa: Tensor, weights: list[Tensor], slope: float,
+                 chunk: int) -> Tensor:
+    """The head-MLP's raw outputs from its first layer's state side ``ps (H, h, N)`` and
+    action side ``pa (H, h, M)``, ``chunk`` heads at a time (two cached work buffers);
+    ``weights`` :func:`_augmented_t` of the later layers -> ``(H, N, M)``."""
+    heads, h, n = ps.shape
+    m = pa.shape[2]
+    rows = n * m
     out = torch.empty(heads, 1, rows)
     leaky = _aten.leaky_relu.out
-    for i in range(0, heads, c):
-        k = min(c, heads - i)
+    for i in range(0, heads, chunk):
+        k = min(chunk, heads - i)
         x, y1 = _work_buffers(k, h, rows)
         y = y1[:, :h]
         torch.add(ps[i : i + k].unsqueeze(3), pa[i : i + k].unsqueeze(2),
@@ -172,7 +181,7 @@ def grid_feature_major(net: BootstrappedEnsemble, head: Layers, fs: Tensor, pa: 
             torch.bmm(w[i : i + k], y1, out=x)
             leaky(x, slope, out=y)
         torch.bmm(weights[-1][i : i + k], y1, out=out[i : i + k])
-    return net._output(out.view(heads, n, m))
+    return out.view(heads, n, m)
 
 
 def _mlp(layers: Layers, x: Tensor, slope: float) -> Tensor:

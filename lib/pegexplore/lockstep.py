@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from .fused import FusedStep, _aten, _augmented_t, _backward, _forward, _mlp, _work_buffers
+from .fused import FusedStep, _augmented_t, _backward, _forward, _mlp, chunked_grid
 from .learner import Learner, draw_bhat
 from .networks import AdvantageEnsemble, sample_actions
 from .optim import FlatOptimiser, flatten
@@ -181,24 +181,9 @@ class StackedLearners:
         ps = torch.baddbmm(b1.transpose(1, 2), w1.transpose(1, 2), fst)  # (KH, h, R)
         if weights is None:
             weights = _augmented_t(head[1:])
-        slope = self.slope
-        rows = r * m
-        c = max(1, min(self.h, self.net.chunk_bytes // (4 * (2 * hh + 1) * rows)))
+        c = max(1, min(self.h, self.net.chunk_bytes // (4 * (2 * hh + 1) * r * m)))
         c = -(-self.h // -(-self.h // c))  # balanced chunks of one run's heads
-        out = torch.empty(kh, 1, rows)
-        leaky = _aten.leaky_relu.out
-        for i in range(0, kh, c):
-            j = min(c, kh - i)
-            x, y1 = _work_buffers(j, hh, rows)
-            y = y1[:, :hh]
-            torch.add(ps[i:i + j].unsqueeze(3), pa[i:i + j].unsqueeze(2),
-                      out=x.view(j, hh, r, m))
-            leaky(x, slope, out=y)
-            for w in weights[:-1]:
-                torch.bmm(w[i:i + j], y1, out=x)
-                leaky(x, slope, out=y)
-            torch.bmm(weights[-1][i:i + j], y1, out=out[i:i + j])
-        return self.net._output(out.view(kh, r, m))
+        return self.net._output(chunked_grid(ps, pa, weights, self.slope, c))
 
     def _targets(self, obs: Tensor, nxt: Tensor, rew: Tensor, term: Tensor, bhat: Tensor,
                  actions: Tensor) -> tuple[Tensor | None, Tensor]:

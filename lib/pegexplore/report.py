@@ -174,20 +174,28 @@ def _preset_tags(presets: Sequence[str]) -> dict[str, str]:
     return {ex.SELECTED: "", ex.LITERAL: "literal equations" if len(presets) > 1 else ""}
 
 
-def _design_claims(fig3: pd.DataFrame, design: pd.DataFrame) -> list[Verdict]:
-    """C9 and C10 per learner preset of the design table (selected first, labelled as
-    before; the literal rows tagged "literal equations" beside them)."""
-    if design is None or design.empty:
-        return []
+def _design_views(design: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame, pd.Series]]:
+    """Per learner preset of the design table: (preset, the claims' "(task A...)" label,
+    its rows, their sweep names without the preset suffix)."""
     design = ex.with_preset(design)
     presets = ex.table_presets(design)
     out = []
     for preset in presets:
         tag = _preset_tags(presets)[preset]
-        where = f"(task A{', ' + tag if tag else ''})"
-        ref = _succ(ex.best_runs(fig3, "A", "ours", preset))
         rows = design[design.learner_preset == preset]
-        names = rows.sweep.map(lambda n: ex.split_preset(n)[0])
+        out.append((preset, f"(task A{', ' + tag if tag else ''})", rows,
+                    rows.sweep.map(lambda n: ex.split_preset(n)[0])))
+    return out
+
+
+def _design_claims(fig3: pd.DataFrame, design: pd.DataFrame) -> list[Verdict]:
+    """C9 and C10 per learner preset of the design table (selected first, labelled as
+    before; the literal rows tagged "literal equations" beside them)."""
+    if design is None or design.empty:
+        return []
+    out = []
+    for preset, where, rows, names in _design_views(design):
+        ref = _succ(ex.best_runs(fig3, "A", "ours", preset))
         same = rows[names == "c9-bhat-same"]
         if len(same):
             out.append(verdict(f"C9 bhat = b lowers performance {where}", _succ(same), ref,
@@ -662,15 +670,10 @@ def _design_bullets(ctx: ResultsContext) -> list[str]:
     line for the literal equations beside it."""
     if ctx.design is None:
         return []
-    design = ex.with_preset(ctx.design)
-    presets = ex.table_presets(design)
+    presets = ex.table_presets(ctx.design)
     out = []
-    for preset in presets:
-        tag = _preset_tags(presets)[preset]
-        where = f"(task A{', ' + tag if tag else ''})"
+    for preset, where, rows, names in _design_views(ctx.design):
         ref = ex.best_runs(ctx.fig3, "A", "ours", preset).successes.mean()
-        rows = design[design.learner_preset == preset]
-        names = rows.sweep.map(lambda n: ex.split_preset(n)[0])
         c9 = ctx.claim(f"C9 bhat = b lowers performance {where}")
         lit = (" (literal equations, as C9 and C10 are run)"
                if ex.has_selected(ctx.fig3) and len(presets) == 1 else

@@ -55,28 +55,15 @@ import torch
 
 from ..exploration import TIMERS
 from ..fused import _augmented_t, _work_buffers
-from ..learner import Learner, LearnerConfig
+from ..learner import LearnerConfig
 from ..lockstep import StackedLearners
 from ..presets import resolve_preset
-
-S = A = 3
+from .nets import STATE_DIM, filled_learner
 
 
 def figures_config() -> LearnerConfig:
     """``ours``'s learner at the figures' settings (the ``selected`` preset)."""
     return resolve_preset("ours", LearnerConfig(), "selected")[0]
-
-
-def filled(cfg: LearnerConfig, seed: int) -> Learner:
-    """A learner whose memories each hold an episode of random transitions."""
-    learner = Learner(cfg, S, A, seed)
-    rng = np.random.default_rng(seed + 100)
-    for _ in range(cfg.n_heads):
-        learner.begin_episode()
-        for t in range(50):
-            learner.observe(rng.uniform(-1, 1, S), rng.uniform(-1, 1, A),
-                            float(rng.uniform(-2, 1)), rng.uniform(-1, 1, S), t % 7 == 6)
-    return learner
 
 
 def cpu_seconds(fn: Callable[[], Any], repeats: int) -> float:
@@ -90,10 +77,10 @@ def cpu_seconds(fn: Callable[[], Any], repeats: int) -> float:
 
 def measure_k(cfg: LearnerConfig, k: int, repeats: int) -> dict[str, float]:
     """Per-run ms of one update and one act for K separate learners and K stacked ones."""
-    sep = [filled(cfg, s) for s in range(k)]
-    stk = StackedLearners([filled(cfg, s) for s in range(k)])
+    sep = [filled_learner(cfg, s, 50) for s in range(k)]
+    stk = StackedLearners([filled_learner(cfg, s, 50) for s in range(k)])
     active = np.ones(k, bool)
-    states = np.random.default_rng(k).uniform(-1, 1, (k, S)).astype(np.float32)
+    states = np.random.default_rng(k).uniform(-1, 1, (k, STATE_DIM)).astype(np.float32)
     calls: dict[str, Callable[[], Any]] = {
         "sep_update": lambda: [ln.update() for ln in sep],
         "stk_update": lambda: stk.update(active),
@@ -113,7 +100,7 @@ def measure_k(cfg: LearnerConfig, k: int, repeats: int) -> dict[str, float]:
 def floor(cfg: LearnerConfig, k: int, repeats: int) -> dict[str, float]:
     """Per stacked run, ms of the stacked targets' grid at K runs and of its matmuls alone
     (a lone run is stacked with an idle ghost, :data:`pegexplore.lockstep.MIN_STACK`)."""
-    stk = StackedLearners([filled(cfg, s) for s in range(k)])
+    stk = StackedLearners([filled_learner(cfg, s, 50) for s in range(k)])
     k = stk.k
     h, m = cfg.n_heads, cfg.n_samples
     rows = h * cfg.batch_size
@@ -158,7 +145,7 @@ def profile(ks: tuple[int, ...] = (1, 2, 4, 8), repeats: int = 200,
     cfg = figures_config()
     out: dict[str, Any] = {"learner": cfg.to_dict()}
     for k in ks:
-        out[f"K{k}"] = {**measure_k(cfg, k, repeats), **floor(cfg, k, repeats // 2)}
+        out[f"K{k}"] = {**measure_k(cfg, k, repeats), **floor(cfg, k, max(1, repeats // 2))}
         print(f"[lockstep] K={k}: {out[f'K{k}']}", file=sys.stderr, flush=True)
     if episodes:
         whole_run(2, "fused")  # lazy imports outside the clock
@@ -176,7 +163,20 @@ def profile(ks: tuple[int, ...] = (1, 2, 4, 8), repeats: int = 200,
     return out
 
 
+def main(args: list[str]) -> int:
+    """``[repeats] [episodes]``: both positive integers (200 and 20 by default)."""
+    try:
+        vals = [int(a) for a in args]
+        if len(vals) > 2 or any(v < 1 for v in vals):
+            raise ValueError
+    except ValueError:
+        print(f"error: expected [repeats] [episodes], positive integers; got {' '.join(args)!r}",
+              file=sys.stderr)
+        return 2
+    print(json.dumps(profile(repeats=vals[0] if vals else 200,
+                             episodes=vals[1] if len(vals) > 1 else 20), indent=1))
+    return 0
+
+
 if __name__ == "__main__":
-    argv = [int(a) for a in sys.argv[1:]]
-    print(json.dumps(profile(repeats=argv[0] if argv else 200,
-                             episodes=argv[1] if len(argv) > 1 else 20), indent=1))
+    raise SystemExit(main(sys.argv[1:]))
