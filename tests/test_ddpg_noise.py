@@ -1,8 +1,10 @@
 """DDPG noises, networks and optimiser: OU statistics, parameter-noise adaptation and
-perturbation, the baselines network shape, the numpy actor snapshot, flat Adam with L2."""
+perturbation, the baselines network shape, the numpy actor snapshot, flat Adam with L2; the
+agent's random streams, config, trainable networks and acting."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -238,6 +240,11 @@ def test_agent_l2_and_learning_rates_per_parameter():
     assert torch.all(l2[:n_actor] == 0)
     expected = sum(w.numel() for w in agent.critic.l2_weights())
     assert int((l2 == 1e-2).sum()) == expected
+    # element by element: exactly the critic's hidden weight matrices, nothing shifted
+    l2_ids = {id(w) for w in agent.critic.l2_weights()}
+    layout = torch.cat([torch.full((p.numel(),), 1e-2 if id(p) in l2_ids else 0.0)
+                        for p in (*agent.actor.parameters(), *agent.critic.parameters())])
+    assert torch.equal(l2, layout)
 
 
 @pytest.mark.parametrize("layer_norm", [True, False])
@@ -302,3 +309,107 @@ def test_parse_noise_boundary_and_message():
     assert str(err.value) == (
         "noise='gauss_0.1' is invalid: must be 'none' or KIND_STD with KIND one of normal, ou, "
         "adaptive-param and STD a number in (0, 10], e.g. 'ou_0.2'")
+
+
+def test_agent_draws_from_its_named_random_streams():
+    """Networks from the seed's "ddpg-init" stream (actor, then critic), parameter noise from
+    "param-noise", action noise from "action-noise" (:mod:`pegexplore.seeding`): recorded runs
+    keep their numbers, and one consumer's draws never shift another's."""
+    cfg = DDPGConfig(noise="adaptive-param_0.2", seed=7, hidden=[8, 8])
+    agent = DDPGAgent(cfg, 3, 2)
+    gen = torch_generator(7, "ddpg-init")
+    actor = Actor(3, 2, [8, 8], True, 3e-3, gen)
+    critic = Critic(3, 2, [8, 8], True, 3e-3, gen)
+    for net, ref in ((agent.actor, actor), (agent.critic, critic),
+                     (agent.actor_target, actor), (agent.critic_target, critic)):
+        for p, q in zip(net.parameters(), ref.parameters(), strict=True):
+            assert torch.equal(p, q)
+    agent.reset()  # perturbs the acting actor with the initial std
+    perturbed = copy.deepcopy(actor)
+    perturb_actor(actor, perturbed, 0.2, torch_generator(7, "param-noise"))
+    for p, q in zip(agent.perturbed_actor.parameters(), perturbed.parameters(), strict=True):
+        assert torch.equal(p, q)
+    noisy = DDPGAgent(cfg.replace(noise="normal_0.3"), 3, 2)
+    ref_noise = NormalActionNoise(0.3, 2, spawn(7, "action-noise"))
+    for _ in range(3):
+        np.testing.assert_array_equal(noisy.action_noise(), ref_noise())
+    for p, q in zip(noisy.actor.parameters(), actor.parameters(), strict=True):
+        assert torch.equal(p, q)  # the noise kind does not touch the init stream
+
+
+def test_agent_passes_its_config_on():
+    """``ou_theta``/``ou_dt`` reach the OU noise; ``normalize_observations`` and ``obs_clip``
+    the observation statistics; no distance is measured before the first adaptation."""
+    cfg = DDPGConfig(noise="ou_0.2", ou_theta=0.3, ou_dt=0.05, obs_clip=2.0, seed=1)
+    agent = DDPGAgent(cfg, 2, 1)
+    assert (agent.action_noise.theta, agent.action_noise.dt) == (0.3, 0.05)
+    assert math.isnan(agent.last_distance) and math.isnan(agent.param_noise_std)
+    data = np.random.default_rng(0).normal(10.0, 1.0, size=(500, 2))
+    far = np.array([100.0, -100.0])
+    for normalize in (True, False):
+        a = DDPGAgent(cfg.replace(normalize_observations=normalize), 2, 1)
+        a.obs_rms.update(data)
+        np.testing.assert_array_equal(a.obs_rms.normalize(far), [2.0, -2.0])  # clipped
+        centre = a.obs_rms.normalize(data.mean(axis=0))
+        if normalize:
+            np.testing.assert_allclose(centre, 0.0, atol=1e-3)
+        else:  # raw observations, only clipped (as baselines)
+            np.testing.assert_array_equal(centre, [2.0, 2.0])
+            np.testing.assert_allclose(a.obs_rms.normalize(np.array([0.5, -1.5])),
+                                       [0.5, -1.5], rtol=1e-7)
+
+
+def test_only_the_online_networks_are_trainable():
+    """The targets and the perturbed copies of the actor take no gradient (no graph when
+    called outside ``no_grad``, no gradient buffers); the online networks' gradients are
+    views of the optimiser's flat gradient."""
+    agent = DDPGAgent(DDPGConfig(noise="adaptive-param_0.2", hidden=[8, 8]), 3, 2)
+    obs = torch.randn(4, 3, generator=torch_generator(0, "obs"))
+    for actor in (agent.actor_target, agent.perturbed_actor, agent.adaptive_actor):
+        assert not actor(obs).requires_grad
+        assert all(not p.requires_grad and p.grad is None for p in actor.parameters())
+    assert not agent.critic_target(obs, agent.actor_target(obs)).requires_grad
+    assert all(not p.requires_grad and p.grad is None for p in agent.critic_target.parameters())
+    g = agent.optimizer.grad
+    for p in (*agent.actor.parameters(), *agent.critic.parameters()):
+        assert p.requires_grad and p.grad.untyped_storage().data_ptr() == g.data_ptr()
+
+
+def test_gradient_step_weights_the_squared_td_errors():
+    """Under prioritised replay the critic loss is mean(w * td^2), with its gradient; the
+    returned TD errors are Q(s, a) - y, unweighted."""
+    agent = DDPGAgent(DDPGConfig(noise="ou_0.2", critic_l2_reg=0.0, hidden=[8, 8]), 3, 2)
+    g = torch_generator(2, "batch")
+    o0, o1 = torch.randn(16, 3, generator=g), torch.randn(16, 3, generator=g)
+    a, r = torch.rand(16, 2, generator=g) * 2 - 1, torch.randn(16, 1, generator=g)
+    disc, w = torch.full((16, 1), 0.99), torch.rand(16, 1, generator=g) + 0.1
+    with torch.no_grad():
+        y = r + disc * agent.critic_target(o1, agent.actor_target(o1))
+    critic_params = list(agent.critic.parameters())
+    td_ref = (agent.critic(o0, a) - y).detach()
+    loss_ref = (w * (agent.critic(o0, a) - y) ** 2).mean()
+    gc = torch.autograd.grad(loss_ref, critic_params)
+    n_actor = sum(p.numel() for p in agent.actor.parameters())
+    td, critic_loss, _ = agent._gradient_step(o0, a, r, o1, disc, w)
+    torch.testing.assert_close(td, td_ref)
+    assert critic_loss == pytest.approx(loss_ref.item(), rel=1e-6)
+    assert critic_loss != pytest.approx((td_ref**2).mean().item(), rel=1e-3)
+    torch.testing.assert_close(agent.optimizer.grad[n_actor:],
+                               torch.cat([t.reshape(-1) for t in gc]))
+
+
+def test_act_adds_the_action_noise_and_clips_to_the_unit_box():
+    """Exploring actions are clip(mu(s) + noise, -1, 1), the noise drawn from the agent's
+    generator; with a large noise both bounds are hit exactly."""
+    agent = DDPGAgent(DDPGConfig(noise="normal_5", seed=2, hidden=[8, 8]), 3, 3)
+    with torch.no_grad():  # make mu(s) vary with s
+        agent.actor.out.weight.normal_(0, 1, generator=torch_generator(0, "w"))
+    agent.policy = agent.behaviour = ActorSnapshot(agent.actor)
+    noise = copy.deepcopy(agent.action_noise)
+    obs = np.random.default_rng(1).normal(size=(40, 3))
+    acts = np.array([agent.act(o) for o in obs])
+    expected = np.array([np.clip(agent.policy(agent.obs_rms.normalize(o)) + noise(), -1.0, 1.0)
+                         for o in obs])
+    np.testing.assert_array_equal(acts, expected)
+    assert acts.min() == -1.0 and acts.max() == 1.0
+    assert np.any(np.abs(acts) < 1.0)

@@ -1,7 +1,12 @@
 """DDPG training runs: determinism, evaluation without noise, success signals, DDPG from
-exploration data end to end, run directories, the CLI, bad configs, behaviour cloning."""
+exploration data end to end, run directories, the CLI, bad configs, behaviour cloning; the
+agent's training phase (batches, prioritised replay, parameter-noise adaptation)."""
 
 from __future__ import annotations
+
+import copy
+import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -24,6 +29,7 @@ from pegexplore.ddpg.evaluation import (
     success_ratio,
 )
 from pegexplore.ddpg.networks import ActorSnapshot
+from pegexplore.ddpg.replay import ReplayMemory
 from pegexplore.rundir import is_complete, read_config
 from test_ddpg_demos import write_exploration_run
 
@@ -274,3 +280,92 @@ def test_ddpg_learns_pendulum():
                                 total_steps=12_000, eval_every=20, eval_episodes=5))
     assert res.eval_rows[0]["mean_return"] < -900
     assert res.eval_rows[-1]["mean_return"] > -400
+
+
+SMALL = {"hidden": [8, 8], "batch_size": 8}
+
+
+def _filled_memory(prioritized: bool = False, n: int = 100) -> ReplayMemory:
+    """``n`` random transitions (obs 3, action 2) in a replay memory."""
+    rng = np.random.default_rng(3)
+    m = ReplayMemory(3, 2, 200, prioritized=prioritized)
+    for _ in range(n):
+        m.add(rng.normal(size=3), rng.uniform(-1, 1, 2), rng.normal(), rng.normal(size=3),
+              0.99 * float(rng.random() < 0.9))
+    return m
+
+
+def test_train_takes_consecutive_batches_of_one_uniform_sample():
+    """Uniform replay: ``steps`` gradient steps on consecutive ``batch_size`` slices of one
+    draw of ``steps * batch_size`` transitions; the mean losses come back under their names
+    and the policy acts with the trained actor."""
+    cfg = DDPGConfig(noise="normal_0.1", seed=1, **SMALL)
+    agent, ref, memory = DDPGAgent(cfg, 3, 2), DDPGAgent(cfg, 3, 2), _filled_memory()
+    whole = ref._tensors(memory.sample(np.random.default_rng(5), 3 * 8))
+    losses = np.array([ref._gradient_step(*(t[i * 8:(i + 1) * 8] for t in whole), None)[1:]
+                       for i in range(3)])
+    out = agent.train(memory, np.random.default_rng(5), 3)
+    assert out == {"critic_loss": pytest.approx(losses[:, 0].mean(), rel=1e-12),
+                   "actor_loss": pytest.approx(losses[:, 1].mean(), rel=1e-12)}
+    assert out["critic_loss"] > 0 and out["critic_loss"] != pytest.approx(out["actor_loss"])
+    assert torch.equal(agent._online, ref._online) and agent.n_updates == 3
+    x = np.array([0.2, -0.1, 0.4])
+    np.testing.assert_allclose(agent.act(x, explore=False), ActorSnapshot(ref.actor)(x))
+
+
+def test_train_under_prioritised_replay_weights_losses_and_updates_priorities():
+    """Prioritised replay: one prioritised batch per step, its importance weights in the
+    critic loss, the batch's priorities updated from its TD errors."""
+    cfg = DDPGConfig(noise="normal_0.1", seed=1, **SMALL)
+    agent, ref = DDPGAgent(cfg, 3, 2), DDPGAgent(cfg, 3, 2)
+    memory = _filled_memory(prioritized=True)
+    memory.update_priorities(np.arange(100), np.random.default_rng(4).exponential(size=100))
+    ref_memory = copy.deepcopy(memory)
+    rng, losses = np.random.default_rng(5), []
+    for _ in range(3):
+        b = ref_memory.sample(rng, 8)
+        assert not np.all(b.weights == 1.0)
+        td, c, a = ref._gradient_step(*ref._tensors(b), torch.from_numpy(b.weights)[:, None])
+        ref_memory.update_priorities(b.indices, td.numpy()[:, 0])
+        losses.append((c, a))
+    out = agent.train(memory, np.random.default_rng(5), 3)
+    assert out["critic_loss"] == pytest.approx(np.mean([c for c, _ in losses]), rel=1e-12)
+    assert out["actor_loss"] == pytest.approx(np.mean([a for _, a in losses]), rel=1e-12)
+    np.testing.assert_array_equal(memory.tree.tree, ref_memory.tree.tree)
+    assert memory.max_priority == ref_memory.max_priority
+
+
+def test_train_with_no_steps_returns_nan_losses_quietly():
+    """``gradient_steps=0`` is a valid config: no update, NaN losses, no numpy warning."""
+    agent = DDPGAgent(DDPGConfig(noise="normal_0.1", **SMALL), 3, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = agent.train(_filled_memory(), np.random.default_rng(0), 0)
+    assert set(out) == {"critic_loss", "actor_loss"}
+    assert all(math.isnan(v) for v in out.values()) and agent.n_updates == 0
+
+
+def test_train_adapts_parameter_noise_every_interval_steps():
+    """With ``param_noise_adaption_interval=2``, 5 steps adapt at steps 0, 2 and 4: a tiny
+    perturbation (distance below the desired std) grows sigma by the coefficient each time."""
+    cfg = DDPGConfig(noise="adaptive-param_0.2", param_noise_adaption_interval=2,
+                     param_noise_adoption_coefficient=2.0, **SMALL)
+    agent = DDPGAgent(cfg, 3, 2)
+    agent.param_noise.current_std = 1e-6
+    agent.train(_filled_memory(), np.random.default_rng(0), 5)
+    assert agent.param_noise_std == pytest.approx(8e-6)
+    assert 0 < agent.last_distance < 0.2
+
+
+def test_rewards_are_scaled_by_reward_scale():
+    """A batch's rewards enter the critic target multiplied by ``reward_scale``; states are
+    normalised with the current statistics; the discount is a column."""
+    agent = DDPGAgent(DDPGConfig(noise="normal_0.1", reward_scale=2.0, **SMALL), 3, 2)
+    memory = _filled_memory()
+    agent.obs_rms.update(memory.obs[:100])
+    b = memory.sample(np.random.default_rng(0), 8)
+    t = agent._tensors(b)
+    np.testing.assert_allclose(t.rew.numpy(), 2.0 * b.reward[:, None])
+    np.testing.assert_allclose(t.obs0.numpy(), agent.obs_rms.normalize(b.obs), rtol=1e-6)
+    np.testing.assert_allclose(t.obs1.numpy(), agent.obs_rms.normalize(b.next_obs), rtol=1e-6)
+    np.testing.assert_array_equal(t.disc.numpy(), b.discount[:, None])
