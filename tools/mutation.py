@@ -17,7 +17,9 @@ folder prints a survivor's diff).
 
 Usage: ``python tools/mutation.py [MODULE ...]`` (default: all of :data:`MODULES`);
 ``--resume`` goes on with interrupted runs, ``--collect SECONDS`` counts what an interrupted
-run checked, ``--report`` only rewrites the README block from ``data/mutation.json``.
+run checked, ``--recheck`` runs the last run's survivors again against today's test files (after
+new tests were written for them; the module's source must be unchanged since that run),
+``--report`` only rewrites the README block from ``data/mutation.json``.
 """
 
 from __future__ import annotations
@@ -101,6 +103,15 @@ use_git_change_detection = false
 """)
 
 
+def _copy_tests(work: Path) -> None:
+    """Every test module (and conftest.py) of the checkout into ``work/tests`` and, when a run
+    made it, into ``work/mutants/tests`` (where mutmut runs them)."""
+    for dest in (work / "tests", work / "mutants" / "tests"):
+        if dest.is_dir():
+            for f in ROOT.joinpath("tests").glob("*.py"):
+                shutil.copy2(f, dest / f.name)
+
+
 def _env(work: Path) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PEGEXPLORE_ROOT=str(work),
@@ -122,6 +133,33 @@ def run_module(name: str, resume: bool = False) -> dict:
     if proc.returncode != 0:
         raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
     return collect(name, time.perf_counter() - t0)
+
+
+def recheck(name: str) -> dict:
+    """Run the survivors of the last run of ``name`` again with today's test files; the other
+    mutants keep their status (tests were only added). Returns the module's counts, with the
+    recheck's time added to the run's."""
+    work = ROOT / "build" / "mutation" / name
+    source = MODULES[name][0]
+    copy = work / "src" / "pegexplore" / source
+    if not (work / "survivors.txt").is_file() or not copy.is_file():
+        raise SystemExit(f"error: no finished mutmut run of {name} in {work} (run it first)")
+    if copy.read_bytes() != (ROOT / "lib" / "pegexplore" / source).read_bytes():
+        raise SystemExit(f"error: lib/pegexplore/{source} changed since the run in {work}: "
+                         "its mutant names no longer apply; run the module again")
+    names = [line.split(": ", 1)[0] for line in (work / "survivors.txt").read_text().splitlines()
+             if line.strip()]
+    before = load_results().get(name, {}).get("seconds", 0)
+    _copy_tests(work)
+    t0 = time.perf_counter()
+    if names:
+        with (work / "mutmut.log").open("a") as log:
+            proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1",
+                                   *names], cwd=work, env=_env(work), stdout=log,
+                                  stderr=subprocess.STDOUT, check=False)
+        if proc.returncode != 0:
+            raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
+    return collect(name, before + time.perf_counter() - t0)
 
 
 def collect(name: str, seconds: float) -> dict:
@@ -194,6 +232,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--report", action="store_true", help="only rewrite the README block")
     parser.add_argument("--resume", action="store_true",
                         help="go on with an interrupted run (its time is not counted)")
+    parser.add_argument("--recheck", action="store_true",
+                        help="run the last run's survivors again with today's tests")
     parser.add_argument("--collect", type=float, metavar="SECONDS",
                         help="count an interrupted run's checked mutants (its run time)")
     args = parser.parse_args(argv)
@@ -206,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in [] if args.report else (args.modules or list(MODULES)):
         print(f"mutation: {name} ...", flush=True)
         r = (collect(name, args.collect) if args.collect is not None else
-             run_module(name, args.resume))
+             recheck(name) if args.recheck else run_module(name, args.resume))
         results[name] = r
         save_results(results)
         update_readme(results)
