@@ -356,6 +356,47 @@ def test_success_ratio_counts_seeds_still_running_with_a_wilson_band() -> None:
         ex.success_curve(fd.iloc[0], "seconds")
 
 
+def test_success_auc_over_env_steps_integrates_the_step_function() -> None:
+    """The env-steps AUC is the exact integral of the 0/1 step function over [0, horizon)
+    divided by horizon, DDPGfD charged its exploration steps; it agrees with a fine grid."""
+    fd = pd.Series(_fig5_rows("A", "ddpgfd", ["0110"], offset=10)[0])  # x = 500 + 2000 i
+    # success from 2500 to 6500, then failure: over [0, 7000) that is 4000 of 7000 steps
+    assert ex.success_auc(fd, 7000, "env_steps") == pytest.approx(4000 / 7000)
+    assert ex.success_auc(fd, 2500, "env_steps") == 0.0
+    assert ex.success_auc(fd, 3000, "env_steps") == pytest.approx(500 / 3000)
+    grid = np.arange(7000)
+    x, s = ex.success_curve(fd, "env_steps")
+    fine = s[np.clip(np.searchsorted(x, grid, side="right") - 1, 0, None)]
+    fine[grid < x[0]] = 0
+    assert ex.success_auc(fd, 7000, "env_steps") == pytest.approx(fine.mean())
+    assert ex.success_auc(fd, 40, "episodes") == pytest.approx(0.5)  # episodes 20-39 of 40
+
+
+def test_fig5_summary_adds_the_env_steps_auc_only_when_every_row_has_it() -> None:
+    rows = _fig5_rows("A", "scratch normal_0.2", ["0011", "0001"]) + \
+        _fig5_rows("A", "ddpgfd", ["0111", "0011"], offset=10)
+    summ = ex.fig5_summary(pd.DataFrame(rows)).set_index("variant")
+    assert (summ.horizon_env_steps == 6000).all()  # scratch ends at 6000, ddpgfd at 6500
+    # scratch: successes from 4000 and 6000 -> (2000 + 0) / 6000 per seed
+    assert summ.auc_steps_mean["scratch normal_0.2"] == pytest.approx(1000 / 6000)
+    # ddpgfd: x = 500, 2500, 4500, 6500: successes from 2500 (3500 steps) and 4500 (1500)
+    assert summ.auc_steps_mean["ddpgfd"] == pytest.approx(2500 / 6000)
+    old = ex.fig5_summary(pd.DataFrame(_fig5_rows("A", "ddpgfd", ["01"], steps=False)))
+    assert "auc_steps_mean" not in old and "horizon_env_steps" not in old
+
+
+def test_report_gives_the_env_steps_view_as_a_descriptive_line() -> None:
+    from pegexplore.report import _fig5_steps_bullet
+
+    rows = _fig5_rows("A", "scratch normal_0.2", ["0011", "0001"]) + \
+        _fig5_rows("A", "ddpgfd", ["0111", "0011"], offset=10)
+    line = _fig5_steps_bullet(pd.DataFrame(rows))
+    assert "on A over 6,000 steps DDPGfD 0.42 vs DDPG from scratch 0.17-0.17" in line
+    assert "descriptive only" in line and "judged on episodes" in line
+    old = [r | {"eval_env_steps": ""} for r in rows]
+    assert _fig5_steps_bullet(pd.DataFrame(old)) == ""
+
+
 @pytest.mark.parametrize("steps", [True, False])
 def test_plot_fig5_shows_the_comparison_range_first(steps) -> None:
     import matplotlib.pyplot as plt

@@ -874,6 +874,9 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
                    f"ends with a successful policy in {ends.min()}-{ends.max()} of "
                    f"{scratch.seed.nunique()} seeds"
                    + (f" within {steps / 1000:g}k steps" if steps else "") + ".")
+    by_steps = _fig5_steps_bullet(fig5)
+    if by_steps:
+        out.append(by_steps)
     c6 = next((v for c, v in untagged.items() if c.startswith("C6")), None)
     if c6:
         out.append(f"C6 *{c6.verdict}*: the gain over the best DDPG is "
@@ -914,6 +917,31 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
     if len(presets) > 1:
         out.append(_fig5_literal_bullet(ctx, presets[1]))
     return "".join(f"- {b}\n" for b in out)
+
+
+def _fig5_steps_bullet(fig5: pd.DataFrame) -> str:
+    """One line, descriptive: Fig. 5's success AUC over env steps (samples) instead of
+    episodes, DDPGfD against DDPG from scratch; empty when the table lacks the env steps."""
+    summ = ex.fig5_summary(fig5)
+    if "auc_steps_mean" not in summ:
+        return ""
+    parts = []
+    for t, g in summ.groupby("task"):
+        scratch = g[g.variant.str.startswith("scratch")].auc_steps_mean
+        fd = g[g.variant == "ddpgfd"].auc_steps_mean
+        if scratch.empty or fd.empty:
+            continue
+        parts.append(f"on {t} over {int(g.horizon_env_steps.iloc[0]):,} steps DDPGfD "
+                     f"{fd.iloc[0]:.2f} vs DDPG from scratch {scratch.min():.2f}-"
+                     f"{scratch.max():.2f} (over episodes "
+                     f"{g[g.variant == 'ddpgfd'].auc_mean.iloc[0]:.2f} vs "
+                     f"{g[g.variant.str.startswith('scratch')].auc_mean.min():.2f}-"
+                     f"{g[g.variant.str.startswith('scratch')].auc_mean.max():.2f})")
+    if not parts:
+        return ""
+    return ("Counted in env steps (samples, the exploration data's steps charged to DDPGfD) "
+            "instead of episodes, descriptive only (C5-C7 are judged on episodes, as the "
+            "paper's plot): success AUC " + "; ".join(parts) + ".")
 
 
 def _fig5_literal_bullet(ctx: ResultsContext, preset: str) -> str:

@@ -217,11 +217,18 @@ def _step_values(x: np.ndarray, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return np.where(idx >= 0, s[np.clip(idx, 0, None)], 0.0)
 
 
-def success_auc(run: pd.Series, horizon: int) -> float:
+def success_auc(run: pd.Series, horizon: int, view: str = "episodes") -> float:
     """Mean of the 0/1 'policy succeeds' step function over episodes [0, horizon) (0 before
     the first evaluation, so DDPGfD pays for its exploration episodes): Fig. 5's 'learns
-    faster' as one number per seed."""
-    return float(_step_values(*success_curve(run), np.arange(horizon)).mean())
+    faster' as one number per seed. With ``view="env_steps"`` the same over env steps
+    [0, horizon) (the integral of the step function / horizon; DDPGfD pays for its
+    exploration data's steps): a descriptive view, the claims use episodes."""
+    x, s = success_curve(run, view)
+    if view == "episodes":
+        return float(_step_values(x, s, np.arange(horizon)).mean())
+    ends = np.append(x[1:], np.inf)  # evaluation i holds from x[i] to the next one
+    covered = np.clip(np.minimum(ends, horizon) - np.clip(x, 0, horizon), 0, None)
+    return float((s * covered).sum() / horizon)
 
 
 def fig5_horizon(runs: pd.DataFrame, task: str, view: str = "episodes") -> int:
@@ -283,13 +290,25 @@ def fig5_summary(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def _view_summary(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per task and variant; with the env steps in every DDPG row, also the success AUC over
+    the env steps every variant covers (``auc_steps_mean``, ``auc_steps_sem``,
+    ``horizon_env_steps``)."""
     rows = []
+    ddpg = runs[runs.variant != "bc"]
+    steps = bool(len(ddpg)) and all(has_env_steps(r) for _, r in ddpg.iterrows())
     for task in sorted(runs.task.unique()):
         h = fig5_horizon(runs, task)
+        hs = fig5_horizon(runs, task, "env_steps") if steps else 0
         for variant, g in runs[runs.task == task].groupby("variant", sort=False):
             auc = [math.nan if variant == "bc" else success_auc(r, h) for _, r in g.iterrows()]
-            rows.append({"task": task, "variant": variant, "seeds": len(g),
-                         "auc_mean": float(np.mean(auc)), "auc_sem": float(pd.Series(auc).sem()),
-                         "final_success_ratio": float((g.final_success_rate >= 0.5).mean()),
-                         "horizon_episodes": h})
+            row = {"task": task, "variant": variant, "seeds": len(g),
+                   "auc_mean": float(np.mean(auc)), "auc_sem": float(pd.Series(auc).sem()),
+                   "final_success_ratio": float((g.final_success_rate >= 0.5).mean()),
+                   "horizon_episodes": h}
+            if steps:
+                auc = [math.nan if variant == "bc" else success_auc(r, hs, "env_steps")
+                       for _, r in g.iterrows()]
+                row |= {"auc_steps_mean": float(np.mean(auc)),
+                        "auc_steps_sem": float(pd.Series(auc).sem()), "horizon_env_steps": hs}
+            rows.append(row)
     return pd.DataFrame(rows)
