@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
+from hypothesis import given
+from hypothesis import strategies as st
 
 from pegexplore.benchmarks.nets import looped_gradient_step
 from pegexplore.config import ConfigError, field_docs
-from pegexplore.learner import Learner, LearnerConfig, compute_targets, draw_bhat
+from pegexplore.fused import FusedStep
+from pegexplore.learner import Learner, LearnerConfig, compute_targets, draw_bhat, make_network
 from pegexplore.networks import sample_actions
+from pegexplore.replay import EnsembleReplay
+from pegexplore.seeding import spawn, torch_generator
 
 S = A = 3
 SMALL = dict(n_heads=4, hidden=16, batch_size=8, n_samples=20, act_samples=20)
@@ -87,17 +94,38 @@ def test_bhat_is_another_head_uniformly():
         assert np.allclose(others, 0.25, atol=0.02)
     assert (draw_bhat(rng, 5, 10, same=True) == heads).all()
     assert (draw_bhat(rng, 2, 100, same=False) == 1 - np.arange(2)[:, None]).all()
-    with pytest.raises(ValueError, match="2 heads"):
+    with pytest.raises(ValueError, match=r"^bhat != b needs at least 2 heads$"):
         draw_bhat(rng, 1, 3, same=False)
 
 
+@given(st.integers(2, 9), st.integers(1, 16), st.integers(0, 2**32 - 1))
+def test_bhat_is_b_plus_a_uniform_offset_mod_h(n_heads, batch_size, seed):
+    """The documented draw, ``bhat = b + U{1..H-1} mod H`` (the double-Q analogue's other
+    head): the same generator state gives exactly these numbers (the runs replay bit for bit)."""
+    got = draw_bhat(np.random.default_rng(seed), n_heads, batch_size, same=False)
+    offset = np.random.default_rng(seed).integers(1, n_heads, size=(n_heads, batch_size))
+    assert np.array_equal(got, (np.arange(n_heads)[:, None] + offset) % n_heads)
+
+
+def test_two_heads_are_enough_for_another_head():
+    """``bhat="other"`` is valid from two heads on, where the other head is the only choice."""
+    cfg = LearnerConfig(**{**SMALL, "n_heads": 2})
+    assert cfg.n_heads == 2 and cfg.bhat == "other"
+    _, bhat, _ = filled(cfg).draw()
+    assert torch.equal(bhat, 1 - torch.arange(2)[:, None].expand(2, cfg.batch_size))
+
+
 # -- the targets ------------------------------------------------------------------------------
-@pytest.mark.parametrize("network", ["advantage", "q"])
-def test_targets_follow_the_papers_equations(network):
-    cfg = LearnerConfig(network=network, **SMALL)
+@pytest.mark.parametrize(("network", "value_target"),
+                         [("advantage", "behaviour"), ("advantage", "greedy"), ("q", "behaviour")])
+def test_targets_follow_the_papers_equations(network, value_target):
+    """Sec. IV's targets, entry by entry against a brute-force evaluation: V's
+    ``r + (1 - t) gamma V(s')`` (``greedy``: ``+ mu_A(s', pi(s'))`` inside), head b's
+    ``r + (1 - t) gamma Q_bhat(s', pi(s')) - V(s)`` with ``pi`` the argmax of the mean."""
+    cfg = LearnerConfig(network=network, value_target=value_target, **SMALL)
     learner = filled(cfg)
     batch, bhat, cands = learner.draw()
-    y = compute_targets(learner.target, batch, bhat, cands, cfg.gamma)
+    y = compute_targets(learner.target, batch, bhat, cands, cfg.gamma, value_target)
     net, m = learner.target, cands.shape[0]
     assert batch.terminated.sum() > 0
     with torch.no_grad():
@@ -111,7 +139,8 @@ def test_targets_follow_the_papers_equations(network):
                 if network == "advantage":
                     v2, v = net.value(s2[None])[0], net.value(s[None])[0]
                     want_h = r + (1 - t) * cfg.gamma * (v2 + nxt) - v  # Q_b - V(s)
-                    want_v = r + (1 - t) * cfg.gamma * v2
+                    greedy = est.mean(0)[star] if value_target == "greedy" else 0.0
+                    want_v = r + (1 - t) * cfg.gamma * (v2 + greedy)
                     assert torch.isclose(y.value[b, n], want_v, atol=1e-5)
                 else:
                     want_h = r + (1 - t) * cfg.gamma * nxt
@@ -490,3 +519,187 @@ def test_capacity_must_hold_one_batch_and_says_which():
         LearnerConfig(n_heads=1, bhat="other")
     assert str(err.value) == ("bhat='other' is invalid: must be 'same' when n_heads == 1 "
                               "(no other head to draw)")
+
+
+# -- every option and every stream reaches its use ---------------------------------------------
+LOSS_CASES = [dict(value_target="greedy"), dict(loss="huber", huber_delta=0.25),
+              dict(network="q"), dict(value_target="greedy", update_impl="fused"),
+              dict(loss="huber", huber_delta=0.25, update_impl="fused")]
+
+
+@pytest.mark.parametrize("change", LOSS_CASES,
+                         ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
+def test_reported_losses_are_the_regression_losses_toward_the_targets(change):
+    """A gradient step reports each stream's mean loss (``cfg.loss``, ``cfg.huber_delta``)
+    toward the Sec. IV targets of ``cfg.value_target``, computed here before the step: head
+    b's regression toward ``Q_b - V(s)``, V's toward its target; on both update paths."""
+    cfg = LearnerConfig(**SMALL, **change)
+    learner = filled(cfg)
+    batch, bhat, cands = learner.draw()
+    y = compute_targets(learner.target, batch, bhat, cands, cfg.gamma, cfg.value_target)
+
+    def loss(pred, target):
+        if cfg.loss == "huber":
+            return float(F.huber_loss(pred, target, delta=cfg.huber_delta))
+        return float(F.mse_loss(pred, target))
+
+    with torch.no_grad():
+        want_heads = loss(learner.net.advantage(batch.obs, batch.action), y.heads)
+        if cfg.network == "advantage":
+            want_value = loss(learner.net.value(batch.obs), y.value)
+            other = "behaviour" if cfg.value_target == "greedy" else "greedy"
+            y_other = compute_targets(learner.target, batch, bhat, cands, cfg.gamma, other)
+            assert not torch.allclose(y.value, y_other.value, atol=1e-2)  # the choice matters
+    stats = learner.gradient_step(batch, bhat, cands)
+    assert stats["loss_heads"] == pytest.approx(want_heads, rel=1e-5)
+    if cfg.network == "advantage":
+        assert stats["loss_value"] == pytest.approx(want_value, rel=1e-5)
+    else:
+        assert "loss_value" not in stats
+    assert stats["n_updates"] == 1.0
+
+
+@pytest.mark.parametrize("network", ["advantage", "q"])
+def test_update_impl_fused_runs_the_fused_step(network):
+    """``update_impl="fused"`` takes :class:`~pegexplore.fused.FusedStep`'s update (the same
+    losses, gradient and weights bit for bit as that step on a same-seed learner) and agrees
+    with the autograd reference up to float rounding."""
+    cfg = LearnerConfig(network=network, **SMALL)
+    fused = filled(dataclasses.replace(cfg, update_impl="fused"))
+    ref, auto = filled(cfg), filled(cfg)
+    drawn = fused.draw()
+    got, want = fused.gradient_step(*drawn), FusedStep(ref).step(*drawn)
+    assert got == want
+    assert torch.equal(fused._flat.grad, ref._flat.grad)
+    assert torch.equal(fused._flat, ref._flat) and torch.equal(fused._target_flat,
+                                                                ref._target_flat)
+    auto_stats = auto.gradient_step(*drawn)
+    assert auto_stats == pytest.approx(got, rel=1e-5)
+    assert torch.allclose(auto._flat, fused._flat, atol=2e-5)
+
+
+@pytest.mark.parametrize("update_impl", ["autograd", "fused"])
+def test_each_random_draw_comes_from_its_own_named_stream(update_impl):
+    """Every draw of ``Learner(cfg, S, A, seed)`` comes from its own stream of
+    :mod:`pegexplore.seeding` (initial weights ``learner/init``, batches and ``bhat``
+    ``learner/batches``, the targets' candidates ``learner/target-actions``, acting
+    ``learner/act``, the planner's fresh candidates ``learner/plan``), and acting uses the
+    configured UCB (``kappa``, ``spread``). The cached runs are keyed by config and seed: a
+    renamed stream or a draw from torch's global generator would silently change them."""
+    seed = 7
+    cfg = LearnerConfig(**SMALL, spread="std", kappa=0.5, update_impl=update_impl)
+    learner = filled(cfg, seed=seed)
+    init = make_network(cfg, S, A, torch_generator(seed, "learner/init"))
+    for k, v in init.state_dict().items():
+        assert torch.equal(learner.net.state_dict()[k], v), k
+
+    batch, bhat, cands = learner.draw()
+    rng = spawn(seed, "learner/batches")
+    idx = learner.memory.sample_indices(rng, cfg.batch_size)
+    for got, want in zip(batch, learner.memory.gather(idx), strict=True):
+        assert torch.equal(got, want)
+    assert np.array_equal(bhat.numpy(), draw_bhat(rng, cfg.n_heads, cfg.batch_size, False))
+    want = sample_actions(cfg.n_samples, A, torch_generator(seed, "learner/target-actions"))
+    assert torch.equal(cands, want)
+
+    for _ in range(20):  # trained a little: UCB differences between candidates >> 1e-6
+        learner.update()
+    states = np.random.default_rng(1).uniform(-1, 1, (4, S))
+    st_ = torch.as_tensor(states, dtype=torch.float32)
+    act_gen = torch_generator(seed, "learner/act")
+    for s in st_:
+        want_a, _ = learner.net.best_action(s[None], cfg.act_samples, "ucb", cfg.kappa,
+                                            cfg.spread, generator=act_gen)
+        assert np.array_equal(learner.act(s.numpy()), want_a[0].numpy())
+    _, want_v = learner.net.best_action(st_, cfg.act_samples, "ucb", cfg.kappa, cfg.spread,
+                                        generator=torch_generator(seed, "learner/plan"))
+    assert np.allclose(learner.max_ucb(states), want_v.numpy(), rtol=0, atol=1e-6)
+    cands = np.random.default_rng(2).uniform(-1, 1, (30, A))  # a fixed set: no draw at all
+    _, want_v = learner.net.best_action(st_, 0, "ucb", cfg.kappa, cfg.spread,
+                                        actions=torch.as_tensor(cands, dtype=torch.float32))
+    assert np.allclose(learner.max_ucb(states, cands), want_v.numpy(), rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("choice", ["cycle", "uniform"])
+def test_memory_choice_draws_from_the_memory_stream(choice):
+    """An episode's memory is chosen by ``cfg.memory_choice`` from the ``learner/memory``
+    stream (:mod:`pegexplore.replay`): ``cycle`` visits every memory once per block of
+    ``n_heads`` episodes, ``uniform`` does not (12 blocks of 4 heads: all permutations by
+    chance with probability 0.09^12)."""
+    seed = 5
+    cfg = LearnerConfig(**SMALL, memory_choice=choice)
+    learner = Learner(cfg, S, A, seed)
+    got = [learner.begin_episode() for _ in range(12 * cfg.n_heads)]
+    ref = EnsembleReplay(cfg.n_heads, cfg.capacity, S, A, choice)
+    rng = spawn(seed, "learner/memory")
+    assert got == [ref.start_episode(rng) for _ in got]
+    blocks = np.sort(np.reshape(got, (12, cfg.n_heads)), axis=1)
+    assert (blocks == np.arange(cfg.n_heads)).all() == (choice == "cycle")
+
+
+def test_advantage_output_reaches_the_network():
+    """``cfg.advantage_output`` maps the advantage-MLP's output ``x`` to ``A``: with the same
+    seed (the same weights, the same ``x``) ``neg_relu`` gives ``-relu(x)``, ``neg_softplus``
+    ``-softplus(x)``."""
+    s = torch.as_tensor(np.random.default_rng(0).uniform(-1, 1, (64, S)), dtype=torch.float32)
+    a = sample_actions(64, A, torch.Generator().manual_seed(1))
+    out = {}
+    for kind in ("neg_relu", "neg_softplus"):
+        learner = Learner(LearnerConfig(**SMALL, advantage_output=kind), S, A, seed=0)
+        with torch.no_grad():
+            out[kind] = learner.net.advantage(s, a)
+    live = out["neg_relu"] < 0  # x = -A there (bias 1.0: most of them)
+    assert live.float().mean() > 0.5
+    want = -F.softplus(-out["neg_relu"][live])
+    assert torch.allclose(out["neg_softplus"][live], want, atol=1e-5)
+
+
+def test_the_polyak_target_is_a_frozen_copy():
+    """The target network only moves by Polyak averaging: its parameters take no gradient,
+    so its estimates carry no autograd graph (they read as numpy directly) and backprop
+    through them fails, unlike the online network's."""
+    learner = filled(LearnerConfig(**SMALL))
+    learner.update()
+    s, a = torch.zeros(2, S), torch.zeros(2, A)
+    assert learner.target.value(s).numpy().shape == (2,)
+    assert learner.target.advantage(s, a).numpy().shape == (SMALL["n_heads"], 2)
+    with pytest.raises(RuntimeError, match="does not require grad"):
+        learner.target.value(s).sum().backward()
+    assert learner.net.value(s).requires_grad
+
+
+def test_deepcopy_keeps_references_shared_with_the_learner():
+    """``copy.deepcopy`` of a structure holding a learner and its memory gives a copy whose
+    memory is that structure's copied memory (one shared object, as in the original), and
+    independent of the original."""
+    a = filled(LearnerConfig(**SMALL))
+    a.update()
+    c, mem = copy.deepcopy([a, a.memory])
+    assert mem is c.memory and mem is not a.memory
+    n = len(a.memory)
+    c.observe(np.zeros(S), np.zeros(A), 0.0, np.zeros(S), False)
+    assert len(mem) == n + 1 and len(a.memory) == n
+
+
+class _Payload:
+    """An arbitrary pickled object (what a tampered checkpoint could carry)."""
+
+
+def test_load_refuses_pickled_objects_whatever_the_environment(tmp_path, monkeypatch):
+    """``Learner.load`` reads tensors and plain values only (``weights_only=True`` passed
+    explicitly, so ``TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD`` cannot turn it off): a checkpoint
+    carrying another object is refused, a plain one loads."""
+    monkeypatch.setenv("TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD", "1")
+    cfg = LearnerConfig(**SMALL)
+    a = filled(cfg)
+    a.update()
+    state = a.state_dict()
+    state["extra"] = _Payload()
+    torch.save(state, tmp_path / "tampered.pt")
+    b = Learner(cfg, S, A, seed=1)
+    with pytest.raises(pickle.UnpicklingError, match="Weights only load failed"):
+        b.load(tmp_path / "tampered.pt")
+    a.save(tmp_path / "plain.pt")
+    b.load(tmp_path / "plain.pt")
+    for k, v in params(a).items():
+        assert torch.equal(v, params(b)[k]), k
