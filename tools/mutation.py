@@ -89,7 +89,6 @@ def prepare(name: str, work: Path) -> None:
             shutil.copy2(f, work / "data" / f.name)
     shutil.copy2(README, work / "README.md")
     (work / "figures").mkdir()
-    selection = ", ".join(f'"tests/{t}"' for t in tests)
     (work / "pyproject.toml").write_text(f"""[tool.pytest.ini_options]
 markers = ["slow: long tests", "ray: needs the optional ray extra"]
 addopts = "-p no:cacheprovider"
@@ -97,7 +96,7 @@ addopts = "-p no:cacheprovider"
 [tool.mutmut]
 source_paths = ["src"]
 only_mutate = ["src/pegexplore/{source}"]
-pytest_add_cli_args_test_selection = [{selection}, "-m", "not slow"]
+{_selection_line(tests)}
 also_copy = ["tests/data"]
 use_git_change_detection = false
 """)
@@ -110,6 +109,22 @@ def _copy_tests(work: Path) -> None:
         if dest.is_dir():
             for f in ROOT.joinpath("tests").glob("*.py"):
                 shutil.copy2(f, dest / f.name)
+
+
+def _selection_line(tests: list[str]) -> str:
+    """mutmut's setting that runs only ``tests`` (fast ones) on each mutant."""
+    return ("pytest_add_cli_args_test_selection = ["
+            + ", ".join(f'"tests/{t}"' for t in tests) + ', "-m", "not slow"]')
+
+
+def _select_tests(work: Path, tests: list[str]) -> None:
+    """Point mutmut's test selection in ``work`` (and its ``mutants`` copy) at ``tests``: a
+    module's test files may have grown since its run."""
+    line = _selection_line(tests)
+    for toml in (work / "pyproject.toml", work / "mutants" / "pyproject.toml"):
+        if toml.is_file():
+            toml.write_text(re.sub(r"^pytest_add_cli_args_test_selection = .*$", line,
+                                   toml.read_text(), flags=re.M))
 
 
 def _env(work: Path) -> dict[str, str]:
@@ -151,6 +166,7 @@ def recheck(name: str) -> dict:
              if line.strip()]
     before = load_results().get(name, {}).get("seconds", 0)
     _copy_tests(work)
+    _select_tests(work, MODULES[name][1])
     t0 = time.perf_counter()
     if names:
         with (work / "mutmut.log").open("a") as log:

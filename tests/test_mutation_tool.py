@@ -1,0 +1,82 @@
+"""tools/mutation.py (`make mutation`, issue 16): the score it reports, the equivalents it
+reads, the README block and the recheck's guards. No mutmut run here (minutes per module)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def mutation():
+    spec = importlib.util.spec_from_file_location("mutation_tool", ROOT / "tools" / "mutation.py")
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["mutation_tool"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_every_listed_equivalent_is_a_mutant_name_of_a_module(mutation) -> None:
+    """The equivalents file parses to mutant names of the modules `make mutation` scores (a
+    typo in a name would silently count the mutant as a survivor)."""
+    names = mutation.equivalents()
+    assert names
+    dotted = {f"pegexplore.{src[:-3].replace('/', '.')}." for src, _ in mutation.MODULES.values()}
+    assert all(any(n.startswith(d) for d in dotted) for n in names), \
+        sorted(n for n in names if not any(n.startswith(d) for d in dotted))
+    survivors = (ROOT / "tests" / "mutation_equivalents.md").read_text().split(
+        "## Survivors not killed yet", 1)[-1]
+    assert not any(f"`{n}`" in survivors for n in names)  # a name in one list only
+
+
+def test_readme_block_marks_scores_against_the_target(mutation) -> None:
+    base = {"tests": ["t.py"], "equivalent": 2, "date": "2026-12-17", "seconds": 600}
+    results = {"stats": {**base, "mutants": 100, "killed": 79, "survived": 19, "score": 79 / 98,
+                         "unchecked": 0},
+               "replay": {**base, "mutants": 50, "killed": 48, "survived": 0, "score": 1.0,
+                          "unchecked": 25}}
+    block = mutation.readme_block(results)
+    rows = {line.split(" | ")[0].strip("| `"): line for line in block.splitlines()[2:]}
+    assert "81% ok" in rows["stats.py"]  # 79 / (100 - 2) = 80.6%
+    assert "50 of 75 (partial)" in rows["replay.py"] and "100% ok" in rows["replay.py"]
+    assert "not run yet" in rows["report.py"]
+    results["stats"]["score"] = 0.79
+    assert "79% **below**" in mutation.readme_block(results)
+    assert len(rows) == len(mutation.MODULES)
+
+
+def test_select_tests_rewrites_only_the_selection(mutation, tmp_path) -> None:
+    toml = tmp_path / "pyproject.toml"
+    toml.write_text('[tool.mutmut]\npytest_add_cli_args_test_selection = ["tests/a.py", "-m", '
+                    '"not slow"]\nuse_git_change_detection = false\n')
+    mutation._select_tests(tmp_path, ["a.py", "b.py"])
+    assert toml.read_text() == (
+        '[tool.mutmut]\npytest_add_cli_args_test_selection = ["tests/a.py", "tests/b.py", '
+        '"-m", "not slow"]\nuse_git_change_detection = false\n')
+
+
+def test_recheck_refuses_without_a_run_or_after_the_module_changed(mutation, tmp_path,
+                                                                   monkeypatch) -> None:
+    monkeypatch.setattr(mutation, "ROOT", tmp_path)
+    (tmp_path / "lib" / "pegexplore").mkdir(parents=True)
+    (tmp_path / "lib" / "pegexplore" / "replay.py").write_text("x = 1\n")
+    with pytest.raises(SystemExit, match="no finished mutmut run of replay"):
+        mutation.recheck("replay")
+    work = tmp_path / "build" / "mutation" / "replay"
+    (work / "src" / "pegexplore").mkdir(parents=True)
+    (work / "src" / "pegexplore" / "replay.py").write_text("x = 2\n")
+    (work / "survivors.txt").write_text("")
+    with pytest.raises(SystemExit, match="changed since the run"):
+        mutation.recheck("replay")
+
+
+def test_unknown_module_is_a_one_line_error(mutation, capsys) -> None:
+    assert mutation.main(["nonsense"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown module(s) nonsense" in err
