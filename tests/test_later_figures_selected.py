@@ -136,6 +136,42 @@ def test_fig5_draws_the_selected_learners_data_with_the_literal_ddpgfd_beside() 
     assert not any(lb.endswith("literal learner's data") for lb in labels)
 
 
+@pytest.mark.parametrize("literal_steps", [True, False])
+def test_fig5_env_steps_panel_needs_the_env_steps_of_every_variant_it_compares(
+        literal_steps) -> None:
+    """The env-steps panel compares every variant of the leading learner's view; the literal
+    learner's DDPGfD is a reference line, left out (and said so) when its rows predate the
+    env steps; with a scratch row lacking them there is no panel but a note."""
+    import matplotlib.pyplot as plt
+
+    fig5 = _fig5()
+    steps = fig5.eval_episode.map(lambda e: " ".join(str(100 * int(x)) for x in e.split()))
+    fig5 = fig5.assign(eval_env_steps=steps, offset_env_steps=0)
+    if not literal_steps:
+        lit = (fig5.learner_preset == "literal") & fig5.variant.map(ex.uses_demos)
+        fig5.loc[lit, "eval_env_steps"] = np.nan
+    demos = pd.DataFrame([{"task": t, "demo_episodes": 20, "learner_preset": p}
+                          for t in ("A", "B") for p in ("literal", "selected")])
+    fig = ex.plot_fig5(fig5, demos)
+    try:
+        env = [ax for ax in fig.axes if ax.get_title().startswith("every variant against env")]
+        assert len(env) == 2
+        labels = {ln.get_label() for ln in env[0].get_lines()}
+        assert any("literal learner's data" in lb for lb in labels) == literal_steps
+        assert ("predate env steps" in env[0].get_title()) != literal_steps
+    finally:
+        plt.close(fig)
+    fig5.loc[fig5.variant.str.startswith("scratch") & (fig5.seed == 0), "eval_env_steps"] = \
+        np.nan
+    fig = ex.plot_fig5(fig5, demos)
+    try:
+        assert not any(ax.get_title().startswith("every variant against env")
+                       for ax in fig.axes)
+        assert sum(ax.get_title() == "env steps" for ax in fig.axes) == 2
+    finally:
+        plt.close(fig)
+
+
 def _robot(closest: bool = True) -> pd.DataFrame:
     """Per preset and abort scale, 4 seeds; the selected learner's seeds all insert both pegs
     within 1,200 steps at the calibrated guard, the literal ones never."""

@@ -152,17 +152,28 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
                 rest.tick_params(colors="0.35")
             else:
                 rest.set_axis_off()
-            if all(has_env_steps(r) for _, r in ddpg.iterrows()):
+            # the literal learner's DDPGfD (a reference line) is drawn only if its rows have
+            # the env steps too; every other variant needs them
+            counted = ddpg[ddpg.apply(has_env_steps, axis=1)] if len(ddpg) else ddpg
+            own = ddpg[ddpg.variant != LITERAL_FD]
+            if len(own) and own.apply(has_env_steps, axis=1).all():
+                drawn = [v for v in variants if v != LITERAL_FD or
+                         (counted.variant == v).sum() == (ddpg.variant == v).sum()]
                 hs = fig5_horizon(fig5_view(every, preset), task, "env_steps")
-                ends = max(success_curve(r, "env_steps")[0][-1] for _, r in ddpg.iterrows())
-                _fig5_panel(steps, sel, "env_steps", 0, ends, band_until=hs, banded=fds[:1])
+                ends = max(success_curve(r, "env_steps")[0][-1]
+                           for _, r in ddpg[ddpg.variant.isin(drawn)].iterrows())
+                _fig5_panel(steps, sel, "env_steps", 0, ends, band_until=hs, banded=fds[:1],
+                            variants=drawn)
                 fd = ddpg[ddpg.variant == fds[0]] if fds else ddpg.iloc[:0]
                 if len(fd):
                     steps.axvline(int(fd.offset_env_steps.iloc[0]), color="0.5", lw=0.8,
                                   ls=(0, (1, 3)), label="end of the exploration data's steps")
                 steps.axvline(hs, color="0.5", lw=0.8, ls="--",
                               label="end of the env steps every variant covers")
-                steps.set_title("every variant against env steps (samples)", fontsize=9)
+                steps.set_title("every variant against env steps (samples)" +
+                                ("" if LITERAL_FD in drawn or not lit else
+                                 "\n(the literal learner's DDPGfD rows predate env steps)"),
+                                fontsize=9)
                 steps.set_xlabel("env steps (exploration data + training)")
                 steps.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
                 if end > h:  # the panel beyond carries the row's y labels
