@@ -45,7 +45,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "learner": ("learner.py", ["test_learner.py"]),
     "replay": ("replay.py", ["test_replay.py"]),
     "planner": ("planner.py", ["test_planner.py"]),
-    "exploration": ("exploration.py", ["test_exploration.py"]),
+    "exploration": ("exploration.py", ["test_exploration.py", "test_exploration_config.py"]),
     "steering": ("steering.py", ["test_steering.py"]),
     "ddpg.noise": ("ddpg/noise.py", ["test_ddpg_noise.py"]),
     "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
