@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Any
 
 import numpy as np
@@ -11,9 +12,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from pegexplore.config import from_mapping
+from pegexplore.envs import make_env
 from pegexplore.exploration import (
     METHODS,
     PHASES,
+    STEP_KEYS,
+    TIMERS,
     WAYPOINT_STATUS,
     EpisodeLog,
     Explorer,
@@ -21,7 +25,9 @@ from pegexplore.exploration import (
     WaypointFollower,
 )
 from pegexplore.networks import AdvantageEnsemble, QEnsemble
+from pegexplore.planner import plan_waypoints, ucb_objective
 from pegexplore.runner import ExplorationConfig
+from pegexplore.seeding import spawn
 from pegexplore.steering import bound_action, rotation_matrix, steer
 
 MAX_OFFSET = np.array([0.1, 0.1, 0.1])
@@ -302,3 +308,330 @@ def test_each_method_swaps_only_its_component(method: str) -> None:
         assert not rec.plans
     else:
         assert len(rec.plans) == 2 and all(Phase.STEER in p for p in phases[1:])
+
+
+# -- the boundaries of the waypoint rule (Sec. IV) ----------------------------------------------
+
+def test_a_waypoint_exactly_at_the_tolerance_counts_as_reached() -> None:
+    """``||s - w||_2 <= tolerance`` is reached: the boundary is inclusive (0.25 is exact in
+    binary, so the distance is exactly the tolerance)."""
+    f = WaypointFollower(np.array([[0.5, 0, 0]]), tolerance=0.25, random_steps=0,
+                         progress_min=0.0, patience=1)
+    assert f.next(np.array([0.25, 0, 0])) == (Phase.ARGMAX, 0)
+    assert list(f.status) == [WAYPOINT_STATUS["reached"]]
+
+
+def test_with_progress_min_zero_an_unchanged_distance_is_no_progress() -> None:
+    """No-progress rule with ``progress_min = 0``: a steering step that leaves the distance
+    exactly where it was (the bar blocked at a wall) is a stall, so the waypoint is dropped
+    after ``patience`` of them instead of being followed forever."""
+    f = WaypointFollower(np.array([[1.0, 0, 0]]), tolerance=0.01, random_steps=0,
+                         progress_min=0.0, patience=2)
+    trace = [f.next(np.array([0.5, 0, 0])) for _ in range(4)]
+    assert trace == [(Phase.STEER, 0)] * 2 + [(Phase.GREEDY, -1)] * 2
+    assert list(f.status) == [WAYPOINT_STATUS["dropped"]]
+
+
+# -- one episode's log and summary --------------------------------------------------------------
+
+def scripted(ex: Explorer, terminate_at: list[int] | None = None,
+             info: Any = None) -> None:
+    """Wrap ``ex.env`` so that episode ``e`` terminates (success) at its step
+    ``terminate_at[e]`` and, when ``info(t)`` is given, the step's info is replaced by it."""
+    reset, step = ex.env.reset, ex.env.step
+    count = {"episode": -1, "t": 0}
+
+    def new_reset(**kwargs: Any) -> Any:
+        count["episode"] += 1
+        count["t"] = 0
+        return reset(**kwargs)
+
+    def new_step(action: np.ndarray) -> Any:
+        obs, reward, terminated, truncated, env_info = step(action)
+        t = count["t"]
+        count["t"] += 1
+        if terminate_at is not None:
+            terminated = t == terminate_at[count["episode"]]
+        return obs, reward, terminated, truncated, (env_info if info is None else info(t))
+
+    ex.env.reset = new_reset  # type: ignore[method-assign]
+    ex.env.step = new_step  # type: ignore[method-assign]
+
+
+def expected_summary(ex: Explorer, log: EpisodeLog, total_steps: int) -> dict[str, Any]:
+    """episodes.csv's row of ``log``, computed independently of ``Explorer._summary``."""
+    st, plan = log.steps, log.plan
+    status = log.waypoint_status if log.waypoint_status is not None else np.zeros(0)
+    row: dict[str, Any] = {
+        "episode": int(st["episode"][0]),
+        "random_episode": bool(st["random_episode"][0]),
+        "success": bool(st["terminated"][-1]),
+        "return": pytest.approx(math.fsum(float(r) for r in st["reward"]), rel=1e-12),
+        "length": len(st["step"]),
+        "total_steps": total_steps,
+        "contacts": int(st["in_contact"].sum()),
+        "aborted": int(st["aborted"].sum()),
+        "min_goal_distance": pytest.approx(
+            min(math.dist(s.tolist(), ex.goal.tolist()) for s in st["next_obs"]), rel=1e-12),
+        **{f"n_{name}": int(np.count_nonzero(st["phase"] == code))
+           for name, code in PHASES.items()},
+        "waypoints_reached": int(np.count_nonzero(status == WAYPOINT_STATUS["reached"])),
+        "waypoints_dropped": int(np.count_nonzero(status == WAYPOINT_STATUS["dropped"])),
+        "plan_objective_start": None if plan is None else plan.objective_start,
+        "plan_objective": None if plan is None else plan.objective,
+        "plan_evals": 0 if plan is None else plan.n_evals,
+    }
+    return row
+
+
+def test_episode_logs_and_summaries_record_what_happened() -> None:
+    """A planned run: the first ``random_episodes`` episodes act randomly (footnote 3), the
+    others follow a plan; every step's columns have transitions.npz's dtypes, episode index
+    and step counter; each summary is exactly the row computed from the steps and plan."""
+    ex, _, logs = run_instrumented(method="ours", episodes=3, random_episodes=1,
+                                   health_every=0)
+    total = 0
+    for e, log in enumerate(logs):
+        st = log.steps
+        n = len(st["step"])
+        assert {k: v.dtype for k, v in st.items()} == {k: np.dtype(d)
+                                                        for k, d in STEP_KEYS.items()}
+        assert all(len(v) == n for v in st.values())
+        assert np.array_equal(st["step"], np.arange(n)) and np.all(st["episode"] == e)
+        assert n == TINY["episode_steps"] or st["terminated"][-1]
+        assert np.all(st["random_episode"] == (e < 1))
+        total += n
+        summary = log.summary
+        assert summary == expected_summary(ex, log, total)
+        assert type(summary["success"]) is bool
+        assert set(log.timing) == set(TIMERS)
+        if e < 1:
+            assert log.plan is None and log.waypoint_status is None
+            assert np.all(st["phase"] == Phase.RANDOM_EPISODE) and np.all(st["waypoint"] == -1)
+        else:
+            assert log.plan is not None and log.waypoint_status is not None
+            assert log.waypoint_status.shape == (ex.cfg.n_waypoints,)
+    assert ex.total_steps == total and ex.episode == 3
+    planned = [log.summary for log in logs[1:]]
+    assert sum(s["waypoints_reached"] + s["waypoints_dropped"] for s in planned) > 0
+    # on task A the env reports no force-torque guard: its columns are the fill values
+    steps = [log.steps for log in logs]
+    assert not any(st["aborted"].any() for st in steps)
+    assert all(np.isnan(st[k]).all() for st in steps for k in ("ft_force_peak",
+                                                                 "ft_torque_peak"))
+    assert all(np.isfinite(st["raw_state"]).all() and np.isfinite(st["contact_force"]).all()
+               for st in steps)
+
+
+def test_greedy_episodes_concern_no_waypoint() -> None:
+    """ucb-greedy: a random episode, then greedy UCB steps; no step of either names a
+    waypoint (``waypoint == -1``) and the summary has no plan."""
+    _, _, logs = run_instrumented(method="ucb-greedy", episodes=2, random_episodes=1,
+                                  episode_steps=6, health_every=0)
+    assert [set(log.steps["phase"].tolist()) for log in logs] == [{Phase.RANDOM_EPISODE},
+                                                                  {Phase.GREEDY}]
+    for log in logs:
+        assert np.all(log.steps["waypoint"] == -1)
+        s = log.summary
+        assert (s["plan_objective_start"], s["plan_objective"], s["plan_evals"]) == (None,
+                                                                                     None, 0)
+        assert (s["waypoints_reached"], s["waypoints_dropped"]) == (0, 0)
+
+
+def test_a_success_ends_the_episode_and_is_logged() -> None:
+    """``terminated`` (both pegs inserted) ends the episode: a success at the first step
+    gives a one-step episode, one at step 3 a four-step episode; the summary's ``success``
+    is the last step's ``terminated``, and the learner's replay stores the terminal flag."""
+    cfg = from_mapping(ExplorationConfig, {**TINY, "method": "ucb-greedy", "episodes": 3,
+                                           "random_episodes": 2, "health_every": 0})
+    ex = Explorer(cfg)
+    scripted(ex, terminate_at=[0, 3, 10**6])
+    heads = []
+    begin = ex.learner.begin_episode
+
+    def record_head() -> int:
+        heads.append(begin())
+        return heads[-1]
+
+    ex.learner.begin_episode = record_head
+    logs = [ex.run_episode() for _ in range(3)]
+    assert [len(log.steps["step"]) for log in logs] == [1, 4, TINY["episode_steps"]]
+    assert [log.summary["success"] for log in logs] == [True, True, False]
+    assert [log.summary["random_episode"] for log in logs] == [True, True, False]
+    assert [log.summary["total_steps"] for log in logs] == [1, 5, 5 + TINY["episode_steps"]]
+    for log, total in zip(logs, [1, 5, 5 + TINY["episode_steps"]], strict=True):
+        assert log.summary == expected_summary(ex, log, total)
+    # every transition reached the learner's replay memory, unchanged
+    mem = ex.learner.memory
+    filled = {b: 0 for b in range(mem.n_heads)}
+    for log, b in zip(logs, heads, strict=True):
+        st, n = log.steps, len(log.steps["step"])
+        rows = slice(filled[b], filled[b] + n)
+        filled[b] += n
+        assert np.array_equal(mem.obs[b, rows], st["obs"])
+        assert np.array_equal(mem.action[b, rows], st["action"])
+        assert np.array_equal(mem.reward[b, rows], st["reward"])
+        assert np.array_equal(mem.next_obs[b, rows], st["next_obs"])
+        assert np.array_equal(mem.terminated[b, rows], st["terminated"].astype(np.float32))
+    assert mem.terminated.sum() == 2
+
+
+def test_the_envs_info_fills_the_step_columns() -> None:
+    """raw_state, contact wrench, in_contact and the robot's guard columns come from each
+    step's info; an info without a key gives the fill value (NaN, or False), and the
+    summary counts the contacts and aborted steps."""
+    def info(t: int) -> dict[str, Any]:
+        return {"raw_state": np.array([t, t + 0.5, -t]), "contact_force": 10.0 + t,
+                "contact_torque": -1.0 - t, "in_contact": t % 2 == 1, "aborted": t % 3 == 2,
+                "ft_force_peak": 100.0 + t, "ft_torque_peak": 200.0 + t}
+
+    for fill in (False, True):
+        cfg = from_mapping(ExplorationConfig, {**TINY, "method": "random", "episodes": 1,
+                                               "episode_steps": 7, "health_every": 0})
+        ex = Explorer(cfg)
+        scripted(ex, info=(lambda t: {}) if fill else info)
+        st = ex.run_episode().steps
+        ex.close()
+        t = np.arange(7)
+        if fill:
+            assert st["raw_state"].shape == (7, 3) and np.isnan(st["raw_state"]).all()
+            for k in ("contact_force", "contact_torque", "ft_force_peak", "ft_torque_peak"):
+                assert np.isnan(st[k]).all(), k
+            assert not st["in_contact"].any() and not st["aborted"].any()
+            continue
+        assert np.array_equal(st["raw_state"], np.stack([t, t + 0.5, -t], axis=1))
+        assert np.array_equal(st["contact_force"], 10.0 + t)
+        assert np.array_equal(st["contact_torque"], -1.0 - t)
+        assert np.array_equal(st["in_contact"], t % 2 == 1)
+        assert np.array_equal(st["aborted"], t % 3 == 2)
+        assert np.array_equal(st["ft_force_peak"], 100.0 + t)
+        assert np.array_equal(st["ft_torque_peak"], 200.0 + t)
+
+
+def test_wall_time_is_accounted_per_category(monkeypatch: pytest.MonkeyPatch) -> None:
+    """timings.csv: with a clock that ticks 1 s per reading, every timed block lasts 1 s, so
+    an episode of T steps accumulates sim 1 + T (the reset and the steps), act T, update T,
+    plan 1 (planned episodes) and health 1 per episode end plus 1 per plan."""
+    import pegexplore.exploration as exploration
+
+    ticks = itertools.count(1000)
+    monkeypatch.setattr(exploration, "time",
+                        type("Clock", (), {"perf_counter": staticmethod(lambda: next(ticks))}))
+    _, _, logs = run_instrumented(method="ours", episodes=2, random_episodes=1,
+                                  episode_steps=5, health_every=1)
+    assert [log.timing for log in logs] == [
+        {"sim_s": 6.0, "update_s": 5.0, "plan_s": 0.0, "act_s": 5.0, "health_s": 1.0},
+        {"sim_s": 6.0, "update_s": 5.0, "plan_s": 1.0, "act_s": 5.0, "health_s": 2.0}]
+    _, _, logs = run_instrumented(method="random", episodes=1, episode_steps=3,
+                                  health_every=0)
+    assert logs[0].timing == {"sim_s": 4.0, "update_s": 0.0, "plan_s": 0.0, "act_s": 3.0,
+                              "health_s": 0.0}
+
+
+# -- every knob and every random stream reaches its use -----------------------------------------
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_episodes_start_from_the_env_stream(seed: int) -> None:
+    """The first reset is seeded from the run's ``env`` stream, later resets continue the
+    env's own generator: the start states are those of a fresh env reset alike."""
+    _, _, logs = run_instrumented(method="random", seed=seed, episodes=3, episode_steps=1,
+                                  health_every=0)
+    env = make_env("A")
+    env_seed = int(spawn(seed, "env").integers(0, 2**31 - 1))
+    starts = [env.reset(seed=env_seed)[0]] + [env.reset()[0] for _ in range(2)]
+    env.close()
+    assert np.array_equal(np.stack([log.steps["obs"][0] for log in logs]), np.stack(starts))
+
+
+def test_random_actions_come_from_their_stream() -> None:
+    """Random episodes (footnote 3) act uniformly in [-1, 1]^3, drawn in order from the run's
+    ``random-actions`` stream."""
+    _, _, logs = run_instrumented(method="random", episodes=2, episode_steps=6,
+                                  health_every=0)
+    rng = spawn(TINY["seed"], "random-actions")
+    expected = np.stack([rng.uniform(-1.0, 1.0, 3) for _ in range(12)]).astype(np.float32)
+    assert np.array_equal(np.concatenate([log.steps["action"] for log in logs]), expected)
+
+
+def test_plan_draws_from_the_planner_stream_with_the_configured_budget() -> None:
+    """A plan (Sec. IV): the fixed action set of ``act_samples`` uniform actions and Powell's
+    start come from the ``planner`` stream, and ``n_waypoints``, ``planner_max_evals`` and
+    ``planner_xtol`` reach Powell: the plan equals a hand-built one."""
+    plans = {}
+    for xtol in (0.01, 0.3):
+        cfg = from_mapping(ExplorationConfig, {**TINY, "method": "ours", "episodes": 1,
+                                               "n_waypoints": 2, "planner_max_evals": 60,
+                                               "planner_xtol": xtol, "health_every": 0})
+        ex = Explorer(cfg)
+        rng = spawn(cfg.seed, "planner")
+        actions = rng.uniform(-1.0, 1.0, (cfg.learner.act_samples, 3))
+        expected = plan_waypoints(ucb_objective(ex.learner, actions), 2, 3, rng,
+                                  max_evals=60, xtol=xtol)
+        plan = ex.plan()
+        ex.close()
+        assert np.array_equal(ex._plan_actions, actions)
+        assert np.array_equal(plan.waypoints, expected.waypoints)
+        assert np.array_equal(plan.start, expected.start)
+        assert plan.n_evals == expected.n_evals <= 60
+        plans[xtol] = plan
+    assert not np.array_equal(plans[0.01].waypoints, plans[0.3].waypoints)  # xtol matters
+
+
+def test_steering_noise_comes_from_its_stream() -> None:
+    """Fig. 4 'normal-STD': each steering action is ``bound(steer + n)``, n drawn in order
+    from the run's ``steering-noise`` stream (one draw per steering step)."""
+    ex, _, logs = run_instrumented(method="ours", episodes=1, random_episodes=0,
+                                   episode_steps=12, steer_noise_std=0.2, health_every=0)
+    st, plan = logs[0].steps, logs[0].plan
+    rng = spawn(TINY["seed"], "steering-noise")
+    n_steer = 0
+    for t in np.flatnonzero(st["phase"] == Phase.STEER):
+        n_steer += 1
+        clean = steer(st["obs"][t].astype(np.float64), plan.waypoints[st["waypoint"][t]],
+                      ex.max_offset)
+        expected = bound_action(clean + rng.normal(0.0, 0.2, 3))
+        assert np.allclose(st["action"][t], expected, atol=1e-6)
+    assert n_steer > 0
+
+
+def test_health_probes_follow_health_every() -> None:
+    """health.csv: one row per ``health_every`` episodes, with the plan probes of the planned
+    episodes (the plan's nearest waypoint to the goal); ``health_every = 0``: no probes."""
+    ex, _, logs = run_instrumented(method="ours", episodes=2, random_episodes=1,
+                                   episode_steps=5, health_every=1)
+    assert ex.health is not None
+    assert [row["episode"] for row in ex.health.rows] == [0, 1]
+    assert math.isnan(ex.health.rows[0]["waypoint_goal_dist"])
+    waypoints = logs[1].plan.waypoints
+    assert ex.health.rows[1]["waypoint_goal_dist"] == pytest.approx(
+        min(math.dist(w.tolist(), ex.goal.tolist()) for w in waypoints), rel=1e-12)
+    ex, _, logs = run_instrumented(method="ours", episodes=2, random_episodes=1,
+                                   episode_steps=5, health_every=0)
+    assert ex.health is None and len(logs) == 2
+
+
+def test_episode_steps_and_env_kwargs_reach_the_env() -> None:
+    """``episode_steps`` truncates every episode (footnote 2's 200 by default) and
+    ``env_kwargs`` reach the simulator: the reward is ``exp(-||s - g|| / sigma) - 1``
+    (footnote 4) with the given sigma."""
+    ex, _, logs = run_instrumented(method="random", episodes=1, episode_steps=7,
+                                   env_kwargs={"sigma": 0.1}, health_every=0)
+    st = logs[0].steps
+    assert len(st["step"]) == 7 and st["truncated"][-1] and not st["truncated"][:-1].any()
+    dist = np.linalg.norm(st["next_obs"].astype(np.float64) - ex.goal, axis=1)
+    assert np.allclose(st["reward"], np.exp(-dist / 0.1) - 1.0, atol=1e-5)
+
+
+def test_the_logged_actions_replay_the_run() -> None:
+    """transitions.npz is the run: stepping a fresh env, reset like the run's first episode,
+    with the logged (float32) actions reproduces the logged raw states bit for bit."""
+    ex, _, logs = run_instrumented(method="ours", episodes=2, random_episodes=1,
+                                   episode_steps=15, health_every=0)
+    env = make_env("A")
+    for e, log in enumerate(logs):
+        obs, _ = env.reset(seed=ex.env_seed) if e == 0 else env.reset()
+        assert np.array_equal(obs, log.steps["obs"][0])
+        for action, raw in zip(log.steps["action"], log.steps["raw_state"], strict=True):
+            info = env.step(action)[4]
+            assert np.array_equal(info["raw_state"], raw)
+    env.close()
