@@ -183,6 +183,34 @@ def test_table_is_reused_only_for_the_same_runs(tmp_path) -> None:
     assert calls == [1, 1, 1] and (wb.paths.runs / f"explore-{expand_hash(other)}").is_dir()
 
 
+def test_refresh_resummarises_the_local_runs_of_a_complete_committed_table(tmp_path) -> None:
+    """With ``refresh``, the rows of the runs that are here come from the runs (new summary
+    columns included), the others stay as committed; without it the table is kept as is."""
+    import shutil
+
+    from pegexplore.sweep import SweepSpec
+
+    wb = Workbook.open("smoke", workers=1, root=tmp_path)
+    wb.progress = False
+    spec = SweepSpec("toy", "explore", {"task": "A", "method": "random", "episodes": 2,
+                                        "random_episodes": 1}, {}, [0, 1])
+    wb.table("toy", [spec], lambda ps: pd.DataFrame({"hash": [run_hash(p) for p in ps],
+                                                     "v": 1}))
+    h = list(wb.read_table("toy").hash)
+    shutil.rmtree(wb.paths.runs / f"explore-{h[1]}")  # seed 1's run is gone, seed 0's here
+
+    def newer(ps):
+        return pd.DataFrame({"hash": [run_hash(p) for p in ps], "v": 2, "extra": "x"})
+
+    kept = wb.table("toy", [spec], newer)
+    assert list(kept.v) == [1, 1] and "extra" not in kept
+    df = wb.table("toy", [spec], newer, refresh=True)
+    assert list(df.hash) == h and list(df.v) == [2, 1]
+    assert df.extra.iloc[0] == "x" and pd.isna(df.extra.iloc[1])
+    assert list(wb.read_table("toy").v) == [2, 1]
+    assert not (wb.paths.runs / f"explore-{h[1]}").exists()  # nothing rerun
+
+
 def test_table_runs_only_what_no_partial_or_reused_row_holds(tmp_path) -> None:
     import shutil
 

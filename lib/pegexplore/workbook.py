@@ -274,7 +274,8 @@ class Workbook:
     def table(self, name: str, specs: Sequence[SweepSpec],
               summarise: Callable[[list[Path]], pd.DataFrame],
               reuse: Sequence[str] = (),
-              relabel: Callable[[pd.DataFrame], pd.DataFrame] | None = None) -> pd.DataFrame:
+              relabel: Callable[[pd.DataFrame], pd.DataFrame] | None = None,
+              refresh: bool = False) -> pd.DataFrame:
         """The compact table ``data/<name>.csv`` of the runs of ``specs``.
 
         When every run directory is here, the table is summarised anew from them (cheap, and
@@ -284,16 +285,27 @@ class Workbook:
         are run: rows are taken by config hash from ``data/<name>.partial.csv`` (finished runs
         an interrupted session saved with :meth:`save_partial`) and from the tables named in
         ``reuse`` (the same config run for another figure, e.g. Fig. 4's undisturbed condition
-        in ``fig3_runs``), whose labels ``relabel`` rewrites for these specs.
+        in ``fig3_runs``), whose labels ``relabel`` rewrites for these specs. With ``refresh``,
+        a complete committed table still has the rows of the run directories that are here
+        summarised anew (the others kept as committed): how rows written by older summary
+        code gain its new columns from the runs that were rerun.
         """
         path = self.paths.data / f"{name}.csv"
         pairs = [(spec.kind, c) for spec in specs for c in expand(spec)]
         order = list(dict.fromkeys(c.hash() for _, c in pairs))
-        local = {c.hash() for kind, c in pairs if is_complete(run_dir(self.paths.runs, kind, c))}
+        dirs = {c.hash(): run_dir(self.paths.runs, kind, c) for kind, c in pairs}
+        local = {h for h, d in dirs.items() if is_complete(d)}
         if len(local) < len(order) and path.is_file():
             cached = read_csv_table(path)
             if "hash" in cached and set(cached["hash"]) == set(order):
-                return cached
+                if not (refresh and local):
+                    return cached
+                fresh = summarise([dirs[h] for h in order if h in local])
+                df = pd.concat([fresh, cached[~cached["hash"].isin(fresh["hash"])]],
+                               ignore_index=True)
+                df = df.set_index("hash", drop=False).loc[order].reset_index(drop=True)
+                self.write_table(name, df)
+                return df
         known = self._known_rows(name, set(order) - local, reuse, relabel)
         runs = self.run(specs, skip=set(known["hash"]))
         fresh = summarise([p for p in dict.fromkeys(runs) if is_complete(p)])

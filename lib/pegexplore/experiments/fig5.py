@@ -174,9 +174,10 @@ def run_fig5(wb: Workbook, demos: pd.DataFrame) -> pd.DataFrame:
     """Fig. 5's DDPG runs summarised into ``data/fig5_runs.csv`` (one row per run with its
     evaluation curve)."""
     specs = fig5_specs(wb, demos)
-    # the committed rows of the other preset are reused when their run directories are gone
+    # the committed rows of the other preset are reused when their run directories are gone;
+    # rows of runs that are here are summarised anew (rows of older code lack the env steps)
     return wb.table("fig5_runs", specs, _summarise_ddpg(specs, demos), reuse=["fig5_runs"],
-                    relabel=with_preset)
+                    relabel=with_preset, refresh=True)
 
 
 FIG5_VIEWS = ("episodes", "env_steps")
