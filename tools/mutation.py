@@ -136,10 +136,15 @@ def _env(work: Path) -> dict[str, str]:
 
 def run_module(name: str, resume: bool = False) -> dict:
     """One mutmut run; returns the module's counts. ``resume``: keep an interrupted run's
-    folder, so mutmut checks only the mutants it has not checked yet."""
+    folder, so mutmut checks only the mutants it has not checked yet (the time recorded for a
+    partial result of that run, by ``--collect`` or ``--recheck``, is added)."""
     work = ROOT / "build" / "mutation" / name
+    before = 0
     if not (resume and (work / "mutants").is_dir()):
         prepare(name, work)
+    else:
+        last = load_results().get(name, {})
+        before = last.get("seconds", 0) if last.get("unchecked") else 0
     t0 = time.perf_counter()
     with (work / "mutmut.log").open("a" if resume else "w") as log:
         proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1"],
@@ -147,7 +152,7 @@ def run_module(name: str, resume: bool = False) -> dict:
                               check=False)
     if proc.returncode != 0:
         raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
-    return collect(name, time.perf_counter() - t0)
+    return collect(name, before + time.perf_counter() - t0)
 
 
 def recheck(name: str) -> dict:
@@ -247,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("modules", nargs="*", help=f"of {', '.join(MODULES)} (default: all)")
     parser.add_argument("--report", action="store_true", help="only rewrite the README block")
     parser.add_argument("--resume", action="store_true",
-                        help="go on with an interrupted run (its time is not counted)")
+                        help="go on with an interrupted run (its recorded time is added)")
     parser.add_argument("--recheck", action="store_true",
                         help="run the last run's survivors again with today's tests")
     parser.add_argument("--collect", type=float, metavar="SECONDS",

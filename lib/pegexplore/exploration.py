@@ -14,7 +14,7 @@ Each episode of a run is one of:
      ``argmax_a UCB_A(s, a)``, then ``random_steps`` uniform random steps (footnote 3), and go
      on to the next waypoint from wherever the agent is;
   3. when the agent gets no closer (the no-progress rule: the distance to the waypoint has not
-     dropped below its best value so far by at least ``progress_min`` for ``patience``
+     dropped below its best value so far by more than ``progress_min`` for ``patience``
      consecutive steering steps), drop the waypoint and go on to the next;
   4. after the last waypoint was reached or dropped, the greedy UCB policy for the rest of the
      episode.
@@ -192,7 +192,8 @@ class ExplorationConfig(Config):
     (scaled units; the state box is [-1, 1]^3). The paper gives no value."""
     progress_min: float = 0.005
     """No-progress rule: a steering step makes progress when it brings the distance to the
-    waypoint below the best so far by at least this much (scaled units)."""
+    waypoint below the best so far by more than this much (scaled units; a strict
+    inequality, so with 0 a distance that stays the same is a stall)."""
     progress_patience: int = 2
     """No-progress rule: drop the waypoint after this many consecutive steering steps
     without progress."""
