@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pegexplore.config import Config
 from pegexplore.ddpg.config import DDPGConfig
@@ -210,3 +212,193 @@ def test_config_hash_ignores_where_the_exploration_data_lives():
     assert a.hash() == b.hash() != c.hash()
     assert a.hash() != DDPGConfig().hash()
     assert a.to_dict()["demos"] == ["/data/runs/explore-0123abcd"]  # config.json keeps paths
+
+
+# --- mutation-testing additions (ddpg/demos.py survivors) ---------------------------------
+
+def _rewrite(d: Path, **changes) -> Path:
+    """Rewrite a run's transitions.npz with some columns replaced (None: column removed)."""
+    data = dict(np.load(d / "transitions.npz", allow_pickle=False))
+    for k, v in changes.items():
+        if v is None:
+            data.pop(k)
+        else:
+            data[k] = v
+    atomic_savez(d / "transitions.npz", **data)
+    return d
+
+
+def test_load_error_messages_name_the_problem(tmp_path):
+    """Each malformed-run check raises with its documented message (not a bare ValueError)."""
+    d = write_exploration_run(tmp_path / "a", complete=False)
+    with pytest.raises(ValueError, match=r"is not complete \(no complete\.json\): only "
+                                         r"finished runs can be used$"):
+        load_exploration(d)
+    d = write_exploration_run(tmp_path / "b")
+    (d / "transitions.npz").unlink()
+    with pytest.raises(ValueError, match=r"has no transitions\.npz$"):
+        load_exploration(d)
+    d = _rewrite(write_exploration_run(tmp_path / "c"), obs=None, action=None)
+    with pytest.raises(ValueError, match=r"lacks the keys obs, action$"):
+        load_exploration(d)
+    d = write_exploration_run(tmp_path / "d", episodes=3, random_episodes=0)
+    t = 20 + 21 + 22
+    _rewrite(d, reward=np.zeros(t - 1, np.float32))
+    with pytest.raises(ValueError, match=rf": reward has {t - 1} rows, episode has {t}$"):
+        load_exploration(d)
+
+
+def _three_episode_run(root: Path) -> tuple[Path, dict[str, np.ndarray]]:
+    d = write_exploration_run(root, episodes=3, random_episodes=0)
+    return d, dict(np.load(d / "transitions.npz", allow_pickle=False))
+
+
+def test_load_rejects_bad_shapes_each_on_its_own(tmp_path):
+    """obs not 2-D, next_obs of another shape, action not 2-D: each alone is rejected."""
+    shape_msg = r"obs/next_obs must be \(T, obs_dim\), action \(T, act_dim\)$"
+    d, data = _three_episode_run(tmp_path / "a")
+    _rewrite(d, action=data["action"][:, 0])
+    with pytest.raises(ValueError, match=shape_msg):
+        load_exploration(d)
+    d, data = _three_episode_run(tmp_path / "b")
+    _rewrite(d, next_obs=data["next_obs"][:, :2])
+    with pytest.raises(ValueError, match=shape_msg):
+        load_exploration(d)
+    d, data = _three_episode_run(tmp_path / "c")
+    _rewrite(d, obs=data["obs"][:, 0], next_obs=data["next_obs"][:, 0])
+    with pytest.raises(ValueError, match=shape_msg):
+        load_exploration(d)
+
+
+def test_load_rejects_decreasing_episodes_and_non_finite_values(tmp_path):
+    """Episode numbers must not go down; obs/action/reward/next_obs must be finite."""
+    d, data = _three_episode_run(tmp_path / "a")
+    _rewrite(d, episode=data["episode"][::-1].copy())
+    with pytest.raises(ValueError, match=r": episode numbers must be non-decreasing$"):
+        load_exploration(d)
+    for i, k in enumerate(("obs", "action", "reward", "next_obs")):
+        d, data = _three_episode_run(tmp_path / f"n{i}")
+        bad = data[k].copy()
+        bad[5] = np.nan
+        _rewrite(d, **{k: bad})
+        with pytest.raises(ValueError, match=rf": {k} has non-finite values$"):
+            load_exploration(d)
+
+
+def test_a_single_transition_run_loads(tmp_path):
+    """A run of one transition (no episode-number differences to check) is accepted."""
+    d, data = _three_episode_run(tmp_path)
+    _rewrite(d, **{k: v[:1] for k, v in data.items()})
+    eps = load_exploration(d)
+    assert [(ep.number, ep.steps) for ep in eps] == [(0, 1)]
+
+
+@pytest.mark.parametrize("bound", [1.0, 1.0 + 1e-6])
+def test_actions_up_to_the_bound_are_accepted(tmp_path, bound):
+    """|action| up to 1 + 1e-6 (inclusive) is accepted, at either sign."""
+    d, data = _three_episode_run(tmp_path)
+    a = data["action"].astype(np.float64)
+    a[0], a[1] = bound, -bound
+    _rewrite(d, action=a)
+    assert load_exploration(d)[0].action[0, 0] == np.float32(bound)
+
+
+@pytest.mark.parametrize("value", [1.001, -1.5, 2.5])
+def test_actions_outside_the_bound_are_rejected(tmp_path, value):
+    """|action| > 1 + 1e-6 is rejected with its message."""
+    d, data = _three_episode_run(tmp_path)
+    a = data["action"].copy()
+    a[7] = value
+    _rewrite(d, action=a)
+    with pytest.raises(ValueError, match=r": actions must lie in \[-1, 1\]$"):
+        load_exploration(d)
+
+
+def test_loaded_transitions_match_the_saved_run_as_float32(tmp_path):
+    """Every loaded column equals the saved rows of its episode, cast to float32 / bool."""
+    d, data = _three_episode_run(tmp_path)
+    _rewrite(d, **{k: data[k].astype(np.float64) for k in ("obs", "action", "reward",
+                                                          "next_obs")})
+    eps = load_exploration(d)
+    for ep in eps:
+        rows = data["episode"] == ep.number
+        for k in ("obs", "action", "reward", "next_obs"):
+            got = getattr(ep, k)
+            assert got.dtype == np.float32, k
+            np.testing.assert_array_equal(got, data[k][rows].astype(np.float32))
+        for k in ("terminated", "truncated"):
+            assert getattr(ep, k).dtype == bool
+            np.testing.assert_array_equal(getattr(ep, k), data[k][rows])
+
+
+def test_load_demos_passes_max_episodes_and_drop_success_to_each_run(tmp_path):
+    """load_demos applies max_episodes and drop_success to every run, runs in order."""
+    a = write_exploration_run(tmp_path, seed=0, episodes=8, random_episodes=2, successes=(3,))
+    b = write_exploration_run(tmp_path, seed=1, episodes=8, random_episodes=1, successes=(2, 5))
+    nums = lambda eps: [ep.number for ep in eps]  # noqa: E731
+    assert nums(load_demos([a, b])) == [*range(2, 8), *range(1, 8)]
+    assert nums(load_demos([a, b], max_episodes=5)) == [2, 3, 4, 1, 2, 3, 4]
+    assert nums(load_demos([a, b], drop_success=True)) == [2, 4, 5, 6, 7, 1, 3, 4, 6, 7]
+    assert nums(load_demos([a, b], 5, True)) == [2, 4, 1, 3, 4]
+
+
+def test_injection_stores_every_column_of_the_exploration_transitions(tmp_path):
+    """The permanent region holds the episodes' obs, action, reward, next_obs, in order."""
+    d = write_exploration_run(tmp_path, episodes=6, random_episodes=1)
+    eps = load_demos([d])
+    feeder = DemoFeeder(eps, 2, gamma=0.95)
+    memory = _memory(feeder)
+    while feeder.inject(memory):
+        pass
+    n = memory.n_demo
+    assert n == feeder.transitions
+    for k in ("obs", "action", "reward", "next_obs"):
+        np.testing.assert_array_equal(getattr(memory, k)[:n],
+                                      np.concatenate([getattr(ep, k) for ep in eps]), err_msg=k)
+
+
+def test_cumulative_successes_are_integer_counts(tmp_path):
+    """Fig. 3's curve is an integer count per episode, random episodes included."""
+    d = write_exploration_run(tmp_path, episodes=6, random_episodes=2, successes=(0, 4))
+    c = cumulative_successes(d)
+    assert c.dtype.kind in "iu"
+    assert list(c) == [1, 1, 1, 1, 2, 2]
+
+
+def test_average_distances_edge_cases_and_messages():
+    """One curve is its own mean (distance 0); length-1 curves work; empty inputs are refused."""
+    np.testing.assert_array_equal(average_distances([np.array([1, 2, 3])]), [0.0])
+    np.testing.assert_allclose(average_distances([np.array([1]), np.array([3])]), [1.0, 1.0])
+    assert closest_index([np.array([4, 9])]) == 0
+    with pytest.raises(ValueError, match=r"^need at least one performance curve$"):
+        average_distances([])
+    with pytest.raises(ValueError, match=r"^a performance curve is empty$"):
+        average_distances([np.array([1, 2]), np.array([], dtype=int)])
+
+
+def test_average_distances_computes_in_float64_from_low_precision_curves():
+    """Curves given in float16 are compared in float64: the result matches a brute-force
+    float64 computation, not a float16 one."""
+    rng = np.random.default_rng(3)
+    curves = rng.uniform(0, 1000, (4, 50)).astype(np.float16)
+    d = average_distances(list(curves))
+    c = curves.astype(np.float64)
+    mean = [sum(c[i, e] for i in range(4)) / 4 for e in range(50)]
+    brute = [np.sqrt(sum((c[i, e] - mean[e]) ** 2 for e in range(50)) / 50) for i in range(4)]
+    assert d.dtype == np.float64
+    np.testing.assert_allclose(d, brute, rtol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.integers(0, 50), min_size=1, max_size=12), min_size=1, max_size=6))
+def test_closest_index_matches_a_brute_force_search(raw):
+    """closest_index is a seed with the smallest RMS distance to the mean curve, the curves
+    cut to the shortest one (brute force in Python floats)."""
+    curves = [np.cumsum(r) for r in raw]
+    n = min(len(c) for c in curves)
+    mean = [sum(float(c[e]) for c in curves) / len(curves) for e in range(n)]
+    dist = [(sum((float(c[e]) - mean[e]) ** 2 for e in range(n)) / n) ** 0.5 for c in curves]
+    np.testing.assert_allclose(average_distances(curves), dist, rtol=1e-9, atol=1e-9)
+    best = min(dist)
+    near = [i for i, x in enumerate(dist) if x <= best + 1e-9 * (1 + best)]
+    assert closest_index(curves) in near  # (exact ties going first: tested above)
