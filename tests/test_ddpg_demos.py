@@ -228,6 +228,17 @@ def _rewrite(d: Path, **changes) -> Path:
     return d
 
 
+def test_a_run_without_transitions_is_refused_with_its_reason(tmp_path):
+    """A complete run whose transitions.npz is empty (a damaged file: every exploration
+    episode has a step) is refused naming the file, not with zip's length error."""
+    d = write_exploration_run(tmp_path / "a")
+    data = dict(np.load(d / "transitions.npz", allow_pickle=False))
+    _rewrite(d, **{k: v[:0] for k, v in data.items()})
+    with pytest.raises(ValueError, match=r"transitions\.npz holds no transitions: an "
+                                         r"exploration run has at least one step per episode$"):
+        load_exploration(d)
+
+
 def test_load_error_messages_name_the_problem(tmp_path):
     """Each malformed-run check raises with its documented message (not a bare ValueError)."""
     d = write_exploration_run(tmp_path / "a", complete=False)

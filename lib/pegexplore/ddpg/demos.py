@@ -74,6 +74,9 @@ def _transitions(run_dir: str | Path) -> dict[str, np.ndarray]:
     if missing:
         raise ValueError(f"{path} lacks the keys {', '.join(missing)}")
     t = len(data["episode"])
+    if t == 0:
+        raise ValueError(f"{path} holds no transitions: an exploration run has at least one "
+                         "step per episode")
     for k in REQUIRED:
         if len(data[k]) != t:
             raise ValueError(f"{path}: {k} has {len(data[k])} rows, episode has {t}")
