@@ -165,3 +165,70 @@ def test_verdict_table_is_exact_markdown() -> None:
         "| claim | verdict | effect | 95% CI | n | detail |\n"
         "|---|---|---|---|---|---|\n"
         "| a \\| b | supported | 1 | [0.5, 1.5] | 3/4 | d |\n")
+
+
+def test_contrast_ci_defaults_are_9999_resamples_from_seed_0() -> None:
+    """The default call equals the explicit `n_resamples=9999, rng=0` call, bit for bit."""
+    explicit = s.contrast_ci([Z], [1.0], np.mean, 0.95, 9999, 0)
+    assert s.contrast_ci([Z], [1.0]) == explicit
+    assert s.contrast_ci([Z], [1.0], n_resamples=10000, rng=0) != explicit
+    assert s.contrast_ci([Z], [1.0], n_resamples=9999, rng=1) != explicit
+
+
+def test_diff_ci_and_verdict_pass_method_and_rng_on() -> None:
+    """`diff_ci` forwards `method`; `verdict` forwards `rng` to the bootstrap."""
+    ci = s.diff_ci(Z, Y, method="percentile", n_resamples=999)
+    assert ci == s.contrast_ci([Z, Y], [1.0, -1.0], n_resamples=999, method="percentile")
+    assert ci.method == "percentile"
+    v = s.verdict("c", Z, rng=5, n_resamples=999)
+    ref = s.contrast_ci([Z], [1.0], n_resamples=999, rng=5)
+    assert (v.ci_low, v.ci_high) == (ref.low, ref.high)
+    assert (v.ci_low, v.ci_high) != s.contrast_ci([Z], [1.0], n_resamples=999, rng=0)[1:3]
+
+
+def test_cumulative_successes_names_the_bad_shape() -> None:
+    """A 1-d array is rejected with its shape in the message."""
+    msg = r"^success must have shape \(seeds, episodes\), got \(3,\)$"
+    with pytest.raises(ValueError, match=msg):
+        s.cumulative_successes([1, 0, 1])
+
+
+def test_wilson_interval_rejects_counts_outside_0_n() -> None:
+    """Negative counts and counts above n raise the same message."""
+    for k, n in [(-1, 5), ([2, -0.5], [4, 4]), (6, 5)]:
+        with pytest.raises(ValueError, match=r"^successes must lie in \[0, n\]$"):
+            s.wilson_interval(k, n)
+
+
+def test_wilson_interval_n_zero_is_nan_without_warnings() -> None:
+    """n == 0 gives NaN bounds silently (0/0 and x/0 are suppressed)."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lo, hi = s.wilson_interval([0, 1], [0, 2])
+    assert np.isnan(lo[0]) and np.isnan(hi[0])
+    assert np.isfinite(lo[1]) and np.isfinite(hi[1])
+
+
+def test_wilson_interval_bounds_are_clipped_to_0_1_at_k_0_and_k_n() -> None:
+    """At k = 0 and k = n rounding would leave the bounds just outside [0, 1]: they are clipped."""
+    n = np.arange(1, 101)
+    lo0, hi0 = s.wilson_interval(np.zeros_like(n), n)
+    lon, hin = s.wilson_interval(n, n)
+    assert np.all(lo0 >= 0.0) and np.all(hin <= 1.0)
+    assert np.all(hi0 > 0) and np.all(lon < 1)
+    for k, m in [(0, 27), (16, 16)]:
+        ref = st.binomtest(k, m).proportion_ci(0.95, method="wilson")
+        got = s.wilson_interval(k, m)
+        assert float(got[0]) == pytest.approx(max(ref.low, 0.0), abs=1e-15)
+        assert float(got[1]) == pytest.approx(min(ref.high, 1.0), abs=1e-15)
+
+
+def test_wilson_interval_large_int_n_does_not_overflow() -> None:
+    """Integer n above sqrt(int64 max / 4) still matches scipy (n is cast to float first)."""
+    n = 3_000_000_000
+    for k in (0, 1_000_000_000):  # at k = 0 the half width is z / (2 n) alone
+        ref = st.binomtest(k, n).proportion_ci(0.95, method="wilson")
+        lo, hi = s.wilson_interval(np.int64(k), np.int64(n))
+        assert float(lo) == pytest.approx(ref.low, rel=1e-9, abs=1e-18)
+        assert float(hi) == pytest.approx(ref.high, rel=1e-9)
