@@ -146,13 +146,20 @@ def run_module(name: str, resume: bool = False) -> dict:
         last = load_results().get(name, {})
         before = last.get("seconds", 0) if last.get("unchecked") else 0
     t0 = time.perf_counter()
-    with (work / "mutmut.log").open("a" if resume else "w") as log:
-        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1"],
-                              cwd=work, env=_env(work), stdout=log, stderr=subprocess.STDOUT,
-                              check=False)
+    _mutmut_run(name, work, append=resume)
+    return collect(name, before + time.perf_counter() - t0)
+
+
+def _mutmut_run(name: str, work: Path, mutants: list[str] | None = None,
+                append: bool = True) -> None:
+    """``mutmut run`` in ``work`` with one worker (only ``mutants`` when given), its output in
+    ``work/mutmut.log``; a one-line error when it fails."""
+    with (work / "mutmut.log").open("a" if append else "w") as log:
+        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1",
+                               *(mutants or [])], cwd=work, env=_env(work), stdout=log,
+                              stderr=subprocess.STDOUT, check=False)
     if proc.returncode != 0:
         raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
-    return collect(name, before + time.perf_counter() - t0)
 
 
 def recheck(name: str) -> dict:
@@ -174,12 +181,7 @@ def recheck(name: str) -> dict:
     _select_tests(work, MODULES[name][1])
     t0 = time.perf_counter()
     if names:
-        with (work / "mutmut.log").open("a") as log:
-            proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1",
-                                   *names], cwd=work, env=_env(work), stdout=log,
-                                  stderr=subprocess.STDOUT, check=False)
-        if proc.returncode != 0:
-            raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
+        _mutmut_run(name, work, names)
     return collect(name, before + time.perf_counter() - t0)
 
 

@@ -927,16 +927,15 @@ def _fig5_steps_bullet(fig5: pd.DataFrame) -> str:
         return ""
     parts = []
     for t, g in summ.groupby("task"):
-        scratch = g[g.variant.str.startswith("scratch")].auc_steps_mean
-        fd = g[g.variant == "ddpgfd"].auc_steps_mean
+        scratch = g[g.variant.str.startswith("scratch")]
+        fd = g[g.variant == "ddpgfd"]
         if scratch.empty or fd.empty:
             continue
         parts.append(f"on {t} over {int(g.horizon_env_steps.iloc[0]):,} steps DDPGfD "
-                     f"{fd.iloc[0]:.2f} vs DDPG from scratch {scratch.min():.2f}-"
-                     f"{scratch.max():.2f} (over episodes "
-                     f"{g[g.variant == 'ddpgfd'].auc_mean.iloc[0]:.2f} vs "
-                     f"{g[g.variant.str.startswith('scratch')].auc_mean.min():.2f}-"
-                     f"{g[g.variant.str.startswith('scratch')].auc_mean.max():.2f})")
+                     f"{fd.auc_steps_mean.iloc[0]:.2f} vs DDPG from scratch "
+                     f"{scratch.auc_steps_mean.min():.2f}-{scratch.auc_steps_mean.max():.2f} "
+                     f"(over episodes {fd.auc_mean.iloc[0]:.2f} vs "
+                     f"{scratch.auc_mean.min():.2f}-{scratch.auc_mean.max():.2f})")
     if not parts:
         return ""
     return ("Counted in env steps (samples, the exploration data's steps charged to DDPGfD) "

@@ -293,20 +293,16 @@ class Workbook:
         path = self.paths.data / f"{name}.csv"
         pairs = [(spec.kind, c) for spec in specs for c in expand(spec)]
         order = list(dict.fromkeys(c.hash() for _, c in pairs))
-        dirs = {c.hash(): run_dir(self.paths.runs, kind, c) for kind, c in pairs}
-        local = {h for h, d in dirs.items() if is_complete(d)}
+        local = {c.hash() for kind, c in pairs if is_complete(run_dir(self.paths.runs, kind, c))}
+        known = None
         if len(local) < len(order) and path.is_file():
             cached = read_csv_table(path)
             if "hash" in cached and set(cached["hash"]) == set(order):
                 if not (refresh and local):
                     return cached
-                fresh = summarise([dirs[h] for h in order if h in local])
-                df = pd.concat([fresh, cached[~cached["hash"].isin(fresh["hash"])]],
-                               ignore_index=True)
-                df = df.set_index("hash", drop=False).loc[order].reset_index(drop=True)
-                self.write_table(name, df)
-                return df
-        known = self._known_rows(name, set(order) - local, reuse, relabel)
+                known = cached[~cached["hash"].isin(local)]  # the local rows summarised anew
+        if known is None:
+            known = self._known_rows(name, set(order) - local, reuse, relabel)
         runs = self.run(specs, skip=set(known["hash"]))
         fresh = summarise([p for p in dict.fromkeys(runs) if is_complete(p)])
         df = pd.concat([fresh, known], ignore_index=True) if len(known) else fresh

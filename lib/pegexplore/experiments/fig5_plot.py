@@ -154,11 +154,10 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
                 rest.set_axis_off()
             # the literal learner's DDPGfD (a reference line) is drawn only if its rows have
             # the env steps too; every other variant needs them
-            counted = ddpg[ddpg.apply(has_env_steps, axis=1)] if len(ddpg) else ddpg
-            own = ddpg[ddpg.variant != LITERAL_FD]
-            if len(own) and own.apply(has_env_steps, axis=1).all():
-                drawn = [v for v in variants if v != LITERAL_FD or
-                         (counted.variant == v).sum() == (ddpg.variant == v).sum()]
+            has = [has_env_steps(r) for _, r in ddpg.iterrows()]
+            own = [h for h, v in zip(has, ddpg.variant, strict=True) if v != LITERAL_FD]
+            if own and all(own):
+                drawn = [v for v in variants if v != LITERAL_FD or all(has)]
                 hs = fig5_horizon(fig5_view(every, preset), task, "env_steps")
                 ends = max(success_curve(r, "env_steps")[0][-1]
                            for _, r in ddpg[ddpg.variant.isin(drawn)].iterrows())
