@@ -96,7 +96,7 @@ def _label_detail(v: Verdict, preset: str, methods: tuple[str, ...],
 def _fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None) -> list[Verdict]:
     """C1 and C12 per task, on the selected configurations where the table has them
     (:func:`_views`); ``labels``: method -> selection label (:mod:`pegexplore.presets`)."""
-    labels = labels or {}
+    labels, best_runs = labels or {}, ex.BestRuns(fig3)
     out = []
     for col, claim in (("successes", "C1 task {task}{tag}: ours > {base} (successful "
                         "episodes)"),
@@ -104,11 +104,11 @@ def _fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None) -> li
                         "than {base} (share of visited states)")):
         for task in sorted(fig3.task.unique()):
             for preset, tag in _views(fig3, task):
-                ours = ex.best_runs(fig3, task, "ours", preset)[col].to_numpy(np.float64)
+                ours = best_runs(task, "ours", preset)[col].to_numpy(np.float64)
                 for base in ("qnet", "ucb-greedy"):
                     if base not in set(fig3[fig3.task == task].method):
                         continue
-                    other = ex.best_runs(fig3, task, base, preset)[col].to_numpy(np.float64)
+                    other = best_runs(task, base, preset)[col].to_numpy(np.float64)
                     v = verdict(claim.format(task=task, tag=tag, base=base), ours, other,
                                 direction="greater", threshold=0.0)
                     out.append(_label_detail(v, preset, ("ours", base), labels))
@@ -411,6 +411,23 @@ class ResultsContext:
     fig5: pd.DataFrame | None = None
     design: pd.DataFrame | None = None
     robot: pd.DataFrame | None = None
+    best_runs: ex.BestRuns = dataclasses.field(init=False, repr=False)
+    """Fig. 3's best runs per (task, method, preset), its best configurations computed once."""
+
+    _fig5_views: dict[str, tuple[pd.DataFrame, pd.DataFrame]] = dataclasses.field(
+        init=False, repr=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.best_runs = ex.BestRuns(self.fig3)
+
+    def fig5_view(self, preset: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """Fig. 5's table as ``preset``'s exploration data makes it and its summary
+        (:func:`~.experiments.fig5_view`, :func:`~.experiments.fig5_summary`), computed once."""
+        assert self.fig5 is not None  # the callers return early without Fig. 5's table
+        if preset not in self._fig5_views:
+            view = ex.fig5_view(self.fig5, preset)
+            self._fig5_views[preset] = (view, ex.fig5_summary(view))
+        return self._fig5_views[preset]
 
     @classmethod
     def load(cls, wb: Workbook, claims: pd.DataFrame | None = None) -> ResultsContext:
@@ -518,7 +535,6 @@ def _preset(fig3: pd.DataFrame, task: str) -> str:
 def _fig3_table(ctx: ResultsContext) -> str:
     fig3 = ex.with_preset(ctx.fig3)
     tasks = sorted(fig3.task.unique())
-    best = ex.best_configs(fig3)
     grid = sorted({v for p in fig3.point for v in json.loads(p).values()})
     head = ("Successful episodes (mean +- s.e. over " + _seeds(fig3) +
             (", best learning rate of the grid {" + ", ".join(map(_rate, grid)) + "}"
@@ -533,20 +549,20 @@ def _fig3_table(ctx: ResultsContext) -> str:
             label = METHOD_LABELS.get(m, m) + (
                 {ex.SELECTED: ", selected learner", ex.LITERAL: ", literal equations"}[preset]
                 if len(presets) > 1 else "")
-            lines.append(_fig3_row(fig3, best, tasks, m, preset, label))
+            lines.append(_fig3_row(fig3, ctx.best_runs, tasks, m, preset, label))
     return head + "\n".join(lines) + "\n"
 
 
-def _fig3_row(fig3: pd.DataFrame, best: pd.DataFrame, tasks: list[str], m: str, preset: str,
-              label: str) -> str:
-    cells, medians, never = [], [], []
+def _fig3_row(fig3: pd.DataFrame, best_runs: ex.BestRuns, tasks: list[str], m: str,
+              preset: str, label: str) -> str:
+    cells, medians, never, best = [], [], [], best_runs.best
     for t in tasks:
         mine = best[(best.task == t) & (best.method == m) & (best.learner_preset == preset)]
         if mine.empty:
             cells.append("-")
             medians.append("-")
             continue
-        runs = ex.best_runs(fig3, t, m, preset)
+        runs = best_runs(t, m, preset)
         cell = _mean_se(runs.successes)
         point = json.loads(runs.iloc[0].point)
         n_points = fig3[(fig3.task == t) & (fig3.method == m)
@@ -594,20 +610,20 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
         lead = "**The advantage split does not beat a Q ensemble here**: " if worse else ""
         med = []
         for t in qnet:
-            f = {m: ex.best_runs(fig3, t, m, _preset(fig3, t)).first_success_episode
+            f = {m: ctx.best_runs(t, m, _preset(fig3, t)).first_success_episode
                  .to_numpy(np.float64) for m in ("qnet", "ours")}
             med.append(f"{_median(np.median(f['qnet'][f['qnet'] >= 0]))} vs "
                        f"{_median(np.median(f['ours'][f['ours'] >= 0]))} on {t}")
         effects = " and ".join(f"{_signed(v.effect)} on {t} ({_ci(v)})"
                                for t, v in zip(qnet, vs, strict=True))
         def q(t: str, m: str) -> str:
-            return ", ".join(f"{x}%" for x in _quarters(ex.best_runs(fig3, t, m, _preset(fig3, t))))
+            return ", ".join(f"{x}%" for x in _quarters(ctx.best_runs(t, m, _preset(fig3, t))))
 
         quarters = "; ".join(f"on {t} ours {q(t, 'ours')} (Q-net: {q(t, 'qnet')})" for t in qnet)
         rows = ex.with_preset(fig3)
         same = all(
-            np.sign(ex.best_runs(fig3, t, "ours", _preset(fig3, t)).successes.mean()
-                    - ex.best_runs(fig3, t, "qnet", _preset(fig3, t)).successes.mean())
+            np.sign(ctx.best_runs(t, "ours", _preset(fig3, t)).successes.mean()
+                    - ctx.best_runs(t, "qnet", _preset(fig3, t)).successes.mean())
             == np.sign(g[(g.method == "ours") & (g.learner_preset == _preset(fig3, t))]
                        .successes.mean() - g[(g.method == "qnet")
                                              & (g.learner_preset == ex.LITERAL)]
@@ -655,10 +671,10 @@ def _literal_bullets(ctx: ResultsContext) -> list[str]:
         if names:
             parts.append(f"vs {base} {_verdict_on_tasks(ctx, names)}")
     got = " and ".join(
-        f"{_n(ex.best_runs(fig3, t, 'ours', ex.LITERAL).successes.mean())} on {t}"
+        f"{_n(ctx.best_runs(t, 'ours', ex.LITERAL).successes.mean())} on {t}"
         for t in tasks)
     sel = " and ".join(
-        f"{_n(ex.best_runs(fig3, t, 'ours', ex.SELECTED).successes.mean())} on {t}"
+        f"{_n(ctx.best_runs(t, 'ours', ex.SELECTED).successes.mean())} on {t}"
         for t in tasks)
     return [f"With the paper's literal equations ours finds {got} successful episodes "
             f"(its selected learner: {sel}); C1 on the literal rows: " + "; ".join(parts)
@@ -673,7 +689,7 @@ def _design_bullets(ctx: ResultsContext) -> list[str]:
     presets = ex.table_presets(ctx.design)
     out = []
     for preset, where, rows, names in _design_views(ctx.design):
-        ref = ex.best_runs(ctx.fig3, "A", "ours", preset).successes.mean()
+        ref = ctx.best_runs("A", "ours", preset).successes.mean()
         c9 = ctx.claim(f"C9 bhat = b lowers performance {where}")
         lit = (" (literal equations, as C9 and C10 are run)"
                if ex.has_selected(ctx.fig3) and len(presets) == 1 else
@@ -807,19 +823,18 @@ def _fig5_table(ctx: ResultsContext) -> str:
     where it is there), the literal learner's data-driven variants as extra rows."""
     assert ctx.fig5 is not None  # the caller returns early without Fig. 5's table
     presets = ex.fig5_presets(ctx.fig5)
-    fig5 = ex.fig5_view(ctx.fig5, presets[0])
-    summary = ex.fig5_summary(fig5)
+    fig5, summary = ctx.fig5_view(presets[0])
     tasks = sorted(fig5.task.unique())
     horizon = {t: int(summary[summary.task == t].horizon_episodes.iloc[0]) for t in tasks}
     lines = ["| variant | " + " | ".join(f"task {t}, over {horizon[t]} episodes" for t in tasks)
              + " | policies succeeding at the end (" + " / ".join(tasks) + ") |",
              "|---" * (len(tasks) + 2) + "|"]
-    views = [(presets[0], fig5, list(fig5.variant.unique()))]
+    views = [(presets[0], fig5, summary, list(fig5.variant.unique()))]
     if len(presets) > 1:
-        lit = ex.fig5_view(ctx.fig5, presets[1])
-        views.append((presets[1], lit, [v for v in lit.variant.unique() if ex.uses_demos(v)]))
-    for preset, view, variants in views:
-        summ = ex.fig5_summary(view)
+        lit, lit_summary = ctx.fig5_view(presets[1])
+        views.append((presets[1], lit, lit_summary,
+                      [v for v in lit.variant.unique() if ex.uses_demos(v)]))
+    for preset, view, summ, variants in views:
         own = preset != presets[0]
         for variant in _ordered(variants, tuple(VARIANT_LABELS)):
             cells, ends, note = [], [], ""
@@ -856,7 +871,7 @@ def _fig5_table(ctx: ResultsContext) -> str:
 def _fig5_bullets(ctx: ResultsContext) -> str:
     assert ctx.fig5 is not None  # the caller returns early without Fig. 5's table
     presets = ex.fig5_presets(ctx.fig5)
-    fig5, p, out = ex.fig5_view(ctx.fig5, presets[0]), ctx.wb.profile, []
+    (fig5, summary), p, out = ctx.fig5_view(presets[0]), ctx.wb.profile, []
     untagged = {c: v for c, v in ctx.verdicts.items() if "(literal equations)" not in c
                 or len(presets) == 1}
     tasks = sorted(fig5.task.unique())
@@ -874,7 +889,7 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
                    f"ends with a successful policy in {ends.min()}-{ends.max()} of "
                    f"{scratch.seed.nunique()} seeds"
                    + (f" within {steps / 1000:g}k steps" if steps else "") + ".")
-    by_steps = _fig5_steps_bullet(fig5)
+    by_steps = _fig5_steps_bullet(summary)
     if by_steps:
         out.append(by_steps)
     c6 = next((v for c, v in untagged.items() if c.startswith("C6")), None)
@@ -885,7 +900,7 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
                    "on B.")
     c7 = {c.split(":")[0][3:]: v for c, v in untagged.items() if c.startswith("C7")}
     if c7:
-        auc = ex.fig5_summary(fig5).set_index(["task", "variant"]).auc_mean
+        auc = summary.set_index(["task", "variant"]).auc_mean
         out.append("C7 (DDPGfD on the data without a single successful episode vs the best "
                    "DDPG): " + "; ".join(f"{k} {_signed(v.effect, 2)}, {_ci(v, 2)}, "
                                          f"*{v.verdict}*" for k, v in c7.items()) +
@@ -919,10 +934,10 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
     return "".join(f"- {b}\n" for b in out)
 
 
-def _fig5_steps_bullet(fig5: pd.DataFrame) -> str:
+def _fig5_steps_bullet(summ: pd.DataFrame) -> str:
     """One line, descriptive: Fig. 5's success AUC over env steps (samples) instead of
-    episodes, DDPGfD against DDPG from scratch; empty when the table lacks the env steps."""
-    summ = ex.fig5_summary(fig5)
+    episodes, DDPGfD against DDPG from scratch, from one view's
+    :func:`~.experiments.fig5_summary`; empty when the table lacks the env steps."""
     if "auc_steps_mean" not in summ:
         return ""
     parts = []
@@ -951,9 +966,8 @@ def _fig5_literal_bullet(ctx: ResultsContext, preset: str) -> str:
             got.setdefault(c[:2], []).append(v.verdict)
     parts = [f"{k} " + " / ".join(f"*{x}*" for x in sorted(set(vs)))
              for k, vs in sorted(got.items())]
-    assert ctx.fig5 is not None
-    view = ex.fig5_view(ctx.fig5, preset)
-    summ = ex.fig5_summary(view).set_index(["task", "variant"]).auc_mean
+    view, summary = ctx.fig5_view(preset)
+    summ = summary.set_index(["task", "variant"]).auc_mean
     auc = ", ".join(f"{summ[(t, 'ddpgfd')]:.2f} on {t}" for t in sorted(view.task.unique())
                     if (t, "ddpgfd") in summ.index)
     return (f"On the paper's literal equations' exploration data (the {preset} rows), DDPGfD's "
@@ -985,7 +999,7 @@ def results_fig4(ctx: ResultsContext) -> str:
         _mean_se(view[(view.condition == c) & (view.learner_preset == p)].successes)
         for p in presets) + " |" for c in conds]
     rows.append(f"| best Fig. 3 baseline ({base}) | " + " | ".join(
-        _mean_se(ex.best_runs(ctx.fig3, "A", base, p).successes) for p in presets) + " |")
+        _mean_se(ctx.best_runs("A", base, p).successes) for p in presets) + " |")
     which = ("ours' best task-A configuration with each learner (selected: the screening's "
              "choice; literal: the paper's equations)" if len(presets) > 1
              else "ours' best task-A configuration")

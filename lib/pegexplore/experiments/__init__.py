@@ -23,6 +23,7 @@ from ..workbook import Workbook
 from .common import (
     LITERAL,
     SELECTED,
+    BestRuns,
     best_configs,
     best_point,
     best_runs,
@@ -109,6 +110,7 @@ __all__ = [
     "PAPER_METHODS",
     "ROBOT_STEPS",
     "SELECTED",
+    "BestRuns",
     "Tour",
     "Workbook",
     "_summarise_ddpg",

@@ -171,22 +171,41 @@ def best_configs(runs: pd.DataFrame) -> pd.DataFrame:
     return g.loc[idx].reset_index(drop=True)
 
 
+class BestRuns:
+    """:func:`best_runs` over one table, its best configurations computed once (a report asks
+    for the same table's best runs a few hundred times). Callers get a copy of the rows."""
+
+    def __init__(self, runs: pd.DataFrame) -> None:
+        self.runs = with_preset(runs)
+        self.best = best_configs(self.runs)
+        self._cache: dict[tuple[str, str, str], pd.DataFrame] = {}
+
+    def __call__(self, task: str, method: str, preset: str = LITERAL) -> pd.DataFrame:
+        key = (task, method, preset)
+        if key not in self._cache:
+            self._cache[key] = self._select(task, method, preset)
+        return self._cache[key].copy()
+
+    def _select(self, task: str, method: str, preset: str) -> pd.DataFrame:
+        runs, best = self.runs, self.best
+        mine = best[(best.task == task) & (best.method == method)]
+        row = mine[mine.learner_preset == preset]
+        if row.empty and preset == SELECTED:
+            preset, row = LITERAL, mine[mine.learner_preset == LITERAL]
+        if row.empty:
+            raise KeyError(f"no runs of method {method!r} on task {task!r}")
+        sel = ((runs.task == task) & (runs.method == method) & (runs.learner_preset == preset)
+               & (runs.point == row.iloc[0].point))
+        return runs[sel].sort_values("seed")
+
+
 def best_runs(runs: pd.DataFrame, task: str, method: str,
               preset: str = LITERAL) -> pd.DataFrame:
     """The runs (one per seed) of the best configuration of ``method`` on ``task`` with the
     ``preset`` learner. ``selected`` falls back to the literal rows for a method without
-    selected rows (no selection, or its selection is the literal configuration)."""
-    runs = with_preset(runs)
-    best = best_configs(runs)
-    mine = best[(best.task == task) & (best.method == method)]
-    row = mine[mine.learner_preset == preset]
-    if row.empty and preset == SELECTED:
-        preset, row = LITERAL, mine[mine.learner_preset == LITERAL]
-    if row.empty:
-        raise KeyError(f"no runs of method {method!r} on task {task!r}")
-    sel = ((runs.task == task) & (runs.method == method) & (runs.learner_preset == preset)
-           & (runs.point == row.iloc[0].point))
-    return runs[sel].sort_values("seed")
+    selected rows (no selection, or its selection is the literal configuration). Asking one
+    table many times: :class:`BestRuns`."""
+    return BestRuns(runs)(task, method, preset)
 
 
 def best_point(runs: pd.DataFrame, task: str, method: str,
