@@ -80,11 +80,13 @@ lint: $(STAMP)
 	$(PY) -m mypy
 
 # ---- mutation testing (not in CI: hours on 2 cores) -------------------------------------------
-# One mutmut run per module against its own test files, one worker; scores in data/mutation.json
+# One mutmut run per module against its own test files, MUTATION_JOBS workers (default 1: the
+# machine is shared); scores in data/mutation.json
 # and the README (tools/mutation.py; equivalent mutants: tests/mutation_equivalents.md).
 MUTATE ?=
+MUTATION_JOBS ?= 1
 mutation: $(STAMP)
-	$(PY) tools/mutation.py $(MUTATE)
+	$(PY) tools/mutation.py --jobs $(MUTATION_JOBS) $(MUTATE)
 
 # ---- benchmarks -----------------------------------------------------------------------------
 bench: $(STAMP)

@@ -134,10 +134,11 @@ def _env(work: Path) -> dict[str, str]:
     return env
 
 
-def run_module(name: str, resume: bool = False) -> dict:
+def run_module(name: str, resume: bool = False, jobs: int = 1) -> dict:
     """One mutmut run; returns the module's counts. ``resume``: keep an interrupted run's
     folder, so mutmut checks only the mutants it has not checked yet (the time recorded for a
-    partial result of that run, by ``--collect`` or ``--recheck``, is added)."""
+    partial result of that run, by ``--collect`` or ``--recheck``, is added); ``jobs``: mutmut's
+    parallel workers."""
     work = ROOT / "build" / "mutation" / name
     before = 0
     if not (resume and (work / "mutants").is_dir()):
@@ -146,23 +147,23 @@ def run_module(name: str, resume: bool = False) -> dict:
         last = load_results().get(name, {})
         before = last.get("seconds", 0) if last.get("unchecked") else 0
     t0 = time.perf_counter()
-    _mutmut_run(name, work, append=resume)
-    return collect(name, before + time.perf_counter() - t0)
+    _mutmut_run(name, work, append=resume, jobs=jobs)
+    return collect(name, before + time.perf_counter() - t0) | {"workers": jobs}
 
 
 def _mutmut_run(name: str, work: Path, mutants: list[str] | None = None,
-                append: bool = True) -> None:
-    """``mutmut run`` in ``work`` with one worker (only ``mutants`` when given), its output in
-    ``work/mutmut.log``; a one-line error when it fails."""
+                append: bool = True, jobs: int = 1) -> None:
+    """``mutmut run`` in ``work`` with ``jobs`` workers (only ``mutants`` when given), its
+    output in ``work/mutmut.log``; a one-line error when it fails."""
     with (work / "mutmut.log").open("a" if append else "w") as log:
-        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1",
+        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(jobs),
                                *(mutants or [])], cwd=work, env=_env(work), stdout=log,
                               stderr=subprocess.STDOUT, check=False)
     if proc.returncode != 0:
         raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
 
 
-def recheck(name: str) -> dict:
+def recheck(name: str, jobs: int = 1) -> dict:
     """Run the survivors of the last run of ``name`` again with today's test files; the other
     mutants keep their status (tests were only added). Returns the module's counts, with the
     recheck's time added to the run's."""
@@ -181,8 +182,9 @@ def recheck(name: str) -> dict:
     _select_tests(work, MODULES[name][1])
     t0 = time.perf_counter()
     if names:
-        _mutmut_run(name, work, names)
-    return collect(name, before + time.perf_counter() - t0)
+        _mutmut_run(name, work, names, jobs=jobs)
+    return collect(name, before + time.perf_counter() - t0) | {
+        "workers": load_results().get(name, {}).get("workers", 1)}
 
 
 def collect(name: str, seconds: float) -> dict:
@@ -233,8 +235,14 @@ def readme_block(results: dict[str, dict]) -> str:
         checked = f"{r['mutants']} of {r['mutants'] + left} (partial)" if left else r["mutants"]
         lines.append(f"| `{source}` | {', '.join(r['tests'])} | {checked} | "
                      f"{r['equivalent']} | {r['killed']} | {r['survived']} | {score} | "
-                     f"{r['seconds'] / 60:.0f} min ({r['date']}) |")
+                     f"{r['seconds'] / 60:.0f} min{_workers(r)} ({r['date']}) |")
     return "\n".join(lines) + "\n"
+
+
+def _workers(r: dict) -> str:
+    """", 2 workers" for a run with parallel mutmut workers (its wall time is not one core's)."""
+    n = r.get("workers", 1)
+    return f", {n} workers" if n > 1 else ""
 
 
 def update_readme(results: dict[str, dict]) -> None:
@@ -259,7 +267,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="run the last run's survivors again with today's tests")
     parser.add_argument("--collect", type=float, metavar="SECONDS",
                         help="count an interrupted run's checked mutants (its run time)")
+    parser.add_argument("--jobs", type=int, default=1, metavar="N",
+                        help="mutmut's parallel workers (default 1: the machine is shared)")
     args = parser.parse_args(argv)
+    if args.jobs < 1:
+        print(f"error: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
+        return 2
     unknown = [m for m in args.modules if m not in MODULES]
     if unknown:
         print(f"error: unknown module(s) {', '.join(unknown)}; valid: {', '.join(MODULES)}",
@@ -269,7 +282,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in [] if args.report else (args.modules or list(MODULES)):
         print(f"mutation: {name} ...", flush=True)
         r = (collect(name, args.collect) if args.collect is not None else
-             recheck(name) if args.recheck else run_module(name, args.resume))
+             recheck(name, args.jobs) if args.recheck else
+             run_module(name, args.resume, args.jobs))
         results[name] = r
         save_results(results)
         update_readme(results)
