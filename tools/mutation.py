@@ -51,7 +51,8 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
     "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
     "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
-    "report": ("report.py", ["test_report.py", "test_readme_results.py"]),
+    "report": ("report.py", ["test_report.py", "test_readme_results.py", "test_figures.py",
+                            "test_learner_health_report.py", "test_later_figures_selected.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
@@ -83,12 +84,15 @@ def prepare(name: str, work: Path) -> None:
         shutil.copy2(ROOT / "tests" / f, work / "tests" / f)
     if (ROOT / "tests" / "data").is_dir():
         shutil.copytree(ROOT / "tests" / "data", work / "tests" / "data")
-    (work / "data").mkdir()  # the committed tables and README (the README test reads them)
-    for f in (ROOT / "data").iterdir():
-        if f.is_file():
-            shutil.copy2(f, work / "data" / f.name)
-    shutil.copy2(README, work / "README.md")
-    (work / "figures").mkdir()
+    # what the report's tests read: the committed tables of every profile (not the local run
+    # folders), figures, notebooks, the Makefile (its rules) and the README
+    shutil.copytree(ROOT / "data", work / "data",
+                    ignore=lambda d, names: ["runs"] if Path(d) == ROOT / "data" else [])
+    shutil.copytree(ROOT / "figures", work / "figures")
+    shutil.copytree(ROOT / "notebooks", work / "notebooks",
+                    ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+    for f in ("Makefile", "README.md"):
+        shutil.copy2(ROOT / f, work / f)
     (work / "pyproject.toml").write_text(f"""[tool.pytest.ini_options]
 markers = ["slow: long tests", "ray: needs the optional ray extra"]
 addopts = "-p no:cacheprovider"
