@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 import torch
@@ -10,9 +12,12 @@ from hypothesis import strategies as st
 
 from pegexplore.networks import (
     AdvantageEnsemble,
+    BootstrappedEnsemble,
     HeadLinear,
+    HeadMLP,
     QEnsemble,
     count_parameters,
+    q_head_width,
     sample_actions,
 )
 
@@ -226,3 +231,294 @@ def test_best_action_is_the_brute_force_argmax(seed, n_states, n_cands, network,
         chosen = int(matches[0, 0])
         assert scores[chosen] >= scores.max() - 1e-5
         assert float(score[i]) == pytest.approx(scores.max(), abs=1e-5)
+
+
+# -- reference computations and the mutation-testing survivors -------------------------------
+
+def mlp_reference(mlp: HeadMLP, head: int, x: torch.Tensor, slope: float) -> torch.Tensor:
+    """Head ``head`` of ``mlp`` as the paper's plain MLP (Fig. 2): ``x @ W + b`` per layer,
+    leaky ReLU with ``slope`` after the first three, linear last (no batched kernels)."""
+    layers = list(mlp.layers)
+    for i, layer in enumerate(layers):
+        assert isinstance(layer, HeadLinear)
+        x = x @ layer.weight[head] + layer.bias[head, 0]
+        if i < len(layers) - 1:
+            x = torch.nn.functional.leaky_relu(x, slope)
+    return x
+
+
+def heads_reference(net: BootstrappedEnsemble, s: torch.Tensor, a: torch.Tensor,
+                    slope: float) -> torch.Tensor:
+    """Every head's estimate at the pairs ``(s_n, a_n)`` -> ``(heads, N)``: state-MLP and head
+    ``b``'s action-MLP added, head ``b``'s last MLP, then the output map (``A = -g(x)`` for the
+    advantage ensemble, the linear ``Q_b`` otherwise)."""
+    fs = mlp_reference(net.state_mlp, 0, s, slope)
+    out = []
+    for b in range(net.n_heads):
+        x = mlp_reference(net.head_mlp, b, fs + mlp_reference(net.action_mlp, b, a, slope),
+                          slope)[:, 0]
+        if isinstance(net, AdvantageEnsemble):
+            x = {"neg_relu": lambda t: -torch.relu(t),
+                 "neg_softplus": lambda t: -torch.nn.functional.softplus(t),
+                 "neg_leaky_relu": lambda t: -torch.nn.functional.leaky_relu(t, slope),
+                 }[net.output](x)
+        out.append(x)
+    return torch.stack(out)
+
+
+def make_net(kind: str, slope: float | None = None, seed: int = 0,
+             **kwargs: Any) -> BootstrappedEnsemble:
+    """A small network of ``kind`` (``advantage``, ``q``, or ``base``: the shared class with a
+    head width of its own); ``slope=None`` keeps the constructor's default."""
+    torch.set_num_threads(1)
+    extra: dict[str, Any] = {} if slope is None else {"slope": slope}
+    if kind == "advantage":
+        return AdvantageEnsemble(S, A, H, HID, generator=gen(seed), **extra, **kwargs)
+    if kind == "q":
+        return QEnsemble(S, A, H, HID, generator=gen(seed), **extra, **kwargs)
+    return BootstrappedEnsemble(S, A, H, HID, 7, generator=gen(seed), **extra, **kwargs)
+
+
+@pytest.mark.parametrize(("kind", "slope", "output"), [
+    ("advantage", 0.2, "neg_relu"), ("advantage", 0.2, "neg_softplus"),
+    ("advantage", 0.2, "neg_leaky_relu"), ("advantage", 0.0, "neg_leaky_relu"),
+    ("q", 0.2, None), ("q", 0.0, None), ("base", None, None),
+])
+def test_every_path_matches_the_plain_per_head_reference(kind, slope, output):
+    """``advantage``, ``grid`` (autograd and the chunked no-grad path) and ``V`` equal the
+    plain per-head MLPs of Fig. 2 with the network's own leaky slope (0 = ReLU is allowed; the
+    base class defaults to the paper's 0.01) and its output map ``A = -g(x)``."""
+    kwargs: dict[str, Any] = {} if output is None else {"output": output, "output_bias": 0.0}
+    net = make_net(kind, slope, **kwargs)
+    ref_slope = 0.01 if slope is None else slope
+    s, a = states(6, scale=3.0), sample_actions(9, A, gen(11)) * 3.0
+    pairs_s, pairs_a = s.repeat_interleave(9, 0), a.repeat(6, 1)
+    with torch.no_grad():
+        expected = heads_reference(net, pairs_s, pairs_a, ref_slope)
+        assert torch.allclose(net.advantage(pairs_s, pairs_a), expected, atol=1e-5)
+        fast = net.grid(s, a, cache=False)
+        if isinstance(net, AdvantageEnsemble):
+            fs = mlp_reference(net.state_mlp, 0, s, ref_slope)
+            v = mlp_reference(net.value_mlp, 0, fs, ref_slope)[:, 0]
+            assert torch.allclose(net.value(s), v, atol=1e-5)
+    assert torch.allclose(fast, expected.view(H, 6, 9), atol=1e-5)
+    assert torch.allclose(net.grid(s, a).detach(), expected.view(H, 6, 9), atol=1e-5)
+    if output == "neg_leaky_relu" and ref_slope > 0:
+        assert (expected > 0).any()  # the leaky output lets A be slightly positive
+    elif output is not None:
+        assert (expected <= 0).all() and (expected < 0).any()
+    if output == "neg_relu":  # pre-activations of both signs: the output maps differ here
+        assert (expected == 0).any()
+
+
+@pytest.mark.parametrize("output_bias", [None, 0.7])
+def test_output_bias_starts_every_head_at_minus_output_bias(output_bias):
+    """The advantage-MLP's last-layer bias is ``output_bias`` (default 1.0) in every head, so
+    with that layer's weights at zero every head gives ``A = -output_bias`` everywhere."""
+    kwargs = {} if output_bias is None else {"output_bias": output_bias}
+    net = make_net("advantage", **kwargs)
+    with torch.no_grad():
+        net.head_mlp.layers[-1].weight.zero_()
+        adv = net.advantage(states(8, scale=5.0), sample_actions(8, A, gen(12)))
+    expected = 1.0 if output_bias is None else output_bias
+    assert torch.allclose(adv, torch.full((H, 8), -expected))
+
+
+def test_q_head_width_is_the_closest_parameter_match():
+    """Sec. V-A: the Q-net's last MLP is as wide as makes the parameter counts closest. Only
+    the bootstrapped last MLP differs (the state- and action-MLPs are the same), so the Q-net
+    has ``heads`` head MLPs of width ``w`` against the ``heads`` advantage MLPs and the value
+    MLP; every width is counted on a real HeadMLP, small sizes included."""
+    torch.set_num_threads(1)
+    for hidden in range(1, 9):
+        counts = {w: count_parameters(HeadMLP(1, hidden, w, 1, 0.01, None))
+                  for w in range(1, 4 * hidden + 9)}
+        for heads in range(1, 7):
+            gap = {w: abs(heads * c - (heads + 1) * counts[hidden]) for w, c in counts.items()}
+            w = q_head_width(S, A, heads, hidden)
+            assert w in gap and gap[w] == min(gap.values()), (heads, hidden)
+    net_adv, net_q = AdvantageEnsemble(S, A, 2, 4), QEnsemble(S, A, 2, 4)
+    assert net_q.head_hidden == q_head_width(S, A, 2, 4)
+    one_head = count_parameters(HeadMLP(1, 4, net_q.head_hidden, 1, 0.01, None))
+    assert count_parameters(net_q) - count_parameters(net_adv) == (
+        2 * one_head - 3 * count_parameters(HeadMLP(1, 4, 4, 1, 0.01, None)))
+
+
+def test_head_linear_init_is_uniform_in_plus_minus_one_over_sqrt_in():
+    """Each head's weights and biases are drawn like torch.nn.Linear's: uniform in
+    ``+-1/sqrt(d_in)``, covering the whole interval (not shifted, not one-sided)."""
+    layer = HeadLinear(8, 100, 50, gen())
+    for p in (layer.weight, layer.bias):
+        assert p.abs().max() <= 0.1
+        assert p.min() < -0.09 and p.max() > 0.09
+    assert not torch.equal(layer.bias[0], layer.bias[1])
+
+
+def test_error_messages_name_the_bad_argument():
+    """Every rejected input is named in the message (the value and the expected shape)."""
+    torch.set_num_threads(1)
+    sizes = {"state_dim": S, "action_dim": A, "n_heads": H, "hidden": HID, "head_hidden": 7}
+    for name in sizes:
+        with pytest.raises(ValueError, match=rf"^{name}=0 is invalid: must be a positive"):
+            BootstrappedEnsemble(**{**sizes, name: 0})
+    with pytest.raises(ValueError, match=r"^slope=1\.0 is invalid"):
+        QEnsemble(S, A, H, HID, slope=1.0)
+    with pytest.raises(ValueError, match=r"^output='relu' is invalid: must be one of"):
+        AdvantageEnsemble(S, A, H, HID, output="relu")  # type: ignore[arg-type]
+    net = make_net("advantage")
+    with pytest.raises(ValueError, match=r"^s must have 3 columns, got \(4, 4\)$"):
+        net.value(torch.zeros(4, 4))
+    with pytest.raises(ValueError, match=rf"^s has {H + 1} heads, the network {H}$"):
+        net.advantage(torch.zeros(H + 1, 4, S), torch.zeros(H + 1, 4, A))
+    for call in (net.advantage, net.grid):
+        with pytest.raises(ValueError, match=r"^s must have shape \(N, 3\)"):
+            call(torch.zeros(4, S + 1), torch.zeros(4, A))
+        with pytest.raises(ValueError, match=r"^a must have shape \(N, 3\)"):
+            call(torch.zeros(4, S), torch.zeros(4, A + 1))
+    with pytest.raises(ValueError, match=r"^a must have shape \(M, 3\), got \(5, 2, 3\)$"):
+        net.grid(torch.zeros(4, S), torch.zeros(H, 2, A))
+    with pytest.raises(ValueError, match=r"^n_samples=0 is invalid: must be >= 1$"):
+        net.best_action(torch.zeros(1, S), n_samples=0)
+    acts, _ = net.best_action(torch.zeros(2, S), n_samples=1, generator=gen(4))
+    assert torch.equal(acts, sample_actions(1, A, gen(4)).expand(2, A))  # one candidate
+
+
+def test_default_sample_counts_and_criterion():
+    """``best_action`` and the Q-net's greedy ``V`` default to 100 sampled actions (they use
+    exactly 100 draws of the generator) and ``best_action`` to the mean criterion."""
+    net = make_net("q")
+    s = states(4)
+    for run in (lambda g: net.best_action(s, generator=g)[1],
+                lambda g: net.value(s, generator=g)):
+        g_used = gen(3)
+        got = run(g_used)
+        g_ref = gen(3)
+        cands = sample_actions(100, A, g_ref)
+        assert torch.equal(torch.rand(4, generator=g_used), torch.rand(4, generator=g_ref))
+        with torch.no_grad():
+            expected = net.grid(s, cands, cache=False).mean(0).max(1).values
+        assert torch.allclose(got, expected, atol=1e-6)
+    cands = sample_actions(20, A, gen(5))
+    assert torch.equal(net.best_action(s, actions=cands)[1],
+                       net.best_action(s, criterion="mean", actions=cands)[1])
+
+
+def count_action_mlp_calls(net: BootstrappedEnsemble) -> list[int]:
+    """A one-element counter of the action-MLP's forward passes (a forward hook)."""
+    calls = [0]
+
+    def hook(*_: Any) -> None:
+        calls[0] += 1
+
+    net.action_mlp.register_forward_hook(hook)
+    return calls
+
+
+def test_grid_reuses_the_action_terms_of_a_fixed_candidate_set(net):
+    """The planner evaluates one candidate set many times: without autograd ``grid`` (and
+    ``best_action`` with ``actions=``) runs the action-MLP once per set and weight version;
+    ``cache=False``, autograd and sampled candidates compute afresh without evicting it."""
+    s, cands = states(3), sample_actions(10, A, gen(6))
+    calls = count_action_mlp_calls(net)
+    with torch.no_grad():
+        first = net.grid(s, cands)
+        assert torch.equal(net.grid(s, cands.clone()), first) and calls[0] == 1
+        net.grid(s, cands, cache=False)
+        assert calls[0] == 2
+        net.grid(s, sample_actions(10, A, gen(7)))  # another set replaces the cached one
+        net.grid(s, cands)
+        assert calls[0] == 4
+    net.grid(s, cands)  # autograd: fresh terms with a graph
+    assert calls[0] == 5
+    net.best_action(s, actions=cands)
+    net.best_action(s, actions=cands)
+    net.best_action(s, generator=gen(8))  # sampled: computed, not cached
+    net.best_action(s, generator=gen(8))
+    net.best_action(s, actions=cands)
+    assert calls[0] == 7
+
+
+def test_autograd_grid_builds_a_fresh_graph_every_call(net):
+    """Two gradient steps on the same candidates (the learner's loop) each get their own
+    graph: the second backward works and gives the same gradients as the first."""
+    s, cands = states(3), sample_actions(10, A, gen(6))
+    grads = []
+    for _ in range(2):
+        net.zero_grad()
+        net.grid(s, cands).sum().backward()
+        grads.append([p.grad.clone() for p in net.parameters() if p.grad is not None])
+    assert len(grads[0]) == 3 * 4 * 2  # state-, action- and head-MLP: 4 layers, W and b
+    for g1, g2 in zip(*grads, strict=True):
+        assert torch.equal(g1, g2)
+
+
+def test_grid_is_differentiable_in_the_actions_of_a_frozen_network(net):
+    """With frozen weights (a target network) and actions that require gradients, ``grid``
+    still builds a graph: d/da of the summed grid equals that of the pairwise advantages."""
+    net.requires_grad_(False)
+    s = states(1)
+    a1 = sample_actions(6, A, gen(6)).requires_grad_(True)
+    net.grid(s, a1).sum().backward()
+    a2 = a1.detach().clone().requires_grad_(True)
+    net.advantage(s.expand(6, S), a2).sum().backward()
+    assert a1.grad is not None and a2.grad is not None
+    assert torch.allclose(a1.grad, a2.grad, atol=1e-5)
+
+
+def fresh_grid(net: BootstrappedEnsemble, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """The grid from the current weights by the autograd path (no cache involved)."""
+    return net.grid(s, a, cache=False).detach()
+
+
+def test_weights_changed_and_load_state_dict_invalidate_the_cached_terms(net):
+    """Writes through ``.data`` (as the flat-vector optimiser does) bypass the version
+    counters: after ``weights_changed()`` the grid is the new weights' grid, each time it is
+    called; ``cache=False`` never uses stale terms; in-place writes to the head layers and
+    ``load_state_dict`` are detected without it."""
+    s, cands = states(3), sample_actions(10, A, gen(6))
+    for layers in (net.action_mlp.layers, net.head_mlp.layers, net.head_mlp.layers):
+        with torch.no_grad():
+            net.grid(s, cands)  # fills the caches
+        for layer in layers:
+            layer.weight.data.mul_(1.5)
+        with torch.no_grad():
+            assert torch.allclose(net.grid(s, cands, cache=False), fresh_grid(net, s, cands),
+                                  atol=1e-5)
+            net.weights_changed()
+            assert torch.allclose(net.grid(s, cands), fresh_grid(net, s, cands), atol=1e-5)
+    with torch.no_grad():
+        net.grid(s, cands)
+        net.head_mlp.layers[2].weight.mul_(2.0)  # in place: the version counter moves
+        assert torch.allclose(net.grid(s, cands), fresh_grid(net, s, cands), atol=1e-5)
+    other = type(net)(S, A, H, HID, generator=gen(42))
+    with torch.no_grad():
+        other.grid(s, cands)
+        other.load_state_dict(net.state_dict())
+        assert torch.allclose(other.grid(s, cands), fresh_grid(net, s, cands), atol=1e-5)
+    partial = {k: v for k, v in net.state_dict().items() if not k.startswith("head_mlp")}
+    result = other.load_state_dict(partial, strict=False)
+    assert result.missing_keys and all(k.startswith("head_mlp") for k in result.missing_keys)
+
+
+def test_grid_from_features_equals_grid(net):
+    """The learner's entry point: state and action features in, the same grid out."""
+    s, cands = states(4), sample_actions(7, A, gen(6))
+    with torch.no_grad():
+        g = net.grid_from_features(net.state_features(s), net.action_features(cands))
+        assert torch.allclose(g, net.grid(s, cands, cache=False), atol=1e-6)
+    assert torch.allclose(net.grid_from_features(net.state_features(s),
+                                                 net.action_features(cands)).detach(),
+                          g, atol=1e-6)
+
+
+def test_chunk_rows_fill_but_do_not_exceed_chunk_bytes(net):
+    """``chunk_rows`` is the largest row count whose two float32 work buffers
+    (``heads x rows x h`` and ``heads x rows x (h + 1)``) fit in ``chunk_bytes``, at least 1."""
+    row_bytes = 4 * H * (2 * net.head_hidden + 1)
+    for chunk_bytes in (1, row_bytes - 1, row_bytes, 3 * row_bytes + 5, 1_300_000):
+        net.chunk_bytes = chunk_bytes
+        rows = net.chunk_rows()
+        assert rows >= 1
+        assert rows == 1 or rows * row_bytes <= chunk_bytes < (rows + 1) * row_bytes
+    net.chunk_bytes = 3 * row_bytes + 5
+    assert net.chunk_rows() == 3
