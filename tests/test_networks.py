@@ -330,13 +330,17 @@ def test_q_head_width_is_the_closest_parameter_match():
     has ``heads`` head MLPs of width ``w`` against the ``heads`` advantage MLPs and the value
     MLP; every width is counted on a real HeadMLP, small sizes included."""
     torch.set_num_threads(1)
-    for hidden in range(1, 9):
-        counts = {w: count_parameters(HeadMLP(1, hidden, w, 1, 0.01, None))
-                  for w in range(1, 4 * hidden + 9)}
-        for heads in range(1, 7):
-            gap = {w: abs(heads * c - (heads + 1) * counts[hidden]) for w, c in counts.items()}
-            w = q_head_width(S, A, heads, hidden)
-            assert w in gap and gap[w] == min(gap.values()), (heads, hidden)
+    cases = [(heads, hidden) for hidden in range(1, 9) for heads in range(1, 7)]
+    cases.append((5, 30))  # closest at width 34 (+419 parameters), width 33 at -421
+    counts: dict[tuple[int, int], int] = {}
+    for heads, hidden in cases:
+        for w in range(1, 4 * hidden + 9):
+            if (hidden, w) not in counts:
+                counts[hidden, w] = count_parameters(HeadMLP(1, hidden, w, 1, 0.01, None))
+        gap = {w: abs(heads * counts[hidden, w] - (heads + 1) * counts[hidden, hidden])
+               for w in range(1, 4 * hidden + 9)}
+        w = q_head_width(S, A, heads, hidden)
+        assert w in gap and gap[w] == min(gap.values()), (heads, hidden)
     net_adv, net_q = AdvantageEnsemble(S, A, 2, 4), QEnsemble(S, A, 2, 4)
     assert net_q.head_hidden == q_head_width(S, A, 2, 4)
     one_head = count_parameters(HeadMLP(1, 4, net_q.head_hidden, 1, 0.01, None))
@@ -433,8 +437,8 @@ def test_grid_reuses_the_action_terms_of_a_fixed_candidate_set(net):
     net.best_action(s, actions=cands)
     net.best_action(s, actions=cands)
     net.best_action(s, generator=gen(8))  # sampled: computed, not cached
-    net.best_action(s, generator=gen(8))
-    net.best_action(s, actions=cands)
+    net.best_action(s, generator=gen(9))
+    net.best_action(s, actions=cands)  # still the cached terms
     assert calls[0] == 7
 
 
