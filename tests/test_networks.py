@@ -233,7 +233,7 @@ def test_best_action_is_the_brute_force_argmax(seed, n_states, n_cands, network,
         assert float(score[i]) == pytest.approx(scores.max(), abs=1e-5)
 
 
-# -- reference computations and the mutation-testing survivors -------------------------------
+# -- plain reference computations, output maps, caches and argument checks ------------------
 
 def mlp_reference(mlp: HeadMLP, head: int, x: torch.Tensor, slope: float) -> torch.Tensor:
     """Head ``head`` of ``mlp`` as the paper's plain MLP (Fig. 2): ``x @ W + b`` per layer,
