@@ -51,8 +51,9 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
     "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
     "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
-    "report": ("report.py", ["test_report.py", "test_readme_results.py", "test_figures.py",
-                            "test_learner_health_report.py", "test_later_figures_selected.py"]),
+    "report": ("report.py", ["test_report.py", "test_readme_results.py", "test_report_write.py",
+                            "test_figures.py", "test_learner_health_report.py",
+                            "test_later_figures_selected.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
@@ -288,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
         r = (collect(name, args.collect) if args.collect is not None else
              recheck(name, args.jobs) if args.recheck else
              run_module(name, args.resume, args.jobs))
-        results[name] = r
+        results = load_results() | {name: r}  # re-read: another module's run may have saved
         save_results(results)
         update_readme(results)
         print(f"mutation: {name}: {r['killed']}/{r['mutants'] - r['equivalent']} killed "
