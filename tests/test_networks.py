@@ -379,8 +379,17 @@ def test_error_messages_name_the_bad_argument():
             call(torch.zeros(4, S + 1), torch.zeros(4, A))
         with pytest.raises(ValueError, match=r"^a must have shape \(N, 3\)"):
             call(torch.zeros(4, S), torch.zeros(4, A + 1))
-    with pytest.raises(ValueError, match=r"^a must have shape \(M, 3\), got \(5, 2, 3\)$"):
+    with pytest.raises(ValueError, match=r"^a must have shape \(M, 3\) in grid, got \(5, 2, 3\)$"):
         net.grid(torch.zeros(4, S), torch.zeros(H, 2, A))
+    for grad in (True, False):  # per-head state batches are advantage's, not grid's
+        with torch.set_grad_enabled(grad), pytest.raises(
+                ValueError, match=r"^s must have shape \(N, 3\) in grid, got \(5, 4, 3\)$"):
+            net.grid(torch.zeros(H, 4, S), torch.zeros(2, A))
+    for bad in (0, -5, 1.5):  # named before the Q-net's width search would trip on it
+        with pytest.raises(ValueError, match=rf"^hidden={bad!r} is invalid: must be a positive"):
+            QEnsemble(S, A, H, bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^n_heads=0 is invalid: must be a positive"):
+        QEnsemble(S, A, 0, HID)
     with pytest.raises(ValueError, match=r"^n_samples=0 is invalid: must be >= 1$"):
         net.best_action(torch.zeros(1, S), n_samples=0)
     acts, _ = net.best_action(torch.zeros(2, S), n_samples=1, generator=gen(4))

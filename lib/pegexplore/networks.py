@@ -142,6 +142,13 @@ class HeadMLP(nn.Module):
         return self.forward_layers(F.leaky_relu(h1, self.slope), 1)
 
 
+def _positive_ints(**sizes: Any) -> None:
+    """A one-line error naming the first size that is not a positive integer."""
+    for name, v in sizes.items():
+        if not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name}={v!r} is invalid: must be a positive integer")
+
+
 class BootstrappedEnsemble(nn.Module):
     """Shared part of :class:`AdvantageEnsemble` and :class:`QEnsemble`.
 
@@ -165,10 +172,8 @@ class BootstrappedEnsemble(nn.Module):
         generator: torch.Generator | None = None,
     ):
         super().__init__()
-        for name, v in (("state_dim", state_dim), ("action_dim", action_dim),
-                        ("n_heads", n_heads), ("hidden", hidden), ("head_hidden", head_hidden)):
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}={v!r} is invalid: must be a positive integer")
+        _positive_ints(state_dim=state_dim, action_dim=action_dim, n_heads=n_heads,
+                       hidden=hidden, head_hidden=head_hidden)
         if not 0.0 <= slope < 1.0:
             raise ValueError(f"slope={slope!r} is invalid: must be in [0, 1)")
         self.state_dim, self.action_dim, self.n_heads = state_dim, action_dim, n_heads
@@ -238,8 +243,10 @@ class BootstrappedEnsemble(nn.Module):
         one fixed set hundreds of times)."""
         self._check(s, self.state_dim, "s")
         self._check(a, self.action_dim, "a")
-        if a.dim() != 2:
-            raise ValueError(f"a must have shape (M, {self.action_dim}), got {tuple(a.shape)}")
+        for x, rows, dim, what in ((s, "N", self.state_dim, "s"), (a, "M", self.action_dim, "a")):
+            if x.dim() != 2:  # grid has no per-head batches (advantage has)
+                raise ValueError(f"{what} must have shape ({rows}, {dim}) in grid, "
+                                 f"got {tuple(x.shape)}")
         return self._grid_from_terms(self.state_features(s), self._action_terms(a, cache))
 
     def _action_terms(self, a: Tensor, cache: bool) -> Tensor:
@@ -488,6 +495,7 @@ class QEnsemble(BootstrappedEnsemble):
         slope: float = 0.01,
         generator: torch.Generator | None = None,
     ):
+        _positive_ints(n_heads=n_heads, hidden=hidden)  # before the width search uses them
         width = q_head_width(state_dim, action_dim, n_heads, hidden)
         super().__init__(state_dim, action_dim, n_heads, hidden, width, slope, generator)
 
