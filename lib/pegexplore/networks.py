@@ -495,7 +495,7 @@ class QEnsemble(BootstrappedEnsemble):
         slope: float = 0.01,
         generator: torch.Generator | None = None,
     ):
-        _positive_ints(n_heads=n_heads, hidden=hidden)  # before the width search uses them
+        _positive_ints(hidden=hidden)  # before the width search trips on it
         width = q_head_width(state_dim, action_dim, n_heads, hidden)
         super().__init__(state_dim, action_dim, n_heads, hidden, width, slope, generator)
 
