@@ -52,8 +52,8 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
     "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
     "report": ("report.py", ["test_report.py", "test_readme_results.py", "test_report_write.py",
-                            "test_figures.py", "test_learner_health_report.py",
-                            "test_later_figures_selected.py"]),
+                            "test_report_blocks.py", "test_figures.py",
+                            "test_learner_health_report.py", "test_later_figures_selected.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
