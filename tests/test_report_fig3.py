@@ -152,7 +152,8 @@ def test_c1_bullets_lead_only_when_every_task_agrees(tmp_path: Path, verdicts: d
         "ours); ours - qnet = +1.5 on A ([1.0, 2.0]) and +2.0 on B ([1.5, 2.5]). Per quarter "
         "of the run, the share of successful episodes is on A ours 67%, 67%, 100%, 67% "
         "(Q-net: 33%, 0%, 0%, 33%); on B ours 0%, 67%, 100%, 100% (Q-net: 0%, 0%, 33%, 33%). "
-        f"C1 vs Q-net {on}{OPPOSITE if qnet_lead else ''}. {SAME} How the two UCBs differ over a run: `figures/ucb_landscape.png` and "
+        f"C1 vs Q-net {on}{OPPOSITE if qnet_lead else ''}. {SAME} How the two UCBs differ "
+        "over a run: `figures/ucb_landscape.png` and "
         "\"Why ours collapsed\" below.\n")
 
 
