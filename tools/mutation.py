@@ -53,7 +53,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
     "report": ("report.py", ["test_report.py", "test_readme_results.py", "test_report_write.py",
                             "test_report_blocks.py", "test_report_fig3.py",
-                            "test_report_later.py", "test_figures.py",
+                            "test_report_later.py", "test_report_claims.py", "test_figures.py",
                             "test_learner_health_report.py", "test_later_figures_selected.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
