@@ -80,3 +80,25 @@ def test_unknown_module_is_a_one_line_error(mutation, capsys) -> None:
     assert mutation.main(["nonsense"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "unknown module(s) nonsense" in err
+
+
+def test_a_recheck_adds_its_outcome_to_the_last_count(mutation, tmp_path) -> None:
+    """Rechecked survivors that are killed now or listed as equivalent since leave
+    "survived"; the other mutants keep the last count's status (mutmut may forget them), and
+    the survivors left are written back."""
+    last = {"module": "report", "mutants": 10, "equivalent": 1, "killed": 6, "survived": 3,
+            "unchecked": 0, "seconds": 100, "workers": 2}
+    names = ["m__mutmut_1", "m__mutmut_2", "m__mutmut_3"]
+    statuses = {"m__mutmut_1": "killed", "m__mutmut_2": "survived", "m__mutmut_3": "survived",
+                "m__mutmut_4": "not checked"}
+    out = tmp_path / "survivors.txt"
+    r = mutation.merge_recheck(last, names, statuses, {"m__mutmut_3"}, 160.4, out)
+    assert (r["killed"], r["equivalent"], r["survived"], r["mutants"]) == (7, 2, 1, 10)
+    assert r["score"] == round(7 / 8, 4) and r["seconds"] == 160 and r["workers"] == 2
+    assert r["tests"] == mutation.MODULES["report"][1]
+    assert out.read_text() == "m__mutmut_2: survived\n"
+
+
+def test_jobs_below_one_is_a_one_line_error(mutation, capsys) -> None:
+    assert mutation.main(["--jobs", "0", "replay"]) == 2
+    assert capsys.readouterr().err == "error: --jobs must be at least 1, got 0\n"

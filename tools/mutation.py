@@ -170,37 +170,60 @@ def _mutmut_run(name: str, work: Path, mutants: list[str] | None = None,
 
 
 def recheck(name: str, jobs: int = 1) -> dict:
-    """Run the survivors of the last run of ``name`` again with today's test files; the other
-    mutants keep their status (tests were only added). Returns the module's counts, with the
-    recheck's time added to the run's."""
+    """Run the survivors of the last count of ``name`` again with today's test files and add
+    the outcome to that count: the other mutants keep their status (tests were only added;
+    mutmut itself may forget their results when the test selection grows, so they are taken
+    from ``data/mutation.json``). Returns the module's counts, the recheck's time added."""
     work = ROOT / "build" / "mutation" / name
     source = MODULES[name][0]
     copy = work / "src" / "pegexplore" / source
-    if not (work / "survivors.txt").is_file() or not copy.is_file():
+    last = load_results().get(name)
+    if not (work / "survivors.txt").is_file() or not copy.is_file() or last is None:
         raise SystemExit(f"error: no finished mutmut run of {name} in {work} (run it first)")
     if copy.read_bytes() != (ROOT / "lib" / "pegexplore" / source).read_bytes():
         raise SystemExit(f"error: lib/pegexplore/{source} changed since the run in {work}: "
                          "its mutant names no longer apply; run the module again")
     names = [line.split(": ", 1)[0] for line in (work / "survivors.txt").read_text().splitlines()
              if line.strip()]
-    before = load_results().get(name, {}).get("seconds", 0)
     _copy_tests(work)
     _select_tests(work, MODULES[name][1])
     t0 = time.perf_counter()
     if names:
         _mutmut_run(name, work, names, jobs=jobs)
-    return collect(name, before + time.perf_counter() - t0) | {
-        "workers": load_results().get(name, {}).get("workers", 1)}
+    return merge_recheck(last, names, _statuses(work), equivalents(),
+                         last["seconds"] + time.perf_counter() - t0, work / "survivors.txt")
+
+
+def merge_recheck(last: dict, names: list[str], statuses: dict[str, str], equiv: set[str],
+                  seconds: float, survivors: Path) -> dict:
+    """The counts ``last`` after rechecking its survivors ``names`` (their new ``statuses``):
+    those killed now or listed as equivalent since move out of "survived"; the survivors left
+    are written to ``survivors``."""
+    now_equiv = [m for m in names if m in equiv]
+    killed = [m for m in names if m not in equiv and statuses.get(m) in KILLED]
+    left = sorted(m for m in names if m not in equiv and statuses.get(m) not in KILLED)
+    survivors.write_text("".join(f"{m}: {statuses.get(m, 'not checked')}\n" for m in left))
+    n_equiv, n_killed = last["equivalent"] + len(now_equiv), last["killed"] + len(killed)
+    scored = last["mutants"] - n_equiv
+    return last | {"tests": MODULES[last["module"]][1], "equivalent": n_equiv,
+                   "killed": n_killed, "survived": len(left),
+                   "score": round(n_killed / scored, 4) if scored else None,
+                   "seconds": round(seconds), "date": dt.date.today().isoformat()}
+
+
+def _statuses(work: Path) -> dict[str, str]:
+    """mutmut's status of every mutant in ``work`` (``"not checked"`` included)."""
+    out = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"],
+                         cwd=work, env=_env(work), capture_output=True, text=True,
+                         check=True).stdout
+    return dict(re.findall(r"^\s*(\S+__mutmut_\d+): (.+)$", out, re.M))
 
 
 def collect(name: str, seconds: float) -> dict:
     """The counts of the mutants checked so far in ``build/mutation/<name>`` (also of an
     interrupted run: ``--collect``)."""
     work = ROOT / "build" / "mutation" / name
-    env, mutmut = _env(work), [sys.executable, "-m", "mutmut"]
-    out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, env=env,
-                         capture_output=True, text=True, check=True).stdout
-    every = dict(re.findall(r"^\s*(\S+__mutmut_\d+): (.+)$", out, re.M))
+    every = _statuses(work)
     statuses = {m: s for m, s in every.items() if s != "not checked"}
     equiv = equivalents()
     survivors = sorted(m for m, s in statuses.items() if s not in KILLED and m not in equiv)
