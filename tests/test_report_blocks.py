@@ -79,7 +79,7 @@ def test_median_and_nan() -> None:
 
 @pytest.mark.parametrize(("seeds", "text"), [
     ([0, 1, 2], "seeds 0-2"), ([4, 2, 3, 3], "seeds 2-4"), ([0, 2, 5], "seeds 0, 2, 5"),
-    ([7], "seeds 7-7")])
+    ([7], "seed 7")])
 def test_seeds_of_a_table(seeds: list[int], text: str) -> None:
     """``_seeds``: a contiguous range as "a-b" (wherever it starts), else the list."""
     assert report._seeds(pd.DataFrame({"seed": seeds})) == text
@@ -185,7 +185,7 @@ def test_fig5_table_of_one_learner(tmp_path: Path) -> None:
     ctx = _ctx(Workbook.open("smoke", root=tmp_path), fig5=_fig5_literal())
     lines = report._fig5_table(ctx).splitlines()
     assert lines[0] == ("\"Learns faster\" is the mean over episodes of the 0/1 \"this seed's "
-                        "policy succeeds\" step function (1 evaluation episodes, success rate "
+                        "policy succeeds\" step function (1 evaluation episode, success rate "
                         ">= 0.5), over the range every variant covers, with DDPGfD charged its "
                         "exploration episodes (20 on A, 20 on B):")
     assert lines[2:] == [
@@ -263,7 +263,7 @@ def test_fig5_bullets_of_one_learner_without_demos(tmp_path: Path) -> None:
     success rate of exactly 0.5 count; DDPGfD's seeds are counted per task; no C6 bullet
     without a C6 verdict; no exploration-data remark without ``fig5_demos``."""
     assert _bullets(tmp_path, None) == [
-        "- C5 task B: DDPGfD - DDPG from scratch = +0.50 to +0.50 over the 1 noises, "
+        "- C5 task B: DDPGfD - DDPG from scratch = +0.50 to +0.50 over the 1 noise, "
         "*supported*; DDPG from scratch ends with a successful policy in 1-1 of 3 seeds within "
         "0.8k steps.",
         "- DDPGfD ends with a successful policy in 4 of 5 seeds on A / 2 of 3 seeds on B."]
@@ -340,10 +340,10 @@ def test_provenance_lines() -> None:
         "<code>data/runs/&lt;kind&gt;-&lt;hash&gt;/</code>)</summary>", "", "  `h1` `h2`", "",
         "  </details>"]
     assert report._provenance({"config_hashes": ["h1"], "commit": "abc"})[0] == \
-        "- runs: 1 runs; recorded by commit `abc`"
+        "- runs: 1 run; recorded by commit `abc`"
     assert report._provenance({"config_hashes": ["h1"], "seeds": [0, 1, 2],
                                "runs_wall_s": 12345.6})[0] == \
-        "- runs: 1 runs, seeds 0-2, 12,346 core-seconds of runs"
+        "- runs: 1 run, seeds 0-2, 12,346 core-seconds of runs"
 
 
 def test_figure_index_without_a_manifest(tmp_path: Path) -> None:

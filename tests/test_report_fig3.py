@@ -147,8 +147,8 @@ def test_c1_bullets_lead_only_when_every_task_agrees(tmp_path: Path, verdicts: d
         f"- {GREEDY_LEAD if greedy_lead else ''}ours - UCB-greedy = +1.5 on A (95% BCa CI "
         "[1.0, 2.0]) and +2.0 on B ([1.5, 2.5]) successful episodes: C1 vs UCB-greedy "
         f"{on}{', as in the paper' if greedy_lead else ''}.\n"
-        f"- {QNET_LEAD if qnet_lead else ''}with the same planner, the parameter-matched Q-net "
-        "finds its first success at median episode 1.5 vs 0 on A, 2.5 vs 1 on B (Q-net vs "
+        f"- {QNET_LEAD + 'w' if qnet_lead else 'W'}ith the same planner, the parameter-matched "
+        "Q-net finds its first success at median episode 1.5 vs 0 on A, 2.5 vs 1 on B (Q-net vs "
         "ours); ours - qnet = +1.5 on A ([1.0, 2.0]) and +2.0 on B ([1.5, 2.5]). Per quarter "
         "of the run, the share of successful episodes is on A ours 67%, 67%, 100%, 67% "
         "(Q-net: 33%, 0%, 0%, 33%); on B ours 0%, 67%, 100%, 100% (Q-net: 0%, 0%, 33%, 33%). "
@@ -239,3 +239,20 @@ def test_no_literal_bullet_without_a_literal_verdict(tmp_path: Path) -> None:
     """Selected rows but no baseline (no C1 verdict on the literal rows): no bullet."""
     rows = _runs("A", "ours", _same(2, "1000")) + _selected(_runs("A", "ours", _same(2, "1111")))
     assert report._literal_bullets(_ctx(tmp_path, rows)) == []
+
+
+@pytest.mark.parametrize("ours_selected", [True, False])
+def test_the_grid_sentence_compares_each_method_on_the_learner_of_its_best_runs(
+        tmp_path: Path, ours_selected: bool) -> None:
+    """Per grid point, each method is taken on the learner its best runs come from: qnet's
+    selected rows (4) against ours' selected ones (3) or, without those, ours' literal ones
+    (3; its literal ones find 1): the same ordering as the best configurations, at the one
+    point. (It compared ours'
+    selected rows with qnet's literal ones (2), and read no rows at all for ours without
+    selected rows, so it said the ordering changes.)"""
+    ours = _runs("A", "ours", _same(2, "1110"))
+    rows = ((_selected(ours) + _runs("A", "ours", _same(2, "1000")) if ours_selected else ours)
+            + _runs("A", "qnet", _same(2, "1100"))
+            + _selected(_runs("A", "qnet", _same(2, "1111"))))
+    ctx = _ctx(tmp_path, rows, [_v(C1.format("A", "qnet"))])
+    assert _qnet_sentence(ctx) == SAME

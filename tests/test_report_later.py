@@ -71,7 +71,7 @@ ROBOT_HEAD = ("| Robot experiment, **emulated** (smoke): one run, seed 0 | C11's
 
 def test_robot_of_one_learner_counts_the_seeds_per_guard(wb: Workbook) -> None:
     """One learner: per guard "no seed of 4 inserts ... in 9 episodes (2,500 steps)", "2 of 4
-    seeds insert ... 700-900", "1 of 4 seed inserts ... 1,500"; the shares per guard; the two
+    seeds insert ... 700-900", "1 of 4 seeds inserts ... 1,500"; the shares per guard; the two
     verdicts joined by " / "; no learner remark and no literal line."""
     verdicts = [_v(C11.format("0.75 N"), "not supported"),
                 _v(C11.format("1.5 N = calibrated"), "inconclusive"),
@@ -83,7 +83,7 @@ def test_robot_of_one_learner_counts_the_seeds_per_guard(wb: Workbook) -> None:
         "at 0.75 N / 0.05 N m: no seed of 4 inserts both pegs in 9 episodes (2,500 steps) "
         "(5% of the actions aborted); at 1.5 N / 0.1 N m (our default): 2 of 4 seeds insert "
         "both pegs, first after 700-900 steps (5% of the actions aborted); at 3 N / 0.2 N m: "
-        "1 of 4 seed inserts both pegs, first after 1,500 steps (5% of the actions aborted). "
+        "1 of 4 seeds inserts both pegs, first after 1,500 steps (5% of the actions aborted). "
         "The share of seeds within the paper's 1,200 steps is 0% at 0.75 N, 50% at 1.5 N, "
         "0% at 3 N. The paper's threshold is not given.\n")
 
@@ -93,7 +93,7 @@ def test_robot_without_a_success_within_the_steps_says_zero_everywhere(wb: Workb
     runs = _robot_one_learner()
     runs = runs[runs.abort_scale != 1.0]
     text = report.results_robot(_ctx(wb, _fig3_runs(selected=False), robot=runs))
-    assert "- C11 ** on the emulation" in text
+    assert "- C11 not judged yet on the emulation" in text  # no C11 verdict given
     assert "The share of seeds within the paper's 1,200 steps is 0 at every threshold." in text
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
@@ -109,6 +110,11 @@ def test_verdicts_for_only_missing_ids_lists_them_in_order(judged) -> None:
     assert out[["claim", "verdict", "detail"]].to_dict("records") == [
         {"claim": c, "verdict": "not yet judged", "detail": PENDING_DETAIL}
         for c in ("C10", "C9")]
+    # the columns of a judged table, empty where nothing is judged (a notebook's table keeps
+    # its shape before and after the runs)
+    assert list(out.columns) == list(report.verdicts_for(wb, ["C1"]).columns)
+    assert (out.drop(columns=["claim", "verdict", "detail"]) == "").all().all()
+    assert list(report.verdicts_for(wb, []).columns) == list(out.columns)
 
 
 def test_pending_claims_lists_only_the_missing_tables(judged) -> None:
@@ -246,18 +252,25 @@ MARKERS = ("<s>", "<e>")
     ("a<s>old<e>b", "a<s>\nnew<e>b"),
     ("a<s>old<e>b<e>c", "a<s>\nnew<e>b<e>c"),  # the first end marker after the start
     ("a<s>x<s>old<e>b", "a<s>\nnew<e>b"),  # the first start marker
-    ("<s><e>", "<s>\nnew<e>"),
-    ("no markers", "no markers"),
-    ("a<s>only the start", "a<s>only the start"),
-    ("only the end<e>b", "only the end<e>b")])
+    ("<s><e>", "<s>\nnew<e>")])
 def test_replace_between_replaces_from_the_first_start_to_the_next_end(text: str,
                                                                        want: str) -> None:
     """The part between the first start marker and the end marker after it becomes the
-    body (on a new line); text without both markers is returned as it is."""
+    body (on a new line)."""
     assert report.replace_between(text, MARKERS, "new") == want
 
 
-def test_replace_between_with_the_end_before_the_start_fails() -> None:
-    """Misordered markers (no end after the start) raise instead of writing a wrong file."""
-    with pytest.raises(ValueError):
-        report.replace_between("a<e>b<s>c", MARKERS, "new")
+@pytest.mark.parametrize(("text", "error"), [
+    ("no markers", "README.md has no '<s>' marker"),
+    ("only the end<e>b", "README.md has no '<s>' marker"),
+    ("a<s>only the start", "README.md has no '<e>' marker after '<s>'"),
+    ("a<e>b<s>c", "README.md has no '<e>' marker after '<s>'")])
+def test_replace_between_names_a_missing_marker(text: str, error: str) -> None:
+    """A missing or misplaced marker is an error naming it and the file, not a README left
+    as it was without a word."""
+    with pytest.raises(ValueError, match=f"^{re.escape(error)}$"):
+        report.replace_between(text, MARKERS, "new", "README.md")
+    with pytest.raises(ValueError, match=r"^the text has no"):
+        report.replace_block(text, MARKERS, "new")
+
+

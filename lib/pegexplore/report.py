@@ -343,7 +343,10 @@ def verdicts_for(wb: Workbook, claims: Sequence[str]) -> pd.DataFrame:
                              "detail": "the table it is judged on is not written yet"}
                             for c in missing])
     out = pd.concat([r for r in rows if not r.empty] + [pending], ignore_index=True)
-    return out.fillna("")
+    out = out.reindex(columns=table.columns)  # the same columns, judged or not
+    gaps = [c for c in out.columns if out[c].isna().any()]  # "": not judged
+    return (out.astype({c: object for c in gaps if not pd.api.types.is_string_dtype(out[c])})
+            .fillna({c: "" for c in gaps}))
 
 
 def write_report(wb: Workbook, claims: pd.DataFrame, notebook: str) -> str:
@@ -374,8 +377,8 @@ def _update_readme(wb: Workbook, table: str, claims: pd.DataFrame) -> None:
     from .paths import ROOT
 
     readme = ROOT / "README.md"
-    text = replace_between(readme.read_text(), CLAIMS_MARKERS, table)
-    text = replace_between(text, RESULTS_MARKERS, results_section(wb, claims))
+    text = replace_between(readme.read_text(), CLAIMS_MARKERS, table, str(readme))
+    text = replace_between(text, RESULTS_MARKERS, results_section(wb, claims), str(readme))
     atomic_write_text(readme, text)
 
 
@@ -474,8 +477,15 @@ def _median(x: float) -> str:
     return f"{x:g}" if np.isfinite(x) else "-"
 
 
+def _plural(n: int, word: str) -> str:
+    """``n`` and ``word``, with an "s" unless ``n`` is 1."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
 def _seeds(runs: pd.DataFrame) -> str:
     s = sorted(runs["seed"].unique())
+    if len(s) == 1:
+        return f"seed {s[0]}"
     return f"seeds {s[0]}-{s[-1]}" if s == list(range(s[0], s[-1] + 1)) else \
         "seeds " + ", ".join(map(str, s))
 
@@ -570,9 +580,8 @@ def _fig3_row(fig3: pd.DataFrame, best_runs: ex.BestRuns, tasks: list[str], m: s
         if "learner.lr" in point and n_points > 1:
             cell += f" (lr {_rate(point['learner.lr'])})"
         cells.append(cell)
+        medians.append(_first_success_median(runs))
         first = runs.first_success_episode.to_numpy(np.float64)
-        medians.append(_median(np.median(first[first >= 0])) if (first >= 0).any()
-                       else "-")
         k = int((first < 0).sum())
         if 0 < k < len(first):
             never.append(f"{'one seed' if k == 1 else f'{k} seeds'} never, on {t}")
@@ -605,41 +614,7 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
                    f"{_verdict_on_tasks(ctx, greedy)}{paper}.")
     qnet = {t: c1.format(t, "qnet") for t in tasks if ctx.claim(c1.format(t, "qnet"))}
     if qnet:
-        vs = [ctx.verdicts[c] for c in qnet.values()]
-        worse = all(v.verdict == "not supported" for v in vs)
-        lead = "**The advantage split does not beat a Q ensemble here**: " if worse else ""
-        med = []
-        for t in qnet:
-            f = {m: ctx.best_runs(t, m, _preset(fig3, t)).first_success_episode
-                 .to_numpy(np.float64) for m in ("qnet", "ours")}
-            med.append(f"{_median(np.median(f['qnet'][f['qnet'] >= 0]))} vs "
-                       f"{_median(np.median(f['ours'][f['ours'] >= 0]))} on {t}")
-        effects = " and ".join(f"{_signed(v.effect)} on {t} ({_ci(v)})"
-                               for t, v in zip(qnet, vs, strict=True))
-        def q(t: str, m: str) -> str:
-            return ", ".join(f"{x}%" for x in _quarters(ctx.best_runs(t, m, _preset(fig3, t))))
-
-        quarters = "; ".join(f"on {t} ours {q(t, 'ours')} (Q-net: {q(t, 'qnet')})" for t in qnet)
-        rows = ex.with_preset(fig3)
-        same = all(
-            np.sign(ctx.best_runs(t, "ours", _preset(fig3, t)).successes.mean()
-                    - ctx.best_runs(t, "qnet", _preset(fig3, t)).successes.mean())
-            == np.sign(g[(g.method == "ours") & (g.learner_preset == _preset(fig3, t))]
-                       .successes.mean() - g[(g.method == "qnet")
-                                             & (g.learner_preset == ex.LITERAL)]
-                       .successes.mean())
-            for t in qnet for _, g in rows[rows.task == t].groupby("point")
-            if {"ours", "qnet"} <= set(g.method))
-        grid = ("The learning-rate grid does not explain it (every rate gives the same "
-                "ordering)." if same else "The ordering changes with the learning rate.")
-        paper = ", the opposite of the paper's Fig. 3" if worse else ""
-        out.append(
-            f"{lead}with the same planner, the parameter-matched Q-net finds its first success "
-            f"at median episode {', '.join(med)} (Q-net vs ours); ours - qnet = {effects}. Per "
-            f"quarter of the run, the share of successful episodes is {quarters}. "
-            f"C1 vs Q-net {_verdict_on_tasks(ctx, qnet)}{paper}. {grid} How the two UCBs "
-            "differ over a run: `figures/ucb_landscape.png` and \"Why ours collapsed\" "
-            "below.")
+        out.append(_qnet_bullet(ctx, qnet))
     out += _literal_bullets(ctx)
     out += _design_bullets(ctx)
     c12 = "C12 task {}: ours visits near the holes more than {} (share of visited states)"
@@ -655,6 +630,65 @@ def _fig3_bullets(ctx: ResultsContext) -> str:
     if parts:
         out.append("C12: ours puts a peg tip near a hole " + ", ".join(parts) + ".")
     return "".join(f"- {b}\n" for b in out)
+
+
+def _first_success_median(runs: pd.DataFrame) -> str:
+    """Median episode of the first success over the seeds that have one ("-" for none)."""
+    first = runs.first_success_episode.to_numpy(np.float64)
+    return _median(float(np.median(first[first >= 0]))) if (first >= 0).any() else "-"
+
+
+def _same_ordering(ctx: ResultsContext, tasks: Sequence[str]) -> bool:
+    """Whether ours and qnet are ordered as their best configurations at every grid point of
+    ``tasks``, each method on the learner its best runs come from (:class:`~.experiments.
+    BestRuns`: the selected one where it has rows, else the literal one)."""
+    rows = ctx.best_runs.runs
+
+    def learner(t: str, m: str) -> str:
+        p = _preset(ctx.fig3, t)
+        mine = (rows.task == t) & (rows.method == m)
+        return p if (mine & (rows.learner_preset == p)).any() else ex.LITERAL
+
+    def mean(g: pd.DataFrame, t: str, m: str) -> float:
+        return float(g[(g.method == m) & (g.learner_preset == learner(t, m))].successes.mean())
+
+    for t in tasks:
+        best = np.sign(ctx.best_runs(t, "ours", _preset(ctx.fig3, t)).successes.mean()
+                       - ctx.best_runs(t, "qnet", _preset(ctx.fig3, t)).successes.mean())
+        for _, g in rows[rows.task == t].groupby("point"):
+            ours, other = mean(g, t, "ours"), mean(g, t, "qnet")
+            if np.isfinite(ours) and np.isfinite(other) and np.sign(ours - other) != best:
+                return False
+    return True
+
+
+def _qnet_bullet(ctx: ResultsContext, qnet: dict[str, str]) -> str:
+    """C1 against the Q-net ({task: claim}): first successes, effects, quarters, whether the
+    learning-rate grid explains the ordering."""
+    fig3 = ctx.fig3
+    vs = [ctx.verdicts[c] for c in qnet.values()]
+    worse = all(v.verdict == "not supported" for v in vs)
+    lead = "**The advantage split does not beat a Q ensemble here**: w" if worse else "W"
+    med = [f"{_first_success_median(ctx.best_runs(t, 'qnet', _preset(fig3, t)))} vs "
+           f"{_first_success_median(ctx.best_runs(t, 'ours', _preset(fig3, t)))} on {t}"
+           for t in qnet]
+    effects = " and ".join(f"{_signed(v.effect)} on {t} ({_ci(v)})"
+                           for t, v in zip(qnet, vs, strict=True))
+
+    def q(t: str, m: str) -> str:
+        return ", ".join(f"{x}%" for x in _quarters(ctx.best_runs(t, m, _preset(fig3, t))))
+
+    quarters = "; ".join(f"on {t} ours {q(t, 'ours')} (Q-net: {q(t, 'qnet')})" for t in qnet)
+    grid = ("The learning-rate grid does not explain it (every rate gives the same "
+            "ordering)." if _same_ordering(ctx, list(qnet)) else
+            "The ordering changes with the learning rate.")
+    paper = ", the opposite of the paper's Fig. 3" if worse else ""
+    return (f"{lead}ith the same planner, the parameter-matched Q-net finds its first success "
+            f"at median episode {', '.join(med)} (Q-net vs ours); ours - qnet = {effects}. Per "
+            f"quarter of the run, the share of successful episodes is {quarters}. "
+            f"C1 vs Q-net {_verdict_on_tasks(ctx, qnet)}{paper}. {grid} How the two UCBs "
+            "differ over a run: `figures/ucb_landscape.png` and \"Why ours collapsed\" "
+            "below.")
 
 
 def _literal_bullets(ctx: ResultsContext) -> list[str]:
@@ -783,7 +817,7 @@ def results_robot(ctx: ResultsContext) -> str:
                  + (" (our default)" if scale == 1.0 else ""))
         span = (_n(first[ok].min(), 0) if ok.sum() == 1 else
                 f"{_n(first[ok].min(), 0)}-{_n(first[ok].max(), 0)}") if ok.any() else ""
-        got = (f"{int(ok.sum())} of {len(g)} seed{'s' if ok.sum() > 1 else ''} insert"
+        got = (f"{int(ok.sum())} of {len(g)} seed{'s' if len(g) > 1 else ''} insert"
                f"{'' if ok.sum() > 1 else 's'} both pegs, first after {span} steps" if ok.any() else
                f"no seed of {len(g)} inserts both pegs in {int(g.episodes.max())} episodes "
                f"({_n(g.steps.max(), 0)} steps)")
@@ -792,6 +826,7 @@ def results_robot(ctx: ResultsContext) -> str:
     c11 = [v for c, v in ctx.verdicts.items() if c.startswith("C11 (emulated, abort at")
            and ("literal equations" not in c or len(presets) == 1)]
     verdicts = sorted({v.verdict for v in c11})
+    judged = f"*{' / '.join(verdicts)}*" if verdicts else "not judged yet"
     within = ("0 at every threshold" if (share == 0).all() else
               ", ".join(f"{s:.0%} at {f:g} N" for f, s in
                         zip(table["force threshold (N)"], share, strict=True)))
@@ -799,7 +834,7 @@ def results_robot(ctx: ResultsContext) -> str:
             f"C11's sensitivity to the abort threshold, {n} seeds each |\n|---|---|\n"
             "| ![robot log](figures/robot_log.png) | "
             "![abort sensitivity](figures/robot_abort_sensitivity.png) |\n\n"
-            f"- C11 *{' / '.join(verdicts)}* on the emulation, per force-torque guard: "
+            f"- C11 {judged} on the emulation, per force-torque guard: "
             + "; ".join(lines) + f". The share of seeds within the paper's "
             f"{_n(ex.ROBOT_STEPS, 0)} steps is {within}. The paper's threshold is not given."
             + (f" Learner: {presets[0]}." if len(presets) > 1 else "") + "\n"
@@ -862,9 +897,10 @@ def _fig5_table(ctx: ResultsContext) -> str:
     fd = fig5[fig5.variant == "ddpgfd"].groupby("task").offset_episodes.max()
     offsets = ", ".join(f"{int(k)} on {t}" for t, k in fd.items())
     p = ctx.wb.profile
+    evals = _plural(p.ddpg_eval_episodes, "evaluation episode")
     return ("\"Learns faster\" is the mean over episodes of the 0/1 \"this seed's policy "
-            f"succeeds\" step function ({p.ddpg_eval_episodes} evaluation episodes, success "
-            "rate >= 0.5), over the range every variant covers, with DDPGfD charged its "
+            f"succeeds\" step function ({evals}, success rate >= 0.5), over the range every "
+            "variant covers, with DDPGfD charged its "
             f"exploration episodes ({offsets}):\n\n" + "\n".join(lines) + "\n")
 
 
@@ -882,9 +918,9 @@ def _fig5_bullets(ctx: ResultsContext) -> str:
         eff = sorted(v.effect for v in c5)
         scratch = fig5[(fig5.task == t) & fig5.variant.str.startswith("scratch")]
         ends = scratch.groupby("variant").final_success_rate.apply(lambda s: int((s >= .5).sum()))
-        steps = p.ddpg_steps.get(t) if isinstance(p.ddpg_steps, dict) else None
+        steps = p.ddpg_steps.get(t)
         out.append(f"C5 task {t}: DDPGfD - DDPG from scratch = {_signed(eff[0], 2)} to "
-                   f"{_signed(eff[-1], 2)} over the {len(c5)} noises, "
+                   f"{_signed(eff[-1], 2)} over the {_plural(len(c5), 'noise')}, "
                    + ", ".join(sorted({f"*{v.verdict}*" for v in c5})) + "; DDPG from scratch "
                    f"ends with a successful policy in {ends.min()}-{ends.max()} of "
                    f"{scratch.seed.nunique()} seeds"
@@ -1026,12 +1062,17 @@ def results_section(wb: Workbook, claims: pd.DataFrame | None = None) -> str:
                                 f" from the {wb.profile.name} profile's tables.\n")
 
 
-def replace_between(text: str, markers: tuple[str, str], body: str) -> str:
-    """``text`` with the part between the two markers replaced by ``body``."""
+def replace_between(text: str, markers: tuple[str, str], body: str,
+                    where: str = "the text") -> str:
+    """``text`` with the part between the first start marker and the end marker after it
+    replaced by ``body``. A missing or misplaced marker is a ValueError naming it and
+    ``where`` (a README whose marker was edited away is not left stale without a word)."""
     start, end = markers
-    if start not in text or end not in text:
-        return text
+    if start not in text:
+        raise ValueError(f"{where} has no {start!r} marker")
     pre, rest = text.split(start, 1)
+    if end not in rest:
+        raise ValueError(f"{where} has no {end!r} marker after {start!r}")
     _, post = rest.split(end, 1)
     return f"{pre}{start}\n{body}{end}{post}"
 
@@ -1065,7 +1106,7 @@ def _provenance(entry: dict[str, Any] | None) -> list[str]:
         if c else ""
     if not hashes:
         return [f"- provenance: {commit or 'no commit recorded'} (no sweep behind it)"]
-    parts = [f"{len(hashes)} runs"]
+    parts = [_plural(len(hashes), "run")]
     if entry.get("seeds"):
         parts.append(_seeds_text(list(entry["seeds"])))
     if entry.get("runs_wall_s") is not None:
@@ -1232,10 +1273,11 @@ def health_block(runs: pd.DataFrame, source: str = "data/screening_runs.csv") ->
             _md(collapse_table(runs)) + "\n" + screening_markdown(runs))
 
 
-def replace_block(text: str, markers: tuple[str, str], block: str) -> str:
-    """``text`` with what lies between the two markers replaced by ``block`` (unchanged when
-    a marker is missing): :func:`replace_between`."""
-    return replace_between(text, markers, block)
+def replace_block(text: str, markers: tuple[str, str], block: str,
+                  where: str = "the text") -> str:
+    """``text`` with what lies between the two markers replaced by ``block`` (a ValueError
+    naming a missing marker): :func:`replace_between`."""
+    return replace_between(text, markers, block, where)
 
 
 def update_readme_health(wb: Workbook) -> str | None:
@@ -1251,7 +1293,7 @@ def update_readme_health(wb: Workbook) -> str | None:
     if wb.profile.name == "default":
         readme = ROOT / "README.md"
         text = readme.read_text()
-        new = replace_block(text, HEALTH_MARKERS, block)
+        new = replace_block(text, HEALTH_MARKERS, block, str(readme))
         if new != text:
             atomic_write_text(readme, new)
     return block
