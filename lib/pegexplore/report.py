@@ -256,7 +256,7 @@ def _fig5_view_claims(fig5: pd.DataFrame, tag: str) -> list[Verdict]:
 def _robot_claims(summary: dict[str, Any]) -> list[Verdict]:
     steps = summary.get("steps_to_success")
     value = float(steps) if steps is not None else float("inf")
-    label = "emulated" if summary.get("source") == "emulated" else summary.get("source", "")
+    label = summary.get("source", "")
     outcome = (decide(value, value, "less", float(ex.ROBOT_STEPS)) if steps is not None
                else "not supported")
     learner = summary.get("learner_preset")
