@@ -85,7 +85,7 @@ def test_replace_block_only_touches_the_marked_part() -> None:
     text = "a\n<!-- health:start -->\nold\n<!-- health:end -->\nb\n"
     new = report.replace_block(text, report.HEALTH_MARKERS, "new\n")
     assert new == "a\n<!-- health:start -->\nnew\n<!-- health:end -->\nb\n"
-    with pytest.raises(ValueError, match="README.md has no '<!-- health:start -->' marker"):
+    with pytest.raises(ValueError, match=r"^README\.md has no '<!-- health:start -->' marker$"):
         report.replace_block("no markers", report.HEALTH_MARKERS, "x", "README.md")
 
 
