@@ -50,3 +50,13 @@ def plant_selection(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
         return path
 
     return plant
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Close the figures a test drew (pyplot keeps every figure open until closed; a long
+    run of plotting tests otherwise warns about more than 20 open figures)."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
