@@ -642,21 +642,15 @@ def _same_ordering(ctx: ResultsContext, tasks: Sequence[str]) -> bool:
     """Whether ours and qnet are ordered as their best configurations at every grid point of
     ``tasks``, each method on the learner its best runs come from (:class:`~.experiments.
     BestRuns`: the selected one where it has rows, else the literal one)."""
-    rows = ctx.best_runs.runs
-
-    def learner(t: str, m: str) -> str:
-        p = _preset(ctx.fig3, t)
-        mine = (rows.task == t) & (rows.method == m)
-        return p if (mine & (rows.learner_preset == p)).any() else ex.LITERAL
-
-    def mean(g: pd.DataFrame, t: str, m: str) -> float:
-        return float(g[(g.method == m) & (g.learner_preset == learner(t, m))].successes.mean())
-
+    rows, best_runs = ctx.best_runs.runs, ctx.best_runs
     for t in tasks:
-        best = np.sign(ctx.best_runs(t, "ours", _preset(ctx.fig3, t)).successes.mean()
-                       - ctx.best_runs(t, "qnet", _preset(ctx.fig3, t)).successes.mean())
+        p = _preset(ctx.fig3, t)
+        learner = {m: best_runs.preset_of(t, m, p) for m in ("ours", "qnet")}
+        best = np.sign(best_runs(t, "ours", p).successes.mean()
+                       - best_runs(t, "qnet", p).successes.mean())
         for _, g in rows[rows.task == t].groupby("point"):
-            ours, other = mean(g, t, "ours"), mean(g, t, "qnet")
+            ours, other = (float(g[(g.method == m) & (g.learner_preset == learner[m])]
+                                 .successes.mean()) for m in ("ours", "qnet"))
             if np.isfinite(ours) and np.isfinite(other) and np.sign(ours - other) != best:
                 return False
     return True

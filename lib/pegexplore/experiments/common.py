@@ -186,12 +186,19 @@ class BestRuns:
             self._cache[key] = self._select(task, method, preset)
         return self._cache[key].copy()
 
+    def preset_of(self, task: str, method: str, preset: str = LITERAL) -> str:
+        """The learner preset the runs of ``(task, method, preset)`` come from: ``preset``,
+        or the literal one for ``selected`` without selected rows."""
+        best = self.best
+        mine = best[(best.task == task) & (best.method == method)]
+        if preset == SELECTED and not (mine.learner_preset == SELECTED).any():
+            return LITERAL
+        return preset
+
     def _select(self, task: str, method: str, preset: str) -> pd.DataFrame:
         runs, best = self.runs, self.best
-        mine = best[(best.task == task) & (best.method == method)]
-        row = mine[mine.learner_preset == preset]
-        if row.empty and preset == SELECTED:
-            preset, row = LITERAL, mine[mine.learner_preset == LITERAL]
+        preset = self.preset_of(task, method, preset)
+        row = best[(best.task == task) & (best.method == method) & (best.learner_preset == preset)]
         if row.empty:
             raise KeyError(f"no runs of method {method!r} on task {task!r}")
         sel = ((runs.task == task) & (runs.method == method) & (runs.learner_preset == preset)
