@@ -209,3 +209,19 @@ def test_successes_on_the_fused_path_lie_within_the_seed_spread() -> None:
     fused = [successes(s, "fused") for s in range(4)]
     assert max(ref) > 0, ref
     assert min(ref) <= float(np.mean(fused)) <= max(ref), (ref, fused)
+
+
+def test_work_buffers_made_in_inference_mode_are_not_reused_outside_it() -> None:
+    """Acting (``best_action``, under ``torch.inference_mode``) and a gradient step (outside
+    it) of the same shapes get their own work buffers: an inference tensor cannot be written
+    outside inference mode (it failed when a test acted before stepping at batch size 1)."""
+    from pegexplore.fused import _work_buffers
+
+    with torch.inference_mode():
+        inside = _work_buffers(2, 3, 17)
+    outside = _work_buffers(2, 3, 17)
+    assert all(t.is_inference() for t in inside)
+    assert not any(t.is_inference() for t in outside)
+    outside[0].add_(1.0)  # writable outside inference mode
+    with torch.inference_mode():
+        assert _work_buffers(2, 3, 17)[0] is inside[0]  # reused within the mode

@@ -117,12 +117,14 @@ def _augmented_t(layers: Layers) -> list[Tensor]:
     return [torch.cat([w.transpose(1, 2), b.transpose(1, 2)], 2) for w, b in layers]
 
 
-_buffers: dict[tuple[int, int, int], tuple[Tensor, Tensor]] = {}
+_buffers: dict[tuple[int, int, int, bool], tuple[Tensor, Tensor]] = {}
 
 
 def _work_buffers(heads: int, h: int, rows: int) -> tuple[Tensor, Tensor]:
-    """Reused work buffers ``(heads, h, rows)`` and ``(heads, h + 1, rows)`` (last row ones)."""
-    key = (heads, h, rows)
+    """Reused work buffers ``(heads, h, rows)`` and ``(heads, h + 1, rows)`` (last row ones);
+    kept apart per inference mode (buffers made under ``torch.inference_mode``, by
+    ``best_action``, cannot be written outside it, by ``step``), as the networks' own."""
+    key = (heads, h, rows, torch.is_inference_mode_enabled())
     if key not in _buffers:
         if len(_buffers) > 8:
             _buffers.clear()
