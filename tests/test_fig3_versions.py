@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import report
 from pegexplore.config import ConfigError, from_mapping
 from pegexplore.profiles import Profile, v1_episodes
+from pegexplore.report.claims_fig3 import control_rate, fig3_claims, v0_tag
 from pegexplore.sweep import expand
 from pegexplore.workbook import Workbook
 
@@ -69,14 +69,14 @@ def _rows(task: str, method: str, successes: list[int], episodes: int = 10) -> p
 
 def test_control_rate_pools_the_control_episodes_of_a_task():
     fig3 = pd.concat([_rows("A", "goal-steer", [2, 4]), _rows("A", "ours", [9, 9])])
-    assert report.control_rate(fig3, "A") == pytest.approx(6 / 20)
-    assert report.control_rate(fig3, "B") is None
+    assert control_rate(fig3, "A") == pytest.approx(6 / 20)
+    assert control_rate(fig3, "B") is None
 
 
 def test_c1_compares_ours_with_the_goal_steer_control_and_tags_the_version():
     fig3 = pd.concat([_rows("A", "ours", [5, 6, 7, 8]), _rows("A", "qnet", [1, 2, 1, 2]),
                       _rows("A", "goal-steer", [3, 3, 3, 3])])
-    verdicts = report._fig3_claims(fig3, version=" (v1 tasks)")
+    verdicts = fig3_claims(fig3, version=" (v1 tasks)")
     claims = [v.claim for v in verdicts]
     assert "C1 task A (v1 tasks): ours > goal-steer (successful episodes)" in claims
     assert "C1 task A (v1 tasks): ours > qnet (successful episodes)" in claims
@@ -84,7 +84,7 @@ def test_c1_compares_ours_with_the_goal_steer_control_and_tags_the_version():
     assert not any(c.startswith("C12") and "goal-steer" in c for c in claims)
     control = next(v for v in verdicts if "goal-steer" in v.claim)
     assert control.effect == pytest.approx(6.5 - 3.0)
-    assert report._v0_tag(fig3) == " (v0 tasks: steering to the goal solves 30% of A)"
+    assert v0_tag(fig3) == " (v0 tasks: steering to the goal solves 30% of A)"
 
 
 def test_pegexplore_partial_saves_the_v1_table_when_the_profile_runs_it():

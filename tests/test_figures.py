@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from pegexplore import report
 from pegexplore.figures import FIGURES, by_stem, claims_line
 from pegexplore.paths import ROOT, for_profile
 from pegexplore.profiles import PROFILE_NAMES
+from pegexplore.report.index_md import INDEX_NAME, figure_index, write_figure_index
 from pegexplore.workbook import Workbook
 
 LINK = re.compile(r"\]\(([^)\s]+)\)|(?:href|src)=\"([^\"]+)\"")
@@ -68,10 +68,10 @@ def test_committed_figure_index_is_current_and_its_links_resolve(profile) -> Non
     """figures/README.md (figures/<profile>/README.md) exists, regenerating it gives the
     committed bytes, every figure file of the folder is in it and every link resolves."""
     wb = Workbook.open(profile)
-    path = wb.paths.figures / report.INDEX_NAME
+    path = wb.paths.figures / INDEX_NAME
     assert path.is_file(), f"{path} is missing: run notebooks/05_replication_report.ipynb"
     text = path.read_text()
-    assert report.figure_index(wb) == text, f"{path} is stale: rerun the report notebook"
+    assert figure_index(wb) == text, f"{path} is stale: rerun the report notebook"
     links = _links(text)
     assert links
     for target in links:
@@ -95,7 +95,7 @@ def test_index_links_only_what_exists(tmp_path) -> None:
     (figs / "manifest.json").write_text(json.dumps({"fig4_steering": {
         "notebook": "notebooks/02_steering_robustness.ipynb", "commit": "abc", "seeds": [0, 1],
         "config_hashes": ["h1", "h2"], "runs_wall_s": 12.0}}))
-    md = report.figure_index(wb)
+    md = figure_index(wb)
     for target in _links(md):
         if "notebooks/" not in target:  # the notebooks are the checkout's, not tmp_path's
             assert (figs / target).exists(), target
@@ -103,7 +103,7 @@ def test_index_links_only_what_exists(tmp_path) -> None:
     assert "`h1` `h2`" in md and "2 runs, seeds 0, 1" in md
     assert "## Not drawn yet" in md and "`fig3_ablation`" in md
     assert "fig3_ablation.png" not in _links(md)
-    out = report.write_figure_index(wb)
+    out = write_figure_index(wb)
     assert out == figs / "README.md" and out.read_text() == md
 
 

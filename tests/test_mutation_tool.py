@@ -28,7 +28,8 @@ def test_every_listed_equivalent_is_a_mutant_name_of_a_module(mutation) -> None:
     typo in a name would silently count the mutant as a survivor)."""
     names = mutation.equivalents()
     assert names
-    dotted = {f"pegexplore.{src[:-3].replace('/', '.')}." for src, _ in mutation.MODULES.values()}
+    dotted = {f"pegexplore.{src.removesuffix('.py').rstrip('/').replace('/', '.')}."
+              for src, _ in mutation.MODULES.values()}
     assert all(any(n.startswith(d) for d in dotted) for n in names), \
         sorted(n for n in names if not any(n.startswith(d) for d in dotted))
     survivors = (ROOT / "tests" / "mutation_equivalents.md").read_text().split(
@@ -46,7 +47,7 @@ def test_scores_table_marks_scores_against_the_target(mutation) -> None:
     rows = {line.split(" | ")[0].strip("| `"): line for line in block.splitlines()[2:]}
     assert "81% ok" in rows["stats.py"]  # 79 / (100 - 2) = 80.6%
     assert "50 of 75 (partial)" in rows["replay.py"] and "100% ok" in rows["replay.py"]
-    assert "not run yet" in rows["report.py"]
+    assert "not run yet" in rows["report/"]
     results["stats"]["score"] = 0.79
     assert "79% **below**" in mutation.scores_table(results)
     assert len(rows) == len(mutation.MODULES)

@@ -16,6 +16,7 @@ from types import ModuleType
 import pytest
 
 from pegexplore import paths, report
+from pegexplore.report.index_md import INDEX_NAME
 from pegexplore.workbook import Workbook
 
 ROOT = paths.ROOT
@@ -91,13 +92,13 @@ def _docstrings(tree: ast.AST) -> set[int]:
 def test_no_library_module_or_tool_names_the_readme_or_a_marker() -> None:
     """No string of ``lib/`` or ``tools/`` (docstrings aside) is a README path or a
     generated-block marker; the one ``README.md`` is the figure index's file name
-    (``report.INDEX_NAME``, written in a figures folder)."""
+    (``report.index_md.INDEX_NAME``, written in a figures folder)."""
     found = []
     for path in sorted([*(ROOT / "lib").rglob("*.py"), *(ROOT / "tools").glob("*.py")]):
         tree = ast.parse(path.read_text(), str(path))
         skip = _docstrings(tree)
         allowed = {id(node.value) for node in ast.walk(tree)
-                   if isinstance(node, ast.Assign) and path.name == "report.py"
+                   if isinstance(node, ast.Assign) and path.name == "index_md.py"
                    and any(isinstance(t, ast.Name) and t.id == "INDEX_NAME"
                            for t in node.targets)}
         for node in ast.walk(tree):
@@ -107,7 +108,7 @@ def test_no_library_module_or_tool_names_the_readme_or_a_marker() -> None:
                          or re.search(r"<!--.*:(start|end) -->", node.value))):
                 found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.value!r}")
     assert not found, found
-    assert report.INDEX_NAME == "README.md"
+    assert INDEX_NAME == "README.md"
 
 
 def test_readme_is_short_and_for_users() -> None:

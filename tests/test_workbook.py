@@ -415,15 +415,15 @@ def test_fig5_summary_adds_the_env_steps_auc_only_when_every_row_has_it() -> Non
 
 
 def test_report_gives_the_env_steps_view_as_a_descriptive_line() -> None:
-    from pegexplore.report import _fig5_steps_bullet
+    from pegexplore.report.results_fig5 import fig5_steps_bullet
 
     rows = _fig5_rows("A", "scratch normal_0.2", ["0011", "0001"]) + \
         _fig5_rows("A", "ddpgfd", ["0111", "0011"], offset=10)
-    line = _fig5_steps_bullet(ex.fig5_summary(pd.DataFrame(rows)))
+    line = fig5_steps_bullet(ex.fig5_summary(pd.DataFrame(rows)))
     assert "on A over 6,000 steps DDPGfD 0.42 vs DDPG from scratch 0.17-0.17" in line
     assert "descriptive only" in line and "judged on episodes" in line
     old = [r | {"eval_env_steps": ""} for r in rows]
-    assert _fig5_steps_bullet(ex.fig5_summary(pd.DataFrame(old))) == ""
+    assert fig5_steps_bullet(ex.fig5_summary(pd.DataFrame(old))) == ""
 
 
 @pytest.mark.parametrize("steps", [True, False])

@@ -40,7 +40,8 @@ TARGET = 0.80
 """Score target per module (issue 16)."""
 
 MODULES: dict[str, tuple[str, list[str]]] = {
-    # name: (source file under lib/pegexplore, the test files that target it)
+    # name: (source file under lib/pegexplore, or a package folder ending in "/": every module
+    # in it; the test files that target it, under tests/)
     "networks": ("networks.py", ["test_networks.py"]),
     "learner": ("learner.py", ["test_learner.py"]),
     "replay": ("replay.py", ["test_replay.py"]),
@@ -51,10 +52,11 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
     "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
     "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
-    "report": ("report.py", ["test_report.py", "test_results_md.py", "test_report_write.py",
-                            "test_report_blocks.py", "test_report_fig3.py",
-                            "test_report_later.py", "test_report_claims.py", "test_figures.py",
-                            "test_learner_health_report.py", "test_later_figures_selected.py"]),
+    "report": ("report/", [*(f"report/test_{m}.py" for m in (
+        "claims", "claims_fig3", "claims_later", "context", "formatting", "index_md", "results",
+        "results_fig3", "results_fig5", "results_health", "results_later", "screening_md")),
+        "test_results_md.py", "test_figures.py", "test_selected_learner_figures.py",
+        "test_later_figures_per_learner.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
@@ -79,13 +81,11 @@ def prepare(name: str, work: Path) -> None:
     (work / "src").mkdir(parents=True)
     shutil.copytree(ROOT / "lib" / "pegexplore", work / "src" / "pegexplore",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    (work / "tests").mkdir()
-    # every test module is copied (some import helpers from others: test_ddpg_train imports
-    # test_ddpg_demos); only ``tests`` are run (pytest_add_cli_args_test_selection below)
-    for f in sorted({"conftest.py", *tests, *(p.name for p in (ROOT / "tests").glob("test_*.py"))}):
-        shutil.copy2(ROOT / "tests" / f, work / "tests" / f)
-    if (ROOT / "tests" / "data").is_dir():
-        shutil.copytree(ROOT / "tests" / "data", work / "tests" / "data")
+    # every test module is copied, subfolders and tests/data included (some import helpers
+    # from others: test_ddpg_train imports test_ddpg_demos); only ``tests`` are run
+    # (pytest_add_cli_args_test_selection below)
+    shutil.copytree(ROOT / "tests", work / "tests",
+                    ignore=shutil.ignore_patterns("__pycache__", ".hypothesis"))
     # what the report's tests read: the committed tables of every profile (not the local run
     # folders), figures, notebooks, the Makefile (its rules) and RESULTS.md
     shutil.copytree(ROOT / "data", work / "data",
@@ -101,7 +101,7 @@ addopts = "-p no:cacheprovider"
 
 [tool.mutmut]
 source_paths = ["src"]
-only_mutate = ["src/pegexplore/{source}"]
+only_mutate = ["src/pegexplore/{source}{'*' if source.endswith('/') else ''}"]
 {_selection_line(tests)}
 also_copy = ["tests/data"]
 use_git_change_detection = false
@@ -109,12 +109,15 @@ use_git_change_detection = false
 
 
 def _copy_tests(work: Path) -> None:
-    """Every test module (and conftest.py) of the checkout into ``work/tests`` and, when a run
-    made it, into ``work/mutants/tests`` (where mutmut runs them)."""
+    """Every test module (and conftest.py, subfolders included) of the checkout into
+    ``work/tests`` and, when a run made it, into ``work/mutants/tests`` (where mutmut runs
+    them)."""
     for dest in (work / "tests", work / "mutants" / "tests"):
         if dest.is_dir():
-            for f in ROOT.joinpath("tests").glob("*.py"):
-                shutil.copy2(f, dest / f.name)
+            for f in ROOT.joinpath("tests").rglob("*.py"):
+                target = dest / f.relative_to(ROOT / "tests")
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(f, target)
 
 
 def _selection_line(tests: list[str]) -> str:
@@ -169,6 +172,14 @@ def _mutmut_run(name: str, work: Path, mutants: list[str] | None = None,
         raise SystemExit(f"error: mutmut failed on {name} (see {work / 'mutmut.log'})")
 
 
+def _source_bytes(path: Path) -> dict[str, bytes]:
+    """The bytes of a module, or of every module of a package folder, by relative path."""
+    if path.is_dir():
+        return {p.relative_to(path).as_posix(): p.read_bytes() for p in sorted(path.rglob("*.py"))
+                if "__pycache__" not in p.parts}
+    return {path.name: path.read_bytes()}
+
+
 def recheck(name: str, jobs: int = 1) -> dict:
     """Run the survivors of the last count of ``name`` again with today's test files and add
     the outcome to that count: the other mutants keep their status (tests were only added;
@@ -178,9 +189,9 @@ def recheck(name: str, jobs: int = 1) -> dict:
     source = MODULES[name][0]
     copy = work / "src" / "pegexplore" / source
     last = load_results().get(name)
-    if not (work / "survivors.txt").is_file() or not copy.is_file() or last is None:
+    if not (work / "survivors.txt").is_file() or not copy.exists() or last is None:
         raise SystemExit(f"error: no finished mutmut run of {name} in {work} (run it first)")
-    if copy.read_bytes() != (ROOT / "lib" / "pegexplore" / source).read_bytes():
+    if _source_bytes(copy) != _source_bytes(ROOT / "lib" / "pegexplore" / source):
         raise SystemExit(f"error: lib/pegexplore/{source} changed since the run in {work}: "
                          "its mutant names no longer apply; run the module again")
     names = [line.split(": ", 1)[0] for line in (work / "survivors.txt").read_text().splitlines()

@@ -1,6 +1,7 @@
-"""Issue 10's figures and generated tables: the health plots and the tables from hand-made
-screening tables, Fig. 3 with and without selected rows, and the committed
-``data/screening.md`` regenerating from data/."""
+"""The figures of the screening's selected learner beside the literal one: the health plots
+from a hand-made and from the smoke screening table, Fig. 3 with and without selected rows
+(the literal ones dashed), and Fig. 4's panel per learner with its C2-C4 labels. The hand-made
+tables here are shared with the report's tests (``tests/report/``)."""
 
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import report, screening
+from pegexplore import screening
 from pegexplore.experiments.fig4 import _with_condition
-from pegexplore.paths import ROOT, for_profile
-from pegexplore.workbook import TEXT_COLUMNS, Workbook
+from pegexplore.paths import ROOT
+from pegexplore.report.claims_later import fig4_claims
+from pegexplore.workbook import TEXT_COLUMNS
 
 
 def _series(episodes: list[int], dead: float, rng: float) -> str:
@@ -45,6 +47,41 @@ def _screening_runs() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _fig3_runs(selected: bool) -> pd.DataFrame:
+    rows = []
+    for preset in ("literal", "selected") if selected else ("literal",):
+        for method, base in (("ours", 2), ("qnet", 5), ("random", 1)):
+            if preset == "selected" and method == "random":
+                continue
+            for seed in range(3):
+                s = base + (6 if preset == "selected" and method == "ours" else 0)
+                rows.append({"hash": f"{preset}{method}{seed}", "task": "A", "method": method,
+                             "seed": seed, "learner_preset": preset, "point": "{}",
+                             "sweep": f"fig3-A-{method}" + ("-selected" if preset ==
+                                                             "selected" else ""),
+                             "successes": s, "hole_focus": 0.1, "wall_s": 1.0,
+                             "success": "1" * s + "0" * (10 - s)})
+    df = pd.DataFrame(rows)
+    return df if selected else df.drop(columns="learner_preset")
+
+
+def _fig4_runs(fig3: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 4 with both learners: the undisturbed rows are Fig. 3's ours rows; the literal
+    learner loses 1 success per condition, the selected one gains 4 under noise."""
+    rows = []
+    for preset in ("literal", "selected"):
+        ours = ex.best_runs(fig3, "A", "ours", preset)
+        suffix = "-selected" if preset == "selected" else ""
+        for cond, delta in (("undisturbed", 0), ("normal-0.3", 4 if preset == "selected"
+                                                 else -1), ("30 deg 1D", -1)):
+            for _, r in ours.iterrows():
+                s = int(r.successes) + delta
+                rows.append({**r.to_dict(), "hash": f"{r.hash}{cond}",
+                             "sweep": f"fig4-{cond}{suffix}", "successes": s,
+                             "success": "1" * s + "0" * (20 - s)})
+    return _with_condition(pd.DataFrame(rows))
+
+
 def test_the_health_plots_draw_from_a_hand_made_table() -> None:
     runs = _screening_runs()
     fig = screening.plot_learner_health(runs)
@@ -71,47 +108,6 @@ def test_the_health_plot_draws_the_smoke_screening_table() -> None:
     assert screening.plot_screening(runs).axes
 
 
-def test_collapse_table_reproduces_the_literal_runs_probes() -> None:
-    table = report.collapse_table(_screening_runs())
-    assert list(table["episode"]) == [20, 40]
-    row = table.iloc[1]
-    assert row["seeds"] == 3 and row["successes so far (mean)"] == 20
-    assert row["dead heads (median)"] == 3 and row["max_a mean range (median)"] == 0.001
-    block = report.health_block(_screening_runs())
-    assert "no healthy" not in block and "advantage_output=neg_softplus" in block
-
-
-@pytest.mark.parametrize("profile", ["default", "quick"])
-def test_the_health_results_regenerate_from_data(profile: str) -> None:
-    """The committed ``data/screening.md`` (``data/<profile>/screening.md``) is what
-    ``write_health_results`` makes of the committed screening table."""
-    paths = for_profile(profile, ROOT)
-    if not (paths.data / "screening_runs.csv").is_file():
-        pytest.skip(f"{profile} has no screening table yet (pegexplore screen)")
-    wb = Workbook.open(profile)
-    runs = wb.read_table("screening_runs")
-    assert (paths.data / report.HEALTH_NAME).read_text() == report.health_markdown(wb, runs), \
-        f"{paths.data / report.HEALTH_NAME} is stale: rerun 06_learner_health (make figures)"
-
-
-def _fig3_runs(selected: bool) -> pd.DataFrame:
-    rows = []
-    for preset in ("literal", "selected") if selected else ("literal",):
-        for method, base in (("ours", 2), ("qnet", 5), ("random", 1)):
-            if preset == "selected" and method == "random":
-                continue
-            for seed in range(3):
-                s = base + (6 if preset == "selected" and method == "ours" else 0)
-                rows.append({"hash": f"{preset}{method}{seed}", "task": "A", "method": method,
-                             "seed": seed, "learner_preset": preset, "point": "{}",
-                             "sweep": f"fig3-A-{method}" + ("-selected" if preset ==
-                                                             "selected" else ""),
-                             "successes": s, "hole_focus": 0.1, "wall_s": 1.0,
-                             "success": "1" * s + "0" * (10 - s)})
-    df = pd.DataFrame(rows)
-    return df if selected else df.drop(columns="learner_preset")
-
-
 def test_fig3_draws_the_selected_rows_with_the_literal_ones_dashed() -> None:
     fig = ex.plot_fig3(_fig3_runs(selected=True))
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
@@ -132,23 +128,6 @@ def test_fig3_without_selected_rows_is_drawn_as_before() -> None:
     assert labels[:3] == ["ours (n=3)", "qnet (n=3)", "random (n=3)"]
 
 
-def _fig4_runs(fig3: pd.DataFrame) -> pd.DataFrame:
-    """Fig. 4 with both learners: the undisturbed rows are Fig. 3's ours rows; the literal
-    learner loses 1 success per condition, the selected one gains 4 under noise."""
-    rows = []
-    for preset in ("literal", "selected"):
-        ours = ex.best_runs(fig3, "A", "ours", preset)
-        suffix = "-selected" if preset == "selected" else ""
-        for cond, delta in (("undisturbed", 0), ("normal-0.3", 4 if preset == "selected"
-                                                 else -1), ("30 deg 1D", -1)):
-            for _, r in ours.iterrows():
-                s = int(r.successes) + delta
-                rows.append({**r.to_dict(), "hash": f"{r.hash}{cond}",
-                             "sweep": f"fig4-{cond}{suffix}", "successes": s,
-                             "success": "1" * s + "0" * (20 - s)})
-    return _with_condition(pd.DataFrame(rows))
-
-
 def test_fig4_with_selected_rows_has_a_panel_per_learner_and_judges_both() -> None:
     fig3 = _fig3_runs(selected=True)
     fig4 = _fig4_runs(fig3)
@@ -162,13 +141,13 @@ def test_fig4_with_selected_rows_has_a_panel_per_learner_and_judges_both() -> No
     summary = ex.fig4_summary(fig4)
     assert summary.loc[("selected", "normal-0.3"), "mean"] == 12
     assert summary.loc[("literal", "normal-0.3"), "mean"] == 1
-    claims = {v.claim: v for v in report._fig4_claims(fig4, fig3, {"qnet": report.NO_HEALTHY})}
+    claims = {v.claim: v for v in fig4_claims(fig4, fig3, {"qnet": screening.NO_HEALTHY})}
     sel = claims["C2 normal-0.3 does not hurt (vs undisturbed)"]
     lit = claims["C2 normal-0.3 (literal equations) does not hurt (vs undisturbed)"]
     assert sel.effect == pytest.approx(4) and lit.effect == pytest.approx(-1)
     c4 = claims["C4 normal-0.3 beats the best baseline (qnet)"]
     assert c4.effect == pytest.approx(12 - 5)  # against qnet's literal rows (no selection)
-    assert "qnet: " + report.NO_HEALTHY in c4.detail
+    assert "qnet: " + screening.NO_HEALTHY in c4.detail
     assert "C4 normal-0.3 (literal equations) beats the best baseline (qnet)" in claims
 
 
@@ -180,25 +159,6 @@ def test_fig4_without_selected_rows_keeps_its_labels() -> None:
     assert len(fig.axes) == 1
     assert list(ex.fig4_summary(_with_condition(literal)).index) == \
         ["undisturbed", "normal-0.3", "30 deg 1D"]
-    claims = [v.claim for v in report._fig4_claims(_with_condition(literal), fig3)]
+    claims = [v.claim for v in fig4_claims(_with_condition(literal), fig3)]
     assert "C2 normal-0.3 does not hurt (vs undisturbed)" in claims
     assert not any("literal equations" in c for c in claims)
-
-
-def test_results_health_lists_the_probed_rows_and_issue_10s_check() -> None:
-    """Fig. 3's rows that carry health columns are judged by the screening's thresholds; the
-    check line covers ours' selected learner on task A, seeds 0-4 only."""
-    fig3 = _fig3_runs(selected=True)
-    probed = fig3.learner_preset == "selected"
-    ours = probed & (fig3.method == "ours")
-    fig3 = fig3.assign(health_dead_heads=np.where(probed, 0.0, np.nan),
-                       health_ucb_range=np.where(ours, 5.0, np.where(probed, 0.01, np.nan)),
-                       health_novelty_ratio=np.where(probed, 1.5, np.nan))
-    ctx = report.ResultsContext(wb=None, fig3=fig3, verdicts={})  # type: ignore[arg-type]
-    text = report.results_health(ctx)
-    assert "| A | ours (selected) | - | 3 | 8.0 +- 0.0 | 0 | 5 | 1.5 | yes |" in text
-    assert "| A | qnet (selected) | - | 3 | 5.0 +- 0.0 | 0 | 0.01 | 1.5 | no |" in text
-    assert "the literal rows were run before the probes existed" in text
-    assert "seeds 0-4: lr -" not in text and "healthy (dead heads 0, UCB range 5" in text
-    assert report.results_health(report.ResultsContext(
-        wb=None, fig3=_fig3_runs(selected=False), verdicts={})) == ""  # type: ignore[arg-type]

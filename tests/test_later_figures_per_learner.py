@@ -1,7 +1,7 @@
-"""Issue 10, the later figures on the selected learner: C9/C10, Fig. 5 and the emulated robot
-judged per learner preset from hand-made tables (the selected rows labelled as before, the
-literal ones tagged "literal equations" beside them; a table without selected rows keeps its
-labels), and their figures drawn from both."""
+"""The later figures per learner preset, from hand-made tables: the sweeps' preset suffix,
+Fig. 5 and the emulated robot drawn from the selected learner's rows with the literal ones
+beside them, the robot's C11 per learner, and the notebooks' tables keeping the learners apart
+(their claims per learner: ``tests/report/test_claims_later.py``)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import report
+from pegexplore.report.claims_later import robot_abort_claims
 
 
-def _fig3(seeds: int = 4) -> pd.DataFrame:
+def _sel_fig3(seeds: int = 4) -> pd.DataFrame:
     """ours on task A: literal 10 + seed successes, selected 30 + seed."""
     rows = []
     for preset, base in (("literal", 10), ("selected", 30)):
@@ -42,30 +42,6 @@ def _design(selected: bool = True) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_split_preset_undoes_the_suffix_of_every_later_figures_sweep() -> None:
-    assert ex.split_preset("fig5-A-ddpgfd-no-success-selected") == \
-        ("fig5-A-ddpgfd-no-success", "selected")
-    assert ex.split_preset("robot-abort-x0.5") == ("robot-abort-x0.5", "literal")
-    assert ex.split_preset("c10-samples-300-selected") == ("c10-samples-300", "selected")
-
-
-def test_design_claims_are_judged_per_learner_and_keep_their_labels_without_selected() -> None:
-    claims = {v.claim: v for v in report._design_claims(_fig3(), _design())}
-    assert claims["C9 bhat = b lowers performance (task A)"].effect == pytest.approx(-12)
-    lit = claims["C9 bhat = b lowers performance (task A, literal equations)"]
-    assert lit.effect == pytest.approx(-5)
-    assert claims["C10 300 sampled actions do not improve on 100 (task A)"].effect == \
-        pytest.approx(1)
-    assert claims["C10 300 sampled actions do not improve on 100 (task A, literal equations)"
-                  ].effect == pytest.approx(0)
-    only = [v.claim for v in report._design_claims(_fig3(), _design(selected=False))]
-    assert only == ["C9 bhat = b lowers performance (task A)",
-                    "C10 300 sampled actions do not improve on 100 (task A)"]
-    table = ex.design_ablation_table(_fig3(), _design(), "selected")
-    assert table.loc["c9-bhat-same", "mean"] == pytest.approx(19.5)
-    assert table.loc["ours (bhat != b, 100 actions)", "mean"] == pytest.approx(31.5)
-
-
 def _run(task: str, variant: str, seed: int, preset: str, first: int,
          offset: int = 0) -> dict:
     """A DDPG run evaluated every 10 episodes up to 100 whose policy succeeds from episode
@@ -80,7 +56,7 @@ def _run(task: str, variant: str, seed: int, preset: str, first: int,
                      + ("-selected" if preset == "selected" else "")}
 
 
-def _fig5() -> pd.DataFrame:
+def _sel_fig5() -> pd.DataFrame:
     """Both tasks: DDPG from scratch succeeds from episode 90; DDPGfD on the literal data
     from 60, on the selected data from 30 (offset 20 episodes each); behaviour cloning
     fails."""
@@ -96,33 +72,38 @@ def _fig5() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_fig5_views_share_ddpg_from_scratch_and_judge_each_learners_data() -> None:
-    fig5 = _fig5()
-    assert ex.fig5_presets(fig5) == ["selected", "literal"]
-    view = ex.fig5_view(fig5, "selected")
-    assert set(view[view.variant == "ddpgfd"].learner_preset) == {"selected"}
-    assert (view.variant == "scratch normal_0.2").sum() == 10  # the same runs in both views
-    assert (ex.fig5_view(fig5, "literal").variant == "scratch normal_0.2").sum() == 10
-    claims = {v.claim: v for v in report._fig5_claims(fig5)}
-    sel = claims["C5 task A: DDPGfD learns faster than DDPG normal_0.2 (success AUC over "
-                 "100 episodes)"]
-    lit = claims["C5 task A (literal equations): DDPGfD learns faster than DDPG normal_0.2 "
-                 "(success AUC over 100 episodes)"]
-    assert sel.effect > lit.effect > 0
-    assert "C6 the gain of DDPGfD over the best DDPG is larger on B than A" in claims
-    assert "C6 (literal equations) the gain of DDPGfD over the best DDPG is larger on B than A" \
-        in claims
-    assert "C8 task B (literal equations): behaviour cloning fails (final success rate < 0.1)" \
-        in claims
-    # without the selected rows: the labels of before, no tag
-    literal = fig5[fig5.learner_preset == "literal"].drop(columns="learner_preset")
-    names = [v.claim for v in report._fig5_claims(literal)]
-    assert not any("literal equations" in c for c in names)
-    assert next(v.effect for v in report._fig5_claims(literal)) == pytest.approx(lit.effect)
+def _robot(closest: bool = True) -> pd.DataFrame:
+    """Per preset and abort scale, 4 seeds; the selected learner's seeds all insert both pegs
+    within 1,200 steps at the calibrated guard, the literal ones never."""
+    rows = []
+    for preset in ("literal", "selected"):
+        for scale in (0.5, 1.0):
+            for seed in range(4):
+                first = 500 + seed if preset == "selected" and scale == 1.0 else -1
+                near = " ".join(f"{v:.2f}" for v in np.linspace(30, 5 + seed, 6))
+                rows.append({"hash": f"r{preset}{scale}{seed}", "seed": seed,
+                             "sweep": f"robot-abort-x{scale:g}"
+                             + ("-selected" if preset == "selected" else ""),
+                             "learner_preset": preset, "abort_scale": scale,
+                             "force_threshold_n": 1.5 * scale,
+                             "torque_threshold_nm": 0.1 * scale, "episodes": 6,
+                             "successes": 1 if first > 0 else 0,
+                             "success": "000001" if first > 0 else "000000",
+                             "first_success_step": first, "steps": 2000,
+                             "aborted_actions": 100, **({"closest_mm": near} if closest
+                                                        else {})})
+    return pd.DataFrame(rows)
+
+
+def test_split_preset_undoes_the_suffix_of_every_later_figures_sweep() -> None:
+    assert ex.split_preset("fig5-A-ddpgfd-no-success-selected") == \
+        ("fig5-A-ddpgfd-no-success", "selected")
+    assert ex.split_preset("robot-abort-x0.5") == ("robot-abort-x0.5", "literal")
+    assert ex.split_preset("c10-samples-300-selected") == ("c10-samples-300", "selected")
 
 
 def test_fig5_draws_the_selected_learners_data_with_the_literal_ddpgfd_beside() -> None:
-    fig5 = _fig5()
+    fig5 = _sel_fig5()
     demos = pd.DataFrame([{"task": t, "demo_episodes": 20, "learner_preset": p}
                           for t in ("A", "B") for p in ("literal", "selected")])
     fig = ex.plot_fig5(fig5, demos)
@@ -144,7 +125,7 @@ def test_fig5_env_steps_panel_needs_the_env_steps_of_every_variant_it_compares(
     env steps; with a scratch row lacking them there is no panel but a note."""
     import matplotlib.pyplot as plt
 
-    fig5 = _fig5()
+    fig5 = _sel_fig5()
     steps = fig5.eval_episode.map(lambda e: " ".join(str(100 * int(x)) for x in e.split()))
     fig5 = fig5.assign(eval_env_steps=steps, offset_env_steps=0)
     if not literal_steps:
@@ -172,32 +153,9 @@ def test_fig5_env_steps_panel_needs_the_env_steps_of_every_variant_it_compares(
         plt.close(fig)
 
 
-def _robot(closest: bool = True) -> pd.DataFrame:
-    """Per preset and abort scale, 4 seeds; the selected learner's seeds all insert both pegs
-    within 1,200 steps at the calibrated guard, the literal ones never."""
-    rows = []
-    for preset in ("literal", "selected"):
-        for scale in (0.5, 1.0):
-            for seed in range(4):
-                first = 500 + seed if preset == "selected" and scale == 1.0 else -1
-                near = " ".join(f"{v:.2f}" for v in np.linspace(30, 5 + seed, 6))
-                rows.append({"hash": f"r{preset}{scale}{seed}", "seed": seed,
-                             "sweep": f"robot-abort-x{scale:g}"
-                             + ("-selected" if preset == "selected" else ""),
-                             "learner_preset": preset, "abort_scale": scale,
-                             "force_threshold_n": 1.5 * scale,
-                             "torque_threshold_nm": 0.1 * scale, "episodes": 6,
-                             "successes": 1 if first > 0 else 0,
-                             "success": "000001" if first > 0 else "000000",
-                             "first_success_step": first, "steps": 2000,
-                             "aborted_actions": 100, **({"closest_mm": near} if closest
-                                                        else {})})
-    return pd.DataFrame(rows)
-
-
 def test_robot_claims_per_learner_and_the_closest_approach_panel() -> None:
     runs = _robot()
-    claims = {v.claim: v for v in report._robot_abort_claims(runs)}
+    claims = {v.claim: v for v in robot_abort_claims(runs)}
     sel = claims["C11 (emulated, abort at 1.5 N = calibrated) most seeds have both pegs in "
                  "within 1200 steps (share of seeds)"]
     lit = claims["C11 (emulated, abort at 1.5 N = calibrated, literal equations) most seeds "
@@ -224,12 +182,12 @@ def test_closest_curves_pads_runs_of_different_lengths_with_nan() -> None:
 
 def test_the_notebooks_tables_keep_the_learners_apart() -> None:
     """What notebooks 01, 03 and 04 display: one block per learner, never pooled."""
-    design = ex.design_ablation_table(_fig3(), _design())
+    design = ex.design_ablation_table(_sel_fig3(), _design())
     assert design.loc[("selected", "c9-bhat-same"), "mean"] == pytest.approx(19.5)
     assert design.loc[("literal", "c9-bhat-same"), "mean"] == pytest.approx(6.5)
-    assert list(ex.design_ablation_table(_fig3(), _design(selected=False)).index) == \
+    assert list(ex.design_ablation_table(_sel_fig3(), _design(selected=False)).index) == \
         ["ours (bhat != b, 100 actions)", "c9-bhat-same", "c10-samples-300"]
-    summary = ex.fig5_summary(_fig5())
+    summary = ex.fig5_summary(_sel_fig5())
     fd = summary[summary.variant == "ddpgfd"].set_index(["task", "learner_preset"])
     assert fd.loc[("A", "selected"), "auc_mean"] > fd.loc[("A", "literal"), "auc_mean"]
     assert (summary.variant == "scratch normal_0.2").sum() == 2  # once per task

@@ -1,0 +1,81 @@
+"""Every claim C1-C12 with a verdict, from the tables in ``data/``: which can be judged, their
+verdicts in claim order, and the rows a notebook ends with."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+
+import pandas as pd
+
+from .. import experiments as ex
+from ..presets import selection_label
+from ..workbook import Workbook
+from .claims_fig3 import fig3_claims, v0_tag
+from .claims_later import design_claims, fig4_claims, fig5_claims, robot_abort_claims, robot_claims
+
+_SOURCES = (  # claims, table, notebook that writes it
+    ("C9, C10 (design ablations)", "fig3_design.csv", "01_ablation"),
+    ("C2-C4 (Fig. 4)", "fig4_runs.csv", "02_steering_robustness"),
+    ("C5-C8 (Fig. 5)", "fig5_runs.csv", "03_policy_learning"),
+    ("C11 (one emulated run)", "robot_log_summary.json", "04_robot_log"),
+    ("C11 over seeds per abort threshold", "robot_abort_runs.csv", "04_robot_log"),
+)
+
+
+def pending_claims(wb: Workbook) -> list[str]:
+    """The claims that cannot be judged yet because the table they need is not written (a
+    profile whose later notebooks have not run), one line each."""
+    skip = set() if wb.profile.design_ablations and "A" in wb.profile.tasks else \
+        {"fig3_design.csv"}
+    return [f"{claims}: `{name}` not written yet (notebook `{nb}`)"
+            for claims, name, nb in _SOURCES
+            if name not in skip and not (wb.paths.data / name).is_file()]
+
+
+def evaluate_claims(wb: Workbook) -> pd.DataFrame:
+    """The verdict of every claim whose tables are in ``data/`` (no run is started; Fig. 3's
+    table is required, the claims of missing later tables are left out: see
+    :func:`pending_claims`)."""
+    data = wb.paths.data
+    fig3 = wb.fig3_runs()
+    labels = {m: selection_label(m) for m in ex.PAPER_METHODS}
+    if (data / "fig3_v1_runs.csv").is_file():  # v1 first (the headline), v0 beside it
+        verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels, " (v1 tasks)")
+                    + fig3_claims(fig3, labels, v0_tag(fig3)))
+    else:
+        verdicts = fig3_claims(fig3, labels)
+    if (data / "fig3_design.csv").is_file():
+        verdicts += design_claims(fig3, wb.read_table("fig3_design"))
+    if (data / "fig4_runs.csv").is_file():
+        verdicts += fig4_claims(ex.read_fig4(wb), fig3,
+                                 {m: selection_label(m) for m in ex.PAPER_METHODS})
+    if (data / "fig5_runs.csv").is_file():
+        verdicts += fig5_claims(wb.read_table("fig5_runs"))
+    if (data / "robot_log_summary.json").is_file():
+        verdicts += robot_claims(json.loads((data / "robot_log_summary.json").read_text()))
+    if (data / "robot_abort_runs.csv").is_file():
+        verdicts += robot_abort_claims(wb.read_table("robot_abort_runs"))
+    order = {f"C{i}": i for i in range(1, 13)}
+    verdicts.sort(key=lambda v: order.get(v.claim.split()[0], 99))
+    return pd.DataFrame([{**v.to_row(), "_verdict": v} for v in verdicts])
+
+
+def verdicts_for(wb: Workbook, claims: Sequence[str]) -> pd.DataFrame:
+    """The verdicts of the claims ``claims`` (ids such as ``"C1"``), as :func:`evaluate_claims`
+    computes them from ``wb``'s tables: one row per verdict (claim, verdict, effect, 95% CI,
+    n, detail), in claim order; an id with no verdict yet (its table is not written) gets
+    one row saying so. What each notebook ends with."""
+    ids = list(dict.fromkeys(claims))
+    table = evaluate_claims(wb).drop(columns="_verdict")
+    first = table["claim"].str.split().str[0]
+    rows = [table[first == c] for c in ids]
+    missing = [c for c, r in zip(ids, rows, strict=True) if r.empty]
+    pending = pd.DataFrame([{"claim": c, "verdict": "not yet judged",
+                             "detail": "the table it is judged on is not written yet"}
+                            for c in missing])
+    out = pd.concat([r for r in rows if not r.empty] + [pending], ignore_index=True)
+    out = out.reindex(columns=table.columns)  # the same columns, judged or not
+    gaps = [c for c in out.columns if out[c].isna().any()]  # "": not judged
+    return (out.astype({c: object for c in gaps if not pd.api.types.is_string_dtype(out[c])})
+            .fillna({c: "" for c in gaps}))
