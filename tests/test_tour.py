@@ -95,7 +95,7 @@ def test_outlines_from_the_pose_are_the_simulators_shapes(task) -> None:
         _, _, _, _, info = env.step(np.array(a, np.float32))
     u = env.unwrapped
     want = [np.array([tuple(sh.body.local_to_world(v)) for v in sh.get_vertices()]) / 1000.0
-            for sh in u._blue_shapes]
+            for sh in u.world.blue_shapes]
     got = blue_outlines(info["raw_state"], info.get("peg_angles"))
     env.close()
     assert len(got) == len(want) == 3

@@ -12,7 +12,7 @@ from typing import Any
 from . import experiments as ex
 from . import landscape, screening
 from .figures import FIGURES, plot_function
-from .robot_log import load_robot_log
+from .robot_log.io import load_robot_log
 from .workbook import Workbook, gif_bytes, read_csv_table
 
 __all__ = ["TOUR", "plot_arguments", "redraw"]

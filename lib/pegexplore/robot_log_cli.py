@@ -1,18 +1,20 @@
 """The ``pegexplore robot-log`` subcommand: ``validate`` and ``convert``
-(:mod:`pegexplore.robot_log`), ``import`` (:mod:`pegexplore.robot_bag`) and ``export-bag``
-(:mod:`pegexplore.robot_bag_export`)."""
+(:mod:`pegexplore.robot_log.io`, :mod:`pegexplore.robot_log.emulation`), ``import``
+(:mod:`pegexplore.robot_log.bag_import`) and ``export-bag``
+(:mod:`pegexplore.robot_log.bag_export`)."""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
-from .cli import UserError
-from .robot_bag import BagConfig, import_bag
-from .robot_bag_export import export_bag
-from .robot_log import COMMAND as LOG_COMMAND
-from .robot_log import EXTENSIONS, RobotLogError, summary_line, write_robot_log
+from .cli import Command, UserError
+from .robot_log.analysis import summary_line
+from .robot_log.bag_export import export_bag
+from .robot_log.bag_import import BagConfig, import_bag
+from .robot_log.emulation import from_exploration
+from .robot_log.io import load_robot_log, write_robot_log
+from .robot_log.schema import EXTENSIONS, RobotLogError
 
 __all__ = ["COMMAND"]
 
@@ -27,12 +29,28 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    ".parquet); export-bag: the bag to write")
 
 
-def _run(cfg: BagConfig, args: argparse.Namespace) -> int | None:
-    if args.action in ("validate", "convert"):
-        return LOG_COMMAND.run(cfg, args)
+def _validate_or_convert(cfg: BagConfig, args: argparse.Namespace) -> int:
+    """``validate FILE`` (a log) or ``convert FILE`` (an exploration run) ``--out LOG``."""
+    if args.action == "validate":
+        df = load_robot_log(args.file)
+        print(f"OK {args.file}: {summary_line(df)}")
+        return 0
     if not args.out:
-        raise UserError(f"{args.action} needs --out")
+        raise UserError("convert needs --out LOG.csv (or .parquet)")
+    df = from_exploration(args.file, phase_names=cfg.phase_names or None,
+                          seconds_per_step=cfg.seconds_per_step,
+                          fill_missing=cfg.fill_missing)
+    write_robot_log(df, args.out)
+    print(f"wrote {args.out}: {summary_line(df)}")
+    return 0
+
+
+def _run(cfg: BagConfig, args: argparse.Namespace) -> int | None:
     try:
+        if args.action in ("validate", "convert"):
+            return _validate_or_convert(cfg, args)
+        if not args.out:
+            raise UserError(f"{args.action} needs --out")
         if args.action == "import":
             if Path(args.out).suffix.lower() not in EXTENSIONS:
                 raise RobotLogError(f"{args.out}: --out must end in {' or '.join(EXTENSIONS)}")
@@ -47,9 +65,16 @@ def _run(cfg: BagConfig, args: argparse.Namespace) -> int | None:
         raise UserError(str(e)) from None
 
 
-COMMAND = dataclasses.replace(
-    LOG_COMMAND, config_cls=BagConfig, run=_run, add_arguments=_add_arguments,
+COMMAND = Command(
+    name="robot-log",
     help="validate a robot log, convert an exploration run or import a ROS bag into one",
-    description=LOG_COMMAND.description + " pegexplore robot-log import BAG --out LOG.csv: "
-    "a ROS 1 .bag or ROS 2 bag as a log labelled 'robot' (docs/robot-bags.md). pegexplore "
-    "robot-log export-bag RUN --out BAG: an emulated robot run as a bag.")
+    config_cls=BagConfig,
+    run=_run,
+    add_arguments=_add_arguments,
+    description="pegexplore robot-log validate FILE: check a robot log against the schema of "
+    "pegexplore.robot_log.schema and print a one-line summary. pegexplore robot-log convert RUN "
+    "--out LOG.csv: write an exploration run as a log labelled 'emulated'. pegexplore "
+    "robot-log import BAG --out LOG.csv: a ROS 1 .bag or ROS 2 bag as a log labelled 'robot' "
+    "(docs/robot-bags.md). pegexplore robot-log export-bag RUN --out BAG: an emulated robot "
+    "run as a bag.",
+)

@@ -51,15 +51,15 @@ def _replay(task: str, actions: np.ndarray, seed: int) -> dict[str, Any]:
         _, _, terminated, truncated, info = env.step(a)
         wall += clock() - t0
         n = info["substeps"]
-        copy._set_target(*a.tolist())
+        copy.set_target(*a.tolist())
         assert copy.space is not None  # reset() has built one
         step = copy.space.step
         t0 = clock()
         for _ in range(n):
             step(dt)
         bare += clock() - t0
-        copy._read_state()
-        exact &= copy._raw == u._raw
+        copy.read_state()
+        exact &= copy.raw_state == u.raw_state
         substeps.append(n)
         if terminated or truncated:
             episode += 1

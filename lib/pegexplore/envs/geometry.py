@@ -5,8 +5,9 @@ Every constant is in SI units (metres, radians, kilograms, seconds, newtons) as 
 says; the comment of each UPPERCASE constant is its documentation (:func:`parameter_table` turns
 them into the table of the environment's docstring and of the README). The pymunk space itself is
 simulated in millimetres (:data:`SIM_UNITS_PER_M`) so that Chipmunk's length tolerances are small
-against the 0.25 mm clearance per side; the conversion happens in
-:mod:`pegexplore.envs.double_peg` only.
+against the 0.25 mm clearance per side; the conversion happens in the simulator's modules
+only (:mod:`~pegexplore.envs.double_peg`, :mod:`~pegexplore.envs.world`,
+:mod:`~pegexplore.envs.abort`).
 
 World frame: origin at the centre of the green object's top face, x to the right, y up,
 angles counter-clockwise. The paper gives no dimensions for the simulated tasks; all three tasks

@@ -80,7 +80,7 @@ class SceneRenderer:
             pts = [body.local_to_world(v) for v in shape.get_vertices()]
             self.ax.add_patch(Polygon([(p.x, p.y) for p in pts], closed=True, fc=BLUE,
                                       ec="none", alpha=0.9))
-        ctrl = u._ctrl.position
+        ctrl = u.world.ctrl.position
         self.ax.plot([ctrl.x], [ctrl.y], "+", color="k", ms=8, mew=1)
         return self._finish(lo, hi, caption)
 

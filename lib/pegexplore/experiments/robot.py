@@ -14,15 +14,11 @@ import pandas as pd
 from ..envs import geometry as geo
 from ..envs.calibration import calibrate_ft_guard, check_geometry
 from ..io import atomic_write_json, load_npz
-from ..robot_bag import load_log
-from ..robot_log import (
-    RobotLogError,
-    abort_summary,
-    from_exploration,
-    load_robot_log,
-    steps_to_success,
-    write_robot_log,
-)
+from ..robot_log.analysis import abort_summary, steps_to_success
+from ..robot_log.bag_import import load_log
+from ..robot_log.emulation import from_exploration
+from ..robot_log.io import load_robot_log, write_robot_log
+from ..robot_log.schema import RobotLogError
 from ..rundir import run_hash
 from ..sweep import SweepSpec, expand
 from ..visits import (
@@ -188,8 +184,8 @@ def robot_abort_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 def robot_log(wb: Workbook, log_path: str = "") -> tuple[pd.DataFrame, str]:
     """The log to analyse and its source: a real robot's log at ``log_path`` (a CSV/Parquet
-    log, validated, or a ROS bag, imported: :func:`pegexplore.robot_bag.load_log`), or the
-    emulated one, produced (cached) and written to ``data/robot_log_emulated.csv``."""
+    log, validated, or a ROS bag, imported: :func:`pegexplore.robot_log.bag_import.load_log`),
+    or the emulated one, produced (cached) and written to ``data/robot_log_emulated.csv``."""
     if log_path:
         df = load_log(log_path)
         src = "/".join(sorted(df["source"].unique())) if "source" in df else "robot"

@@ -1,5 +1,5 @@
-"""What the tasks demand (issue 2, section 3): task A is solvable without contact and not with a
-15-degree tilt held; task B needs contact; the robot's force-torque abort retreats."""
+"""What the tasks demand: task A is solvable without contact and not with a 15-degree tilt
+held; task B needs contact; the robot's force-torque abort retreats."""
 
 from __future__ import annotations
 
@@ -106,14 +106,14 @@ def _trace_substeps(env):
     """Record (bar height m, force-torque reading N) after every substep of the next env.step
     (the reading the guard acts on: the filtered contact force)."""
     u = env.unwrapped
-    sense, trace = u._sense, []
+    sense, trace = u.sense, []
 
     def traced():
         reading = sense()
         trace.append((u.state[1], reading[0]))
         return reading
 
-    u._sense = traced
+    u.sense = traced
     return trace
 
 
@@ -190,7 +190,7 @@ def _impact(env, x, speed):
     and hold still for one action; return the step's info."""
     u = env.unwrapped
     env.reset(options={"state": [x, -0.36, 0.0]})
-    for body in (u._bar, *u._pegs):
+    for body in (u.world.bar, *u.world.pegs):
         body.velocity = (0.0, -speed * G.SIM_UNITS_PER_M)
     return env.step(np.zeros(3, dtype=np.float32))[-1]
 

@@ -1,10 +1,10 @@
 """An emulated robot run as a ROS bag: what a real robot would record (Sec. V-C), for the
-bag importer's round trip (:mod:`pegexplore.robot_bag`), the example bag and users.
+bag importer's round trip (:mod:`pegexplore.robot_log.bag_import`), the example bag and users.
 
 :func:`record_run` re-simulates an exploration run of the ``robot`` task (its config.json and
 transitions.npz) action by action on ``DoublePegRobot-v0`` and records, at every physics
 substep (DT = 1 ms), the bar's pose and the force-torque sensor's reading (the sensor model's
-filtered wrench, :mod:`pegexplore.envs.geometry`); the replay must reproduce every stored
+filtered wrench, :mod:`pegexplore.envs.sensor`); the replay must reproduce every stored
 state exactly, or it stops. After each reset and after each action the bar rests for
 ``pause_s``: the pose is held and the sensor's low-pass (time constant ``ft_filter_tau``)
 keeps integrating the resting contact wrench of the action's last substep, so it settles on
@@ -31,11 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from .robot_bag import BagConfig, plane_frame
-from .robot_log import RobotLogError, from_exploration
+from .bag_import import BagConfig, plane_frame
+from .emulation import first_reset_seed, from_exploration
+from .schema import RobotLogError
 
 __all__ = ["POSE_EVERY", "START_S", "WRENCH_EVERY", "Recording", "bag_messages", "export_bag",
-           "record_run", "scripted_run", "write_bag"]
+           "record_run", "write_bag"]
 
 START_S = 1_700_000_000
 """Bag time (s, ROS time) of the recording's first substep."""
@@ -63,10 +64,10 @@ class Recording:
 
 def record_run(run: str | Path, pause_s: float = 0.05) -> Recording:
     """Re-simulate the robot run in directory ``run`` and record it (module docstring)."""
-    from .envs import geometry as geo
-    from .envs import make_env
-    from .io import load_npz
-    from .rundir import read_config
+    from ..envs import geometry as geo
+    from ..envs import make_env
+    from ..io import load_npz
+    from ..rundir import read_config
 
     p = Path(run)
     if not (p / "config.json").is_file() or not (p / "transitions.npz").is_file():
@@ -82,40 +83,40 @@ def record_run(run: str | Path, pause_s: float = 0.05) -> Recording:
     base: Any = env.unwrapped
     pose: list[tuple[float, ...]] = []
     wrench: list[tuple[float, ...]] = []
-    sense = base._sense
+    sense, sensor = base.sense, base.sensor
 
     def recording_sense() -> tuple[float, float]:  # the sensor, read once per substep
         out = sense()
-        bar = base._bar
+        bar = base.world.bar
         pose.append((bar.position.x / geo.SIM_UNITS_PER_M, bar.position.y / geo.SIM_UNITS_PER_M,
                      bar.angle))
-        wrench.append(tuple(base._ft))
+        wrench.append(tuple(sensor.wrench))
         return out
 
-    base._sense = recording_sense
+    base.sense = recording_sense
     pause = max(1, round(pause_s / geo.DT))
-    gain = base._ft_gain
+    gain = sensor.gain
 
     def rest(state: np.ndarray, resting: list[float]) -> None:
-        ft = list(base._ft)
+        ft = list(sensor.wrench)
         for _ in range(pause):
             ft = [y + gain * (x - y) for x, y in zip(resting, ft, strict=True)]
             pose.append(tuple(state))
             wrench.append(tuple(ft))
-    env_seed = _first_reset_seed(int(cfg["seed"]))
+    env_seed = first_reset_seed(int(cfg["seed"]))
     ends, records, episode = [], [], None
     try:
         for i, row in enumerate(rows.to_dict("records")):
             if row["episode"] != episode:
                 _, info = env.reset(seed=env_seed) if episode is None else env.reset()
                 episode = row["episode"]
-                rest(info["raw_state"], list(base._ft))
+                rest(info["raw_state"], list(sensor.wrench))
             action = np.array([row["ax"], row["ay"], row["atheta"]], np.float32)
             _, _, _, _, info = env.step(action)
             if not np.array_equal(info["raw_state"], raw[i]):
                 raise RobotLogError(f"{p}: the replay left the run at episode {row['episode']} "
                                     f"step {row['step']} (another environment version?)")
-            rest(info["raw_state"], base._raw_wrench())
+            rest(info["raw_state"], base.raw_wrench())
             ends.append(len(pose) - 1)
             records.append({k: row[k] for k in ("episode", "step", "phase", "waypoint")}
                            | {"action": [float(row[k]) for k in ("ax", "ay", "atheta")],
@@ -124,75 +125,6 @@ def record_run(run: str | Path, pause_s: float = 0.05) -> Recording:
         env.close()
     return Recording(np.asarray(pose, np.float64), np.asarray(wrench, np.float64), ends,
                      records, geo.DT)
-
-
-def _first_reset_seed(seed: int) -> int:
-    """The seed of an exploration run's first reset (the Explorer's ``env`` stream); later
-    resets continue the environment's own stream."""
-    from .seeding import spawn
-
-    return int(spawn(seed, "env").integers(0, 2**31 - 1))
-
-
-def scripted_run(root: str | Path, seed: int = 0, random_steps: int = 10,
-                 offsets: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),
-                                                                    (0.1, 0.0, 0.2)),
-                 episode_steps: int = 25, guard_scale: float = 0.9) -> Path:
-    """A short emulated robot run with contact, in an exploration run's layout
-    (``root/config.json``, ``root/transitions.npz``; method ``scripted``): one episode of
-    ``random_steps`` uniform random actions (phase ``random``), then per offset one episode
-    of the scripted contact strategy (:class:`~pegexplore.envs.demo_policies.
-    ContactInsertion`, phase ``steer``, its waypoint index) with its hover and descent
-    waypoints moved by that offset (scaled units; a moved hover makes the pegs hit the
-    object's top face), on ``DoublePegRobot-v0`` with the calibrated guard's thresholds times
-    ``guard_scale`` (0.9: the moved descent's pushes abort; the aligned insertion does not)."""
-    from .envs import geometry as geo
-    from .envs import make_env
-    from .envs.demo_policies import ContactInsertion
-    from .exploration import STEP_KEYS, Phase
-    from .io import atomic_savez, atomic_write_json
-    from .seeding import spawn
-
-    kw: dict[str, Any] = {"ft_force_threshold": round(geo.FT_FORCE_THRESHOLD * guard_scale, 6),
-          "ft_torque_threshold": round(geo.FT_TORQUE_THRESHOLD * guard_scale, 6),
-          "ft_filter_tau": geo.FT_FILTER_TAU}
-    cfg = {"task": "robot", "method": "scripted", "seed": seed, "episode_steps": episode_steps,
-           "episodes": 1 + len(offsets), "env_kwargs": kw}
-    env = make_env("robot", max_episode_steps=episode_steps, **kw)
-    rng = spawn(seed, "random-actions")
-    rows: dict[str, list[Any]] = {k: [] for k in STEP_KEYS}
-    for ep in range(1 + len(offsets)):
-        obs, _ = env.reset(seed=_first_reset_seed(seed)) if ep == 0 else env.reset()
-        script = None
-        if ep > 0:
-            script = ContactInsertion(env)
-            for k in (0, 1):
-                script.waypoints[k] = script.waypoints[k] + np.asarray(offsets[ep - 1])
-        done, step = False, 0
-        while not done and (script is not None or step < random_steps):
-            action = (rng.uniform(-1.0, 1.0, 3) if script is None else script(obs))
-            action = np.asarray(action, np.float32)
-            phase, wp = (Phase.RANDOM_EPISODE, -1) if script is None else (Phase.STEER,
-                                                                             script.k)
-            s = obs
-            obs, reward, term, trunc, info = env.step(action)
-            done = term or trunc
-            for key, value in (("episode", ep), ("step", step), ("obs", s), ("action", action),
-                               ("reward", reward), ("next_obs", obs), ("terminated", term),
-                               ("truncated", trunc), ("phase", int(phase)),
-                               ("random_episode", script is None), ("waypoint", wp)):
-                rows[key].append(value)
-            for key in ("raw_state", "contact_force", "contact_torque", "in_contact",
-                        "aborted", "ft_force_peak", "ft_torque_peak"):
-                rows[key].append(info[key])
-            step += 1
-    env.close()
-    out = Path(root)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "config.json", {"class": "ScriptedRobotRun", "config": cfg})
-    atomic_savez(out / "transitions.npz",
-                 **{k: np.asarray(v, dtype=STEP_KEYS[k]) for k, v in rows.items()})
-    return out
 
 
 def bag_messages(rec: Recording, cfg: BagConfig) -> list[tuple[int, str, Any]]:

@@ -1,5 +1,5 @@
-"""ROS bags into the robot-log schema (pegexplore.robot_bag): a round trip through bags written
-from an emulated robot run (ROS 1 and ROS 2), and one-line errors for bad bags."""
+"""ROS bags into the robot-log schema (pegexplore.robot_log.bag_import): a round trip through
+bags written from an emulated robot run (ROS 1 and ROS 2), and one-line errors for bad bags."""
 
 from __future__ import annotations
 
@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 
 from pegexplore import cli
-from pegexplore import robot_bag as rb
-from pegexplore import robot_bag_export as rbe
-from pegexplore import robot_log as rl
 from pegexplore.envs import geometry as geo
+from pegexplore.robot_log import bag_export as rbe
+from pegexplore.robot_log import bag_import as rb
+from pegexplore.robot_log import emulation, schema
+from pegexplore.robot_log import io as rlio
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "data" / "robot_example.bag"
 F32 = float(np.finfo(np.float32).eps)
 F64 = float(np.finfo(np.float64).eps)
@@ -28,7 +29,7 @@ IDENTICAL = ["episode", "step", "ax", "ay", "atheta", "phase", "waypoint", "abor
 def run(tmp_path_factory) -> Path:
     """A short emulated robot run with contact and aborts (3 random steps, two scripted
     episodes: one aligned insertion, one whose pegs land on the object's top face)."""
-    return rbe.scripted_run(tmp_path_factory.mktemp("run") / "run", random_steps=3)
+    return emulation.scripted_run(tmp_path_factory.mktemp("run") / "run", random_steps=3)
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def recording(run):
 
 @pytest.fixture(scope="module")
 def converted(run):
-    return rl.from_exploration(run)
+    return emulation.from_exploration(run)
 
 
 def _bag_name(kind: str) -> str:
@@ -52,7 +53,7 @@ def test_round_trip_matches_convert(tmp_path, run, converted, kind):
     assert cli.main(["robot-log", "export-bag", str(run), "--out", str(out),
                      "--set", f"storage={cfg.storage}"]) == 0
     assert cli.main(["robot-log", "import", str(out), "--out", str(log)]) == 0
-    imp, conv = rl.load_robot_log(log), converted
+    imp, conv = rlio.load_robot_log(log), converted
     assert set(imp["source"]) == {"robot"} and len(imp) == len(conv)
     for c in IDENTICAL:
         np.testing.assert_array_equal(imp[c].to_numpy(), conv[c].to_numpy(), err_msg=c)
@@ -93,7 +94,7 @@ def test_projection_of_another_plane(tmp_path, recording, converted):
     for c in ("force_peak_n", "torque_peak_nm", "force_rest_n", "torque_rest_nm"):
         np.testing.assert_allclose(imp[c], default[c], rtol=4 * F64, atol=0, err_msg=c)
     # read with the default axes the same bag is another plane
-    with pytest.raises(rl.RobotLogError, match="no topic '/pose'"):
+    with pytest.raises(schema.RobotLogError, match="no topic '/pose'"):
         rb.import_bag(tmp_path / "b.bag")
 
 
@@ -241,7 +242,7 @@ def test_thresholds_are_logged_and_checked(tmp_path, recording):
     assert set(df["force_threshold_n"]) == {4.365} and not df["aborted"].any()
     # thresholds that no logged reading reaches contradict the aborts of episode 2
     rbe.write_bag(tmp_path / "all.bag", rbe.bag_messages(recording, rb.BagConfig()))
-    with pytest.raises(rl.RobotLogError, match=r"is aborted but its peak reading .* within the "
+    with pytest.raises(schema.RobotLogError, match=r"is aborted but its peak reading .* within the "
                        r"thresholds \(100 N, 100 N m\): with the thresholds given, the wrench"):
         rb.import_bag(tmp_path / "all.bag", cfg.replace(force_threshold_n=100.0,
                                                          torque_threshold_nm=100.0))

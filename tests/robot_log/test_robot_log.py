@@ -11,10 +11,11 @@ import pandas as pd
 import pytest
 
 from pegexplore import cli
-from pegexplore import robot_log as rl
 from pegexplore.io import atomic_savez
+from pegexplore.robot_log import analysis, emulation, schema
+from pegexplore.robot_log import io as rlio
 
-SAMPLE = Path(__file__).parent / "data" / "robot_log_sample.csv"
+SAMPLE = Path(__file__).parents[1] / "data" / "robot_log_sample.csv"
 FIRST_SUCCESS = 36  # rows of sample_records() up to and including its first success
 
 
@@ -79,8 +80,8 @@ def _edit(lines: list[str], row: int, column: str, value: str) -> str:
 
 
 def _error(path: Path) -> str:
-    with pytest.raises(rl.RobotLogError) as e:
-        rl.load_robot_log(path)
+    with pytest.raises(schema.RobotLogError) as e:
+        rlio.load_robot_log(path)
     msg = str(e.value)
     assert "\n" not in msg and msg.startswith(str(path) + ": ")
     return msg
@@ -88,14 +89,14 @@ def _error(path: Path) -> str:
 
 # --- the committed sample and the schema --------------------------------------------------------
 def test_sample_file_is_the_generated_one(tmp_path):
-    rl.write_robot_log(sample_records(), tmp_path / "s.csv")
+    rlio.write_robot_log(sample_records(), tmp_path / "s.csv")
     assert (tmp_path / "s.csv").read_bytes() == SAMPLE.read_bytes()
 
 
 def test_sample_loads_with_schema_dtypes():
-    df = rl.load_robot_log(SAMPLE)
+    df = rlio.load_robot_log(SAMPLE)
     assert len(df) == 36 and df["episode"].nunique() == 3
-    assert list(df.columns[: len(rl.COLUMNS)]) == [c.name for c in rl.COLUMNS]
+    assert list(df.columns[: len(schema.COLUMNS)]) == [c.name for c in schema.COLUMNS]
     assert df["step"].dtype == np.int64 and df["x_m"].dtype == np.float64
     assert df["aborted"].dtype == bool and df["success"].dtype == bool
     assert set(df["source"]) == {"emulated"}
@@ -103,43 +104,44 @@ def test_sample_loads_with_schema_dtypes():
 
 
 def test_docstring_table_lists_every_column():
-    table = re.findall(r"^``(\w+)``\s+(\w+)\s", rl.__doc__, flags=re.M)
-    expected = [(c.name, c.kind) for c in (*rl.COLUMNS, rl.SOURCE_COLUMN, *rl.THRESHOLD_COLUMNS)]
+    table = re.findall(r"^``(\w+)``\s+(\w+)\s", schema.__doc__, flags=re.M)
+    expected = [(c.name, c.kind)
+                for c in (*schema.COLUMNS, schema.SOURCE_COLUMN, *schema.THRESHOLD_COLUMNS)]
     assert table == expected
 
 
 # --- round trips ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_write_load_round_trip(tmp_path, suffix):
-    df = rl.load_robot_log(SAMPLE)
+    df = rlio.load_robot_log(SAMPLE)
     df.loc[3, "x_m"] = 0.1 + 0.2  # a float that needs full precision
     out = tmp_path / f"log{suffix}"
-    rl.write_robot_log(df, out)
-    back = rl.load_robot_log(out)
+    rlio.write_robot_log(df, out)
+    back = rlio.load_robot_log(out)
     pd.testing.assert_frame_equal(back, df, check_dtype=True)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
 def test_extra_columns_are_kept_and_source_is_optional(tmp_path):
-    df = rl.load_robot_log(SAMPLE).drop(columns="source")
+    df = rlio.load_robot_log(SAMPLE).drop(columns="source")
     df["operator_note"] = "x"
-    rl.write_robot_log(df, tmp_path / "log.csv")
-    back = rl.load_robot_log(tmp_path / "log.csv")
+    rlio.write_robot_log(df, tmp_path / "log.csv")
+    back = rlio.load_robot_log(tmp_path / "log.csv")
     assert "source" not in back.columns and list(back["operator_note"].unique()) == ["x"]
-    assert "source unlabelled" in rl.summary_line(back)
+    assert "source unlabelled" in analysis.summary_line(back)
 
 
 def test_true_false_booleans_are_read(tmp_path):
     text = _edit(_lines(), 0, "success", "True")
-    df = rl.load_robot_log(_write(tmp_path, text))
+    df = rlio.load_robot_log(_write(tmp_path, text))
     assert bool(df.loc[0, "success"])
 
 
 def test_write_refuses_an_invalid_log_and_writes_nothing(tmp_path):
-    df = rl.load_robot_log(SAMPLE)
+    df = rlio.load_robot_log(SAMPLE)
     df.loc[5, "ax"] = 2.0
-    with pytest.raises(rl.RobotLogError, match="column 'ax' has 2 at row 5, must be in"):
-        rl.write_robot_log(df, tmp_path / "log.csv")
+    with pytest.raises(schema.RobotLogError, match="column 'ax' has 2 at row 5, must be in"):
+        rlio.write_robot_log(df, tmp_path / "log.csv")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -221,9 +223,9 @@ def test_missing_file_and_unknown_extension(tmp_path):
 
 
 def test_corrupt_and_nan_parquet(tmp_path):
-    df = rl.load_robot_log(SAMPLE)
+    df = rlio.load_robot_log(SAMPLE)
     good = tmp_path / "log.parquet"
-    rl.write_robot_log(df, good)
+    rlio.write_robot_log(df, good)
     cut = tmp_path / "cut.parquet"
     cut.write_bytes(good.read_bytes()[:200])
     assert "not a readable Parquet file" in _error(cut)
@@ -306,7 +308,7 @@ def _npz(tmp_path: Path, **drop: bool) -> Path:
 def test_from_exploration_rows(tmp_path):
     run = _npz(tmp_path)
     data = fake_transitions()
-    df = rl.from_exploration(run, phase_names=PHASE_NAMES, seconds_per_step=2.0)
+    df = emulation.from_exploration(run, phase_names=PHASE_NAMES, seconds_per_step=2.0)
     assert len(df) == 10 and set(df["source"]) == {"emulated"}
     assert list(df["phase"]) == ["random"] * 4 + ["steer", "steer", "waypoint-argmax",
                                                   "random-step", "random-step", "greedy"]
@@ -314,15 +316,15 @@ def test_from_exploration_rows(tmp_path):
     np.testing.assert_array_equal(df[["ax", "ay", "atheta"]].to_numpy(), data["action"])
     np.testing.assert_array_equal(df["time"], 2.0 * np.arange(1, 11))
     assert df["aborted"].tolist() == [i == 5 for i in range(10)]
-    assert rl.steps_to_success(df) == 10
-    rl.write_robot_log(df, tmp_path / "log.csv")  # what the notebook commits
-    pd.testing.assert_frame_equal(rl.load_robot_log(tmp_path / "log.csv"), df)
+    assert analysis.steps_to_success(df) == 10
+    rlio.write_robot_log(df, tmp_path / "log.csv")  # what the notebook commits
+    pd.testing.assert_frame_equal(rlio.load_robot_log(tmp_path / "log.csv"), df)
 
 
 def test_from_exploration_names_peak_and_resting_forces(tmp_path):
     run = _npz(tmp_path)
     data = fake_transitions()
-    df = rl.from_exploration(run, phase_names=PHASE_NAMES)
+    df = emulation.from_exploration(run, phase_names=PHASE_NAMES)
     np.testing.assert_array_equal(df["force_peak_n"], data["ft_force_peak"])
     np.testing.assert_array_equal(df["torque_peak_nm"], data["ft_torque_peak"])
     np.testing.assert_array_equal(df["force_rest_n"], data["contact_force"].astype(np.float64))
@@ -336,21 +338,21 @@ def test_from_exploration_of_a_robot_run_logs_its_thresholds_and_checks_the_abor
     run = _npz(tmp_path)
     (run / "config.json").write_text(json.dumps({"config": {
         "task": "robot", "env_kwargs": {"ft_force_threshold": 4.0, "ft_torque_threshold": 0.06}}}))
-    df = rl.from_exploration(run, phase_names=PHASE_NAMES)
+    df = emulation.from_exploration(run, phase_names=PHASE_NAMES)
     assert set(df["force_threshold_n"]) == {4.0} and set(df["torque_threshold_nm"]) == {0.06}
-    assert rl.abort_summary(df)["aborts_over_threshold"] == 1.0
+    assert analysis.abort_summary(df)["aborts_over_threshold"] == 1.0
     # a guard that would not have aborted at 5 N: the log is inconsistent, and says so
-    with pytest.raises(rl.RobotLogError, match="row 5 is aborted but its peak reading"):
-        rl.from_exploration(run, phase_names=PHASE_NAMES, thresholds=(6.0, 0.06))
+    with pytest.raises(schema.RobotLogError, match="row 5 is aborted but its peak reading"):
+        emulation.from_exploration(run, phase_names=PHASE_NAMES, thresholds=(6.0, 0.06))
 
 
 def test_from_exploration_treats_all_nan_peaks_as_absent(tmp_path):
     data = fake_transitions()
     data["ft_force_peak"][:] = np.nan  # a task-A/B run: no force-torque sensor
     atomic_savez(tmp_path / "t.npz", **data)
-    with pytest.raises(rl.RobotLogError, match="missing optional key\\(s\\) ft_force_peak"):
-        rl.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES)
-    df = rl.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES, fill_missing=True)
+    with pytest.raises(schema.RobotLogError, match="missing optional key\\(s\\) ft_force_peak"):
+        emulation.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES)
+    df = emulation.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES, fill_missing=True)
     assert (df["force_peak_n"] == 0).all()
 
 
@@ -358,33 +360,33 @@ def test_from_exploration_random_episode_flag_wins(tmp_path):
     data = fake_transitions()
     data["phase"][:4] = 1  # coded "steer", but the run says these are random episodes
     atomic_savez(tmp_path / "t.npz", **data)
-    df = rl.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES)
+    df = emulation.from_exploration(tmp_path / "t.npz", phase_names=PHASE_NAMES)
     assert list(df["phase"][:4]) == ["random"] * 4
 
 
 def test_from_exploration_errors(tmp_path):
-    with pytest.raises(rl.RobotLogError, match="missing key\\(s\\) raw_state"):
-        rl.from_exploration(_npz(tmp_path / "a", raw_state=True), phase_names=PHASE_NAMES)
+    with pytest.raises(schema.RobotLogError, match="missing key\\(s\\) raw_state"):
+        emulation.from_exploration(_npz(tmp_path / "a", raw_state=True), phase_names=PHASE_NAMES)
     run = _npz(tmp_path / "b", contact_force=True, waypoint=True)
-    with pytest.raises(rl.RobotLogError,
+    with pytest.raises(schema.RobotLogError,
                        match="missing optional key\\(s\\) contact_force, waypoint; pass fill"):
-        rl.from_exploration(run, phase_names=PHASE_NAMES)
-    df = rl.from_exploration(run, phase_names=PHASE_NAMES, fill_missing=True)
+        emulation.from_exploration(run, phase_names=PHASE_NAMES)
+    df = emulation.from_exploration(run, phase_names=PHASE_NAMES, fill_missing=True)
     assert (df["force_rest_n"] == 0).all() and (df["waypoint"] == -1).all()
-    with pytest.raises(rl.RobotLogError, match="phase code\\(s\\) \\[4\\] have no name"):
-        rl.from_exploration(run, phase_names=PHASE_NAMES[:4], fill_missing=True)
-    with pytest.raises(rl.RobotLogError, match="phase 'hover' \\(code 2\\) has no robot-log"):
-        rl.from_exploration(run, phase_names=("random", "steer", "hover"), fill_missing=True)
-    with pytest.raises(rl.RobotLogError, match="file not found"):
-        rl.from_exploration(tmp_path / "none", phase_names=PHASE_NAMES)
+    with pytest.raises(schema.RobotLogError, match="phase code\\(s\\) \\[4\\] have no name"):
+        emulation.from_exploration(run, phase_names=PHASE_NAMES[:4], fill_missing=True)
+    with pytest.raises(schema.RobotLogError, match="phase 'hover' \\(code 2\\) has no robot-log"):
+        emulation.from_exploration(run, phase_names=("random", "steer", "hover"), fill_missing=True)
+    with pytest.raises(schema.RobotLogError, match="file not found"):
+        emulation.from_exploration(tmp_path / "none", phase_names=PHASE_NAMES)
 
 
 def test_from_exploration_phase_mapping_either_way(tmp_path):
     run = _npz(tmp_path)
     by_name = {n: i for i, n in enumerate(PHASE_NAMES)}
     by_code = dict(enumerate(PHASE_NAMES))
-    a = rl.from_exploration(run, phase_names=by_name)
-    b = rl.from_exploration(run, phase_names=by_code)
+    a = emulation.from_exploration(run, phase_names=by_name)
+    b = emulation.from_exploration(run, phase_names=by_code)
     pd.testing.assert_frame_equal(a, b)
 
 
@@ -396,7 +398,7 @@ def test_from_exploration_default_phase_names(tmp_path):
         "random_episode", "random_episode", "random_episode", "random_episode",
         "steer", "steer", "argmax", "random_step", "random_step", "greedy")], np.int8)
     atomic_savez(tmp_path / "t.npz", **data)
-    df = rl.from_exploration(tmp_path / "t.npz")
+    df = emulation.from_exploration(tmp_path / "t.npz")
     assert list(df["phase"]) == ["random"] * 4 + ["steer", "steer", "waypoint-argmax",
                                                   "random-step", "random-step", "greedy"]
 
@@ -416,17 +418,17 @@ def test_cli_convert(tmp_path, capsys):
 
 # --- analysis ------------------------------------------------------------------------------------
 def test_steps_to_success():
-    df = rl.load_robot_log(SAMPLE)
-    assert rl.steps_to_success(df) == FIRST_SUCCESS
-    assert rl.steps_to_success(df.assign(success=False)) is None
+    df = rlio.load_robot_log(SAMPLE)
+    assert analysis.steps_to_success(df) == FIRST_SUCCESS
+    assert analysis.steps_to_success(df.assign(success=False)) is None
     late = df.assign(success=False)
     late.loc[len(df) - 1, "success"] = True
-    assert rl.steps_to_success(late) == len(df)
+    assert analysis.steps_to_success(late) == len(df)
 
 
 def test_abort_summary_and_episode_table():
-    df = rl.load_robot_log(SAMPLE)
-    s = rl.abort_summary(df)
+    df = rlio.load_robot_log(SAMPLE)
+    s = analysis.abort_summary(df)
     assert s["steps"] == 36 and s["aborts"] == 1 and s["episodes_with_abort"] == 1
     assert s["abort_rate"] == pytest.approx(1 / 36)
     assert s["median_force_peak_at_abort_n"] == 12.5 and s["max_force_peak_n"] == 12.5
@@ -435,8 +437,8 @@ def test_abort_summary_and_episode_table():
     assert s["median_torque_peak_at_abort_nm"] == pytest.approx(0.31)
     assert s["force_threshold_n"] == 10.0 and s["aborts_over_threshold"] == 1.0
     no_abort = df.assign(aborted=False).drop(columns=["force_threshold_n", "torque_threshold_nm"])
-    assert math.isnan(rl.abort_summary(no_abort)["median_force_peak_at_abort_n"])
-    assert "aborts_over_threshold" not in rl.abort_summary(no_abort)
-    t = rl.episode_table(df)
+    assert math.isnan(analysis.abort_summary(no_abort)["median_force_peak_at_abort_n"])
+    assert "aborts_over_threshold" not in analysis.abort_summary(no_abort)
+    t = analysis.episode_table(df)
     assert t["steps"].tolist() == [10, 14, 12]
     assert t["aborts"].tolist() == [0, 1, 0] and t["success"].tolist() == [False, False, True]

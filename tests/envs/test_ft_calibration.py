@@ -1,5 +1,5 @@
 """The emulated robot's force-torque guard: its calibration rule reproduces the thresholds in
-geometry.py (issue 15), and ``pegexplore ft-calibrate`` recomputes them."""
+geometry.py, and ``pegexplore ft-calibrate`` recomputes them."""
 
 from __future__ import annotations
 

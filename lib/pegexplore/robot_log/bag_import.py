@@ -1,10 +1,10 @@
 """Robot logs from ROS bags: import a ROS 1 ``.bag`` or a ROS 2 bag (sqlite3 or MCAP) into the
-robot-log schema of :mod:`pegexplore.robot_log` (Sec. V-C's robot run, claims C11/C12).
+robot-log schema of :mod:`pegexplore.robot_log.schema` (Sec. V-C's robot run, claims C11/C12).
 
 :func:`import_bag` turns the end effector's poses, the wrist sensor's wrenches and the
 exploration node's per-action records into one validated row per action (``source =
 "robot"``), with ``rosbags`` (pure Python). docs/robot-bags.md describes the topics, the JSON
-record, the windows and the errors; :mod:`pegexplore.robot_bag_export` writes such bags.
+record, the windows and the errors; :mod:`pegexplore.robot_log.bag_export` writes such bags.
 
 Projection: the task is planar (the paper's x, height y and rotation theta, Sec. V-C). The
 config names the world axes along the plane's x (``plane_x_axis``, e_x) and height
@@ -25,8 +25,10 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from .config import require
-from .robot_log import RobotLogConfig, RobotLogError, load_robot_log, validate_frame
+from ..config import require
+from .emulation import RobotLogConfig
+from .io import load_robot_log
+from .schema import RobotLogError, validate_frame
 
 __all__ = ["POSE_TYPES", "BagConfig", "import_bag", "is_bag", "load_log",
            "plane_frame"]

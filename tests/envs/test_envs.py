@@ -1,5 +1,5 @@
 """The double peg-in-hole environments: API contract, env checkers, determinism, invariants over
-random steps, bad input, registration and rendering (issue 2, sections 2 and 3)."""
+random steps, bad input, registration and rendering."""
 
 from __future__ import annotations
 
