@@ -11,9 +11,9 @@ import pytest
 
 from pegexplore import experiments
 from pegexplore.config import Config, config_hash, legacy_field
+from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.methods import CONTROLS
 from pegexplore.paths import ROOT
-from pegexplore.runner import ExplorationConfig
 from pegexplore.sweep import expand
 from pegexplore.workbook import TEXT_COLUMNS, Workbook
 

@@ -11,8 +11,9 @@ import torch
 
 from float32 import close32
 from pegexplore.config import from_mapping
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.runner import run_exploration
 from pegexplore.learner import Learner, LearnerConfig
-from pegexplore.runner import ExplorationConfig, run_exploration
 
 S = A = 3
 SMALL = dict(n_heads=4, hidden=16, batch_size=8, n_samples=20, act_samples=20)

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from pegexplore import numerics
-from pegexplore.exploration import ExplorationConfig
+from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.rundir import prepare, read_config, run_hash
 
 LIB = Path(numerics.__file__).resolve().parents[1]

@@ -13,8 +13,8 @@ import pytest
 
 from pegexplore import presets
 from pegexplore.config import ConfigError, from_mapping, resolve
+from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.learner import LearnerConfig
-from pegexplore.runner import ExplorationConfig
 from pegexplore.screening import selection_entries, write_selection
 from pegexplore.workbook import Workbook
 

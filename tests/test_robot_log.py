@@ -389,10 +389,10 @@ def test_from_exploration_phase_mapping_either_way(tmp_path):
 
 
 def test_from_exploration_default_phase_names(tmp_path):
-    from pegexplore import exploration
+    from pegexplore.exploration import follower
 
     data = fake_transitions()
-    data["phase"] = np.array([exploration.PHASES[k] for k in (
+    data["phase"] = np.array([follower.PHASES[k] for k in (
         "random_episode", "random_episode", "random_episode", "random_episode",
         "steer", "steer", "argmax", "random_step", "random_step", "greedy")], np.int8)
     atomic_savez(tmp_path / "t.npz", **data)

@@ -13,11 +13,12 @@ import pymunk
 import pytest
 
 from pegexplore.config import ConfigError
-from pegexplore.difficulty import aligned_episode, control_episode
 from pegexplore.envs import ENV_IDS, VERSIONS, env_id, make_env
 from pegexplore.envs import geometry as G
 from pegexplore.envs.servo import LEAD, PathReference
-from pegexplore.exploration import ExplorationConfig, Explorer
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.difficulty import aligned_episode, control_episode
+from pegexplore.exploration.explorer import Explorer
 from pegexplore.paths import ROOT
 from pegexplore.sim_calibration import (
     A2_MAX,

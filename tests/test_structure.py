@@ -78,7 +78,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str]:
 
 def test_import_graph_sees_function_level_imports() -> None:
     graph = import_graph()
-    assert "pegexplore.exploration" in graph["pegexplore.runner"]
+    assert "pegexplore.exploration.explorer" in graph["pegexplore.exploration.runner"]
     assert "pegexplore.fused" in graph["pegexplore.learner"]
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
 
@@ -105,12 +105,13 @@ def test_experiments_all_is_what_it_exports() -> None:
 
 
 def test_one_list_of_methods() -> None:
-    from pegexplore import exploration, plotting
+    from pegexplore import plotting
+    from pegexplore.exploration import explorer
     from pegexplore.profiles import Profile
 
     assert typing.get_args(methods.MethodName) == tuple(methods.METHODS)
     assert set(methods.METHOD_ORDER) == set(methods.METHODS)
-    assert exploration.METHODS is methods.METHODS
+    assert explorer.METHODS is methods.METHODS
     assert plotting.METHODS == methods.METHOD_ORDER
     assert tuple(Profile().methods) == methods.METHOD_ORDER
     assert experiments.PAPER_METHODS == methods.METHOD_ORDER[:3]

@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import landscape
 from pegexplore.envs import make_env
 from pegexplore.envs.render import blue_outlines
 from pegexplore.experiments import tour as tour_module
+from pegexplore.exploration import landscape
 from pegexplore.workbook import Workbook
 
 
@@ -22,7 +22,7 @@ def _forbid(monkeypatch: pytest.MonkeyPatch) -> None:
     """Make every entry point that computes a result raise: an exploration episode, a
     learner update, a simulator step or reset, a landscape from weights, a recorded rerun."""
     from pegexplore.envs.double_peg import DoublePegEnv
-    from pegexplore.exploration import Explorer
+    from pegexplore.exploration.explorer import Explorer
     from pegexplore.learner import Learner
 
     def refuse(*args, **kwargs):

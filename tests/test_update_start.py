@@ -14,7 +14,9 @@ import pytest
 import torch
 
 from pegexplore.config import ConfigError, hash_payload
-from pegexplore.exploration import ExplorationConfig, Explorer
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.explorer import Explorer
+from pegexplore.exploration.runner import run_exploration, run_first_update_step
 from pegexplore.learner import (
     Learner,
     LearnerConfig,
@@ -25,7 +27,6 @@ from pegexplore.learner import (
 )
 from pegexplore.lockstep import StackedLearners
 from pegexplore.optim import FlatOptimiser
-from pegexplore.runner import run_exploration, run_first_update_step
 
 S = A = 3
 SMALL: dict[str, Any] = dict(n_heads=4, hidden=16, batch_size=4, n_samples=20, act_samples=20)

@@ -40,13 +40,15 @@ TARGET = 0.80
 """Score target per module (issue 16)."""
 
 MODULES: dict[str, tuple[str, list[str]]] = {
-    # name: (source file under lib/pegexplore, the test files that target it)
+    # name: (source file under lib/pegexplore, the test files that target it, under tests/)
     "networks": ("networks.py", ["test_networks.py"]),
     "learner": ("learner.py", ["test_learner.py"]),
     "replay": ("replay.py", ["test_replay.py"]),
-    "planner": ("planner.py", ["test_planner.py"]),
-    "exploration": ("exploration.py", ["test_exploration.py", "test_exploration_config.py"]),
-    "steering": ("steering.py", ["test_steering.py"]),
+    "planner": ("exploration/planner.py", ["exploration/test_planner.py"]),
+    "exploration": ("exploration/explorer.py", ["exploration/test_explorer.py"]),
+    "exploration.follower": ("exploration/follower.py", ["exploration/test_explorer.py"]),
+    "exploration.config": ("exploration/config.py", ["exploration/test_exploration_config.py"]),
+    "steering": ("exploration/steering.py", ["exploration/test_steering.py"]),
     "ddpg.noise": ("ddpg/noise.py", ["test_ddpg_noise.py"]),
     "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
     "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
@@ -82,7 +84,9 @@ def prepare(name: str, work: Path) -> None:
     (work / "tests").mkdir()
     # every test module is copied (some import helpers from others: test_ddpg_train imports
     # test_ddpg_demos); only ``tests`` are run (pytest_add_cli_args_test_selection below)
-    for f in sorted({"conftest.py", *tests, *(p.name for p in (ROOT / "tests").glob("test_*.py"))}):
+    every = (p.relative_to(ROOT / "tests").as_posix() for p in (ROOT / "tests").rglob("test_*.py"))
+    for f in sorted({"conftest.py", *tests, *every}):
+        (work / "tests" / f).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / "tests" / f, work / "tests" / f)
     if (ROOT / "tests" / "data").is_dir():
         shutil.copytree(ROOT / "tests" / "data", work / "tests" / "data")
@@ -113,8 +117,10 @@ def _copy_tests(work: Path) -> None:
     made it, into ``work/mutants/tests`` (where mutmut runs them)."""
     for dest in (work / "tests", work / "mutants" / "tests"):
         if dest.is_dir():
-            for f in ROOT.joinpath("tests").glob("*.py"):
-                shutil.copy2(f, dest / f.name)
+            for f in ROOT.joinpath("tests").rglob("*.py"):
+                rel = f.relative_to(ROOT / "tests")
+                (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(f, dest / rel)
 
 
 def _selection_line(tests: list[str]) -> str:

@@ -19,7 +19,7 @@ __version__ = "0.1.0"
 
 def __getattr__(name: str):  # lazy heavy imports: `import pegexplore` stays cheap
     if name == "run_exploration":
-        from .runner import run_exploration
+        from .exploration.runner import run_exploration
 
         return run_exploration
     raise AttributeError(f"module 'pegexplore' has no attribute {name!r}")

@@ -51,7 +51,7 @@ class Command:
 SUBCOMMANDS: dict[str, str] = {
     "bench": "pegexplore.benchmarks:COMMAND",
     "render": "pegexplore.envs.render:COMMAND",
-    "explore": "pegexplore.runner:COMMAND",
+    "explore": "pegexplore.exploration.runner:COMMAND",
     "sweep": "pegexplore.sweep:COMMAND",
     "ddpg": "pegexplore.ddpg.cli:COMMAND",
     "bc": "pegexplore.ddpg.cli:BC_COMMAND",

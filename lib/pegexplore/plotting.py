@@ -229,8 +229,9 @@ def heatmap_with_landmarks(
 ) -> QuadMesh:
     """Visitation heatmap over the state box with the holes (and the object's outline) drawn.
 
-    ``hist`` is ``(bins_x, bins_y)`` as from :func:`pegexplore.visits.visitation_histogram`
-    over ``bounds = ((xmin, xmax), (ymin, ymax))`` in metres; ``holes`` are (x, y) hole mouths,
+    ``hist`` is ``(bins_x, bins_y)`` as from
+    :func:`pegexplore.exploration.visits.visitation_histogram` over
+    ``bounds = ((xmin, xmax), (ymin, ymax))`` in metres; ``holes`` are (x, y) hole mouths,
     ``outline`` an optional polygon (the green object). ``log`` uses a log colour scale with
     empty cells left blank. Claim C12.
     """

@@ -10,7 +10,8 @@ from collections.abc import Callable
 from typing import Any
 
 from . import experiments as ex
-from . import landscape, screening
+from . import screening
+from .exploration import landscape
 from .figures import FIGURES, plot_function
 from .robot_log import load_robot_log
 from .workbook import Workbook, gif_bytes, read_csv_table

@@ -149,7 +149,8 @@ def scripted_run(root: str | Path, seed: int = 0, random_steps: int = 10,
     from .envs import geometry as geo
     from .envs import make_env
     from .envs.demo_policies import ContactInsertion
-    from .exploration import STEP_KEYS, Phase
+    from .exploration.explorer import STEP_KEYS
+    from .exploration.follower import Phase
     from .io import atomic_savez, atomic_write_json
     from .seeding import spawn
 

@@ -432,9 +432,9 @@ def _phase_table(phase_names: Sequence[str] | Mapping[Any, Any] | None) -> dict[
     """Phase code -> log phase name, from ``phase_names`` or ``exploration.PHASES``."""
     if phase_names is None:
         try:
-            from .exploration import PHASES
+            from .exploration.follower import PHASES
         except ImportError:
-            raise RobotLogError("pegexplore.exploration.PHASES is not available; pass "
+            raise RobotLogError("pegexplore.exploration.follower.PHASES is not available; pass "
                                 "phase_names (the name of each phase code)") from None
         phase_names = PHASES
     if isinstance(phase_names, Mapping):
@@ -468,7 +468,8 @@ def from_exploration(
         metres, radians: the state reached by the step); ``random_episode`` marks phase
         ``random``.
     :param phase_names: name of each phase code (a sequence indexed by code, or a mapping);
-        default ``pegexplore.exploration.PHASES``. Names are mapped onto :data:`LOG_PHASES`.
+        default ``pegexplore.exploration.follower.PHASES``. Names are mapped onto
+        :data:`LOG_PHASES`.
     :param seconds_per_step: the ``time`` column when the npz has no ``time`` key: the end of
         step i (0-based, over the whole run) is ``(i + 1) * seconds_per_step`` — nominal.
     :param fill_missing: when the optional extras ``contact_force``, ``contact_torque``
@@ -574,7 +575,7 @@ def _rows_from_transitions(
 
 
 # ---------------------------------------------------------------------------------------------
-# Analysis (claim C11; the C12 measure and the visitation histogram: pegexplore.visits)
+# Analysis (claim C11; the C12 measure and the visitation histogram: pegexplore.exploration.visits)
 # ---------------------------------------------------------------------------------------------
 def steps_to_success(df: pd.DataFrame) -> int | None:
     """Environment steps (rows, counted over all episodes, aborted actions included) up to and
@@ -668,7 +669,8 @@ class RobotLogConfig(Config):
     fill_missing: bool = False
     """convert: fill absent force/torque/aborted/waypoint (0, 0, 0, -1) instead of failing."""
     phase_names: tuple[str, ...] = ()
-    """convert: name of each phase code (index = code); empty: pegexplore.exploration.PHASES."""
+    """convert: name of each phase code (index = code); empty:
+    pegexplore.exploration.follower.PHASES."""
 
     def check(self) -> None:
         require(self.seconds_per_step > 0, "seconds_per_step", "a positive number",

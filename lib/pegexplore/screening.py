@@ -3,8 +3,9 @@ keeps a working uncertainty signal (Sec. IV), and the best of those by the paper
 
 Protocol and selection rule are in ``docs/learner-health.md`` ("The screening study
 (pre-registered)"); the scale is the profile's ``[screening]`` section. Every run writes its
-health probes (:mod:`pegexplore.health`); the per-run table ``data/screening_runs.csv`` holds
-their medians over the rows after the random episodes (``health_*`` columns).
+health probes (:mod:`pegexplore.exploration.health`); the per-run table
+``data/screening_runs.csv`` holds their medians over the rows after the random episodes
+(``health_*`` columns).
 
 Selection (:func:`select_configs`): a configuration is *healthy* when the median over its
 seeds of the per-run medians has ``dead_heads <= 1``, ``ucb_range >= 0.1`` and
@@ -220,7 +221,7 @@ def series_matrix(rows: pd.DataFrame, measure: str) -> tuple[np.ndarray, np.ndar
     """(episodes, values): ``measure`` of the ``health_series`` of each run in ``rows``
     aligned on the episode (1-based: episodes done), shape (runs, episodes); NaN where a
     run has no value."""
-    from .health import read_series
+    from .exploration.health import read_series
 
     per_run = []
     for cell in rows["health_series"]:

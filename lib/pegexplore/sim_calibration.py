@@ -1,7 +1,7 @@
 """The simulator calibration (docs/calibration.md): screen candidate physical parameters on the
 learner-free controls, apply the pre-registered selection rule, write the table and figure.
 
-Criteria per candidate (:func:`measure`, episodes from :mod:`pegexplore.difficulty`):
+Criteria per candidate (:func:`measure`, episodes from :mod:`pegexplore.exploration.difficulty`):
 
 - A1: task A, aligned pose, straight steering inserts without touching before the mouths in
   >= 19 of 20 (resets :data:`ALIGNED_RESETS`);
@@ -29,8 +29,8 @@ from typing import Any, Literal
 
 from .cli import Command
 from .config import Config, require
-from .difficulty import aligned_episode, control_episode
 from .envs import geometry as G
+from .exploration.difficulty import aligned_episode, control_episode
 from .sim_calibration_io import write_rows
 
 __all__ = [

@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 RUN_KINDS: dict[str, tuple[str, str, str]] = {
-    "explore": ("pegexplore.runner", "ExplorationConfig", "run_in"),
+    "explore": ("pegexplore.exploration.runner", "ExplorationConfig", "run_in"),
     "ddpg": ("pegexplore.ddpg.train", "DDPGConfig", "run_in"),
     "bc": ("pegexplore.ddpg.bc", "BCConfig", "run_bc_in"),
 }

@@ -19,9 +19,10 @@ import sys
 import time
 from typing import Any, Literal
 
-from ..exploration import TIMERS
+from ..exploration.config import ExplorationConfig
+from ..exploration.explorer import TIMERS
+from ..exploration.runner import run_exploration
 from ..learner import LearnerConfig
-from ..runner import ExplorationConfig, run_exploration
 
 IMPLS: dict[str, Literal["autograd", "fused"]] = {"": "autograd", "fused_": "fused"}
 """Key prefix -> ``learner.update_impl``: the per-run (autograd) path and the fused one

@@ -53,7 +53,7 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from ..exploration import TIMERS
+from ..exploration.explorer import TIMERS
 from ..fused import _augmented_t, _work_buffers
 from ..learner import LearnerConfig
 from ..lockstep import StackedLearners
@@ -126,7 +126,8 @@ def floor(cfg: LearnerConfig, k: int, repeats: int) -> dict[str, float]:
 def whole_run(episodes: int, impl: Literal["autograd", "fused"]) -> dict[str, float]:
     """Core-seconds and parts of one ``ours`` run on task A with ``impl`` (literal learner
     otherwise, as ``explore.*`` of ``make bench``), ``episodes`` episodes (10 random)."""
-    from ..runner import ExplorationConfig, run_exploration
+    from ..exploration.config import ExplorationConfig
+    from ..exploration.runner import run_exploration
 
     cfg = ExplorationConfig(task="A", method="ours", seed=0, episodes=episodes,
                             learner=LearnerConfig(update_impl=impl), learner_preset="literal")

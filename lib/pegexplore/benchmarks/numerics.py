@@ -27,7 +27,8 @@ _CHILD = """
 import json, sys, time
 from pegexplore import numerics
 from pegexplore.learner import LearnerConfig
-from pegexplore.runner import ExplorationConfig, run_exploration
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.runner import run_exploration
 import torch
 episodes, seed = int(sys.argv[1]), int(sys.argv[2])
 warm = ExplorationConfig(task="A", method="ours", seed=seed, episodes=2, random_episodes=1,

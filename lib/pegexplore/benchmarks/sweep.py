@@ -21,7 +21,7 @@ from ..sweep import SweepConfig, parse_sweep, run_sweep
 
 
 def _warm() -> int:
-    import pegexplore.runner  # noqa: F401  (imports torch, the env, the learner)
+    import pegexplore.exploration.runner  # noqa: F401  (imports torch, the env, the learner)
 
     return 0
 

@@ -17,8 +17,8 @@ from their tables is :mod:`pegexplore.redraw`.
 
 from __future__ import annotations
 
+from ..exploration.visits import HOLE_RADIUS, hole_focus, peg_tips
 from ..methods import PAPER_METHODS
-from ..visits import HOLE_RADIUS, hole_focus, peg_tips
 from ..workbook import Workbook
 from .common import (
     LITERAL,

@@ -14,13 +14,13 @@ import numpy as np
 import pandas as pd
 
 from ..config import set_dotted
-from ..exploration import ExplorationConfig
-from ..health import health_summary
+from ..exploration.config import ExplorationConfig
+from ..exploration.health import health_summary
+from ..exploration.visits import hole_focus
 from ..io import load_npz
 from ..methods import MethodName
 from ..rundir import is_complete, read_config, run_hash
 from ..sweep import SweepSpec, expand, flatten_table
-from ..visits import hole_focus
 from ..workbook import Workbook
 
 LITERAL, SELECTED = "literal", "selected"

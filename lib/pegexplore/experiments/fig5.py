@@ -14,7 +14,7 @@ import pandas as pd
 
 from ..ddpg.demos import closest_index
 from ..envs import ENV_IDS
-from ..exploration import ExplorationConfig
+from ..exploration.config import ExplorationConfig
 from ..io import load_npz
 from ..rundir import read_config, run_hash
 from ..stats import wilson_interval

@@ -13,6 +13,11 @@ import pandas as pd
 
 from ..envs import geometry as geo
 from ..envs.calibration import calibrate_ft_guard, check_geometry
+from ..exploration.visits import (
+    HOLE_RADIUS,
+    closest_approach,
+    hole_focus,
+)
 from ..io import atomic_write_json, load_npz
 from ..robot_bag import load_log
 from ..robot_log import (
@@ -25,11 +30,6 @@ from ..robot_log import (
 )
 from ..rundir import run_hash
 from ..sweep import SweepSpec, expand
-from ..visits import (
-    HOLE_RADIUS,
-    closest_approach,
-    hole_focus,
-)
 from ..workbook import Workbook
 from .common import (
     LITERAL,

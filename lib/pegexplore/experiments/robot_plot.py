@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..envs import geometry as geo
+from ..exploration.visits import closest_approach, peg_tips, visitation_histogram
 from ..plotting import (
     heatmap_with_landmarks,
     mark_horizontal,
@@ -18,7 +19,6 @@ from ..plotting import (
     rc_context,
     sequential_colors,
 )
-from ..visits import closest_approach, peg_tips, visitation_histogram
 from ..workbook import Workbook
 from .common import LITERAL, SELECTED, success_matrix, table_presets, with_preset
 from .robot import ROBOT_STEPS, first_success_steps
@@ -27,8 +27,8 @@ from .robot import ROBOT_STEPS, first_success_steps
 def closest_curves(runs: pd.DataFrame) -> np.ndarray:
     """(runs, episodes) closest approach in mm (``closest_mm`` of the abort table: per
     episode, the farther peg tip's distance to its inserted spot at its nearest,
-    :func:`pegexplore.visits.closest_approach`); NaN past a run's end or for rows written
-    before the column existed."""
+    :func:`pegexplore.exploration.visits.closest_approach`); NaN past a run's end or for rows
+    written before the column existed."""
     rows = [np.array(str(v).split(), dtype=np.float64) if isinstance(v, str) and v.strip()
             else np.zeros(0) for v in runs.get("closest_mm", pd.Series([None] * len(runs)))]
     width = max((len(r) for r in rows), default=0)
@@ -123,7 +123,7 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
     """Visitation of the peg tips over the box with the holes marked (C12), the peak force
     reading of each step (what the guard acts on) against the thresholds, each abort marked
     by the guard that fired, and each episode's closest approach (the farther peg tip's
-    distance to its inserted spot, :func:`pegexplore.visits.closest_approach`) vs step,
+    distance to its inserted spot, :func:`pegexplore.exploration.visits.closest_approach`) vs step,
     successes starred (C11)."""
     import matplotlib.pyplot as plt
 

@@ -21,7 +21,9 @@ import pandas as pd
 from ..config import from_mapping, merge, set_dotted
 from ..envs import geometry as G
 from ..envs import make_env
-from ..exploration import PHASES, ExplorationConfig, Explorer
+from ..exploration.config import ExplorationConfig
+from ..exploration.explorer import Explorer
+from ..exploration.follower import PHASES
 from ..plotting import rc_context
 from ..workbook import Workbook
 from .common import best_runs

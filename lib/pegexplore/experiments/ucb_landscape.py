@@ -3,9 +3,9 @@
 One run of ``ours`` (its selected learner where Fig. 3's table has it, else the literal one)
 and one of ``qnet``, each its best task-A configuration at the profile's first seed (fixed, no
 seed picking), drawn at three points of training from small saved network states
-(:mod:`pegexplore.landscape`) committed as ``data/landscape_<method>.npz``. A state is recorded
-by rerunning that run in memory (deterministic: the rerun's successes are checked against the
-table's). The landscapes computed from those weights are saved too
+(:mod:`pegexplore.exploration.landscape`) committed as ``data/landscape_<method>.npz``. A state
+is recorded by rerunning that run in memory (deterministic: the rerun's successes are checked
+against the table's). The landscapes computed from those weights are saved too
 (``data/landscape_grids.npz``), and the figure is drawn from them alone: a redraw runs no
 network, so it gives the same figure on any machine.
 """
@@ -17,8 +17,8 @@ from typing import Any
 
 import pandas as pd
 
-from .. import landscape
-from ..exploration import ExplorationConfig
+from ..exploration import landscape
+from ..exploration.config import ExplorationConfig
 from ..sweep import expand
 from ..workbook import Workbook
 from .common import LITERAL, SELECTED, best_runs, has_selected
@@ -92,8 +92,8 @@ def landscape_title(run: landscape.RunSnapshots) -> str:
 
 def landscape_grids(wb: Workbook, runs: list[landscape.RunSnapshots]) -> list[landscape.Grids]:
     """The landscapes of ``runs`` from ``data/`` (:data:`LANDSCAPE_GRIDS`); computed from the
-    saved weights (:func:`pegexplore.landscape.grids`) and written there only when the file is
-    missing or holds other runs."""
+    saved weights (:func:`pegexplore.exploration.landscape.grids`) and written there only when the
+    file is missing or holds other runs."""
     path = wb.paths.data / LANDSCAPE_GRIDS
     if landscape.grids_are_current(path, runs):
         return landscape.load_grids(path)

@@ -1,8 +1,8 @@
 """One exploration run (Sec. IV, Sec. V-A/B/C): its run directory and ``explore`` (its config,
-:class:`~pegexplore.exploration.ExplorationConfig`, lives beside the loop).
+:class:`~pegexplore.exploration.config.ExplorationConfig`).
 
 ``run_exploration(cfg, out)`` runs ``cfg.episodes`` episodes of :class:`~pegexplore.
-exploration.Explorer` and, with ``out``, writes the run directory ``out/explore-<hash>/``
+exploration.explorer.Explorer` and, with ``out``, writes the run directory ``out/explore-<hash>/``
 (:mod:`pegexplore.rundir`), every file atomically:
 
 - ``config.json``: the resolved config (first);
@@ -15,13 +15,13 @@ exploration.Explorer` and, with ``out``, writes the run directory ``out/explore-
   action selection and health probes, and the episode's total. Wall times live here, not in
   episodes.csv, so that episodes.csv and transitions.npz are byte-identical for the same
   config and seed;
-- ``transitions.npz``: every step (keys in :data:`pegexplore.exploration.STEP_KEYS`; the
+- ``transitions.npz``: every step (keys in :data:`pegexplore.exploration.explorer.STEP_KEYS`; the
   visited states are ``obs``/``next_obs``, the raw ones ``raw_state``);
 - ``health.csv``: one row of learner-health probes per ``health_every`` episodes
-  (:data:`pegexplore.health.HEALTH_COLUMNS`; :mod:`pegexplore.health`);
+  (:data:`pegexplore.exploration.health.HEALTH_COLUMNS`);
 - ``waypoints.npz``: per planned episode, ``episode``, ``waypoints`` (P, h, 3), ``start``,
   ``objective_start``, ``objective``, ``n_evals``, ``status`` (P, h)
-  (:data:`pegexplore.exploration.WAYPOINT_STATUS`);
+  (:data:`pegexplore.exploration.follower.WAYPOINT_STATUS`);
 - ``complete.json``: the completion marker (last), with the run's wall time and totals and
   ``first_update_step`` (the run step after which the learner took its first gradient step,
   null if none; :func:`first_update_step` reads it, or recomputes it for runs from before).
@@ -42,20 +42,21 @@ from typing import Any, Literal
 
 import numpy as np
 
-from . import numerics
-from .cli import Command
-from .config import from_mapping
-from .exploration import STEP_KEYS, TIMERS, EpisodeLog, ExplorationConfig, Explorer
+from .. import numerics
+from ..cli import Command
+from ..config import from_mapping
+from ..io import atomic_savez, atomic_write_csv, load_npz
+from ..learner import first_update_step, resolve_update_start
+from ..methods import METHODS
+from ..rundir import MARKER, is_complete, mark_complete, prepare, run_dir
+from .config import ExplorationConfig
+from .explorer import STEP_KEYS, TIMERS, EpisodeLog, Explorer
 from .health import HEALTH_COLUMNS
-from .io import atomic_savez, atomic_write_csv, load_npz
-from .learner import first_update_step, resolve_update_start
-from .methods import METHODS
-from .rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 
-__all__ = ["COMMAND", "ExplorationConfig", "ExplorationResult", "load_exploration",
+__all__ = ["COMMAND", "ExplorationConfig", "ExplorationResult", "load_exploration_run",
            "run_exploration", "run_first_update_step", "run_in"]
-# ExplorationConfig is defined beside the loop (:mod:`pegexplore.exploration`) and kept here
-# for the sweep's run kind and the callers that read a run's config with its directory.
+# ExplorationConfig is defined in :mod:`pegexplore.exploration.config` and kept here for the
+# sweep's run kind and the callers that read a run's config with its directory.
 
 KIND = "explore"
 """Run-directory prefix of exploration runs."""
@@ -134,7 +135,7 @@ def run_exploration(cfg: ExplorationConfig, out: str | Path | None = None,
     numerics.check()  # a bad PEGEXPLORE_NUMERICS stops in-memory runs too
     path = run_dir(out, KIND, cfg) if out is not None else None
     if path is not None and is_complete(path):
-        return load_exploration(path)
+        return load_exploration_run(path)
     if path is not None:
         prepare(path, cfg)
     import torch
@@ -182,7 +183,7 @@ def run_in(root: str | Path, cfg: ExplorationConfig) -> Path:
     return result.path
 
 
-def load_exploration(path: str | Path) -> ExplorationResult:
+def load_exploration_run(path: str | Path) -> ExplorationResult:
     """Read a complete run directory back into an :class:`ExplorationResult` (the rows as
     pandas reads the CSV files: booleans as 0/1, empty cells as NaN)."""
     import json
@@ -231,7 +232,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(cfg: ExplorationConfig, args: argparse.Namespace) -> int:
-    from .paths import for_profile
+    from ..paths import for_profile
 
     out = Path(args.out) if args.out else for_profile("default").runs
     t0 = time.perf_counter()

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from pegexplore import visits
 from pegexplore.envs import geometry as geo
+from pegexplore.exploration import visits
 
 
 def test_visitation_histogram_counts():

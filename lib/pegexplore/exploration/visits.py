@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .envs import geometry as geo
+from ..envs import geometry as geo
 
 __all__ = ["HOLE_RADIUS", "closest_approach", "fraction_near", "hole_focus", "peg_tips",
            "tip_distance", "visitation_histogram"]

@@ -13,22 +13,14 @@ from hypothesis import strategies as st
 
 from pegexplore.config import from_mapping
 from pegexplore.envs import make_env
-from pegexplore.exploration import (
-    METHODS,
-    PHASES,
-    STEP_KEYS,
-    TIMERS,
-    WAYPOINT_STATUS,
-    EpisodeLog,
-    Explorer,
-    Phase,
-    WaypointFollower,
-)
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.explorer import STEP_KEYS, TIMERS, EpisodeLog, Explorer
+from pegexplore.exploration.follower import PHASES, WAYPOINT_STATUS, Phase, WaypointFollower
+from pegexplore.exploration.planner import plan_waypoints, ucb_objective
+from pegexplore.exploration.steering import bound_action, rotation_matrix, steer
+from pegexplore.methods import METHODS
 from pegexplore.networks import AdvantageEnsemble, QEnsemble
-from pegexplore.planner import plan_waypoints, ucb_objective
-from pegexplore.runner import ExplorationConfig
 from pegexplore.seeding import spawn
-from pegexplore.steering import bound_action, rotation_matrix, steer
 
 MAX_OFFSET = np.array([0.1, 0.1, 0.1])
 
@@ -513,10 +505,10 @@ def test_wall_time_is_accounted_per_category(monkeypatch: pytest.MonkeyPatch) ->
     """timings.csv: with a clock that ticks 1 s per reading, every timed block lasts 1 s, so
     an episode of T steps accumulates sim 1 + T (the reset and the steps), act T, update T,
     plan 1 (planned episodes) and health 1 per episode end plus 1 per plan."""
-    import pegexplore.exploration as exploration
+    import pegexplore.exploration.explorer as explorer
 
     ticks = itertools.count(1000)
-    monkeypatch.setattr(exploration, "time",
+    monkeypatch.setattr(explorer, "time",
                         type("Clock", (), {"perf_counter": staticmethod(lambda: next(ticks))}))
     _, _, logs = run_instrumented(method="ours", episodes=2, random_episodes=1,
                                   episode_steps=5, health_every=1)
@@ -570,7 +562,7 @@ def test_plan_draws_from_the_planner_stream_with_the_configured_budget() -> None
                                   max_evals=60, xtol=xtol)
         plan = ex.plan()
         ex.close()
-        assert np.array_equal(ex._plan_actions, actions)
+        assert np.array_equal(ex.plan_actions, actions)
         assert np.array_equal(plan.waypoints, expected.waypoints)
         assert np.array_equal(plan.start, expected.start)
         assert plan.n_evals == expected.n_evals <= 60

@@ -3,17 +3,17 @@ measured on (docs/calibration.md), one episode per reset seed.
 
 - :func:`control_episode`: ``goal-steer`` or ``random-waypoints`` (:mod:`pegexplore.methods`)
   from ``reset(seed=s)``, the paper's initial distribution, exactly as the exploration loop runs
-  them (the same :class:`~pegexplore.exploration.WaypointFollower` and steering function, at
-  :class:`~pegexplore.exploration.ExplorationConfig`'s defaults), random actions from
-  ``spawn(s, "control-actions")``, waypoints of ``random-waypoints`` from
+  them (the same :class:`~pegexplore.exploration.follower.WaypointFollower` and steering
+  function, at :class:`~pegexplore.exploration.config.ExplorationConfig`'s defaults), random
+  actions from ``spawn(s, "control-actions")``, waypoints of ``random-waypoints`` from
   ``spawn(s, "control-waypoints")``; ``random``: uniform actions every step.
 - :func:`aligned_episode`: from the aligned pre-insertion pose (theta = 0, straight above the
   holes, peg tips :data:`ALIGNED_TIP_GAP` above the mouths), straight-line steering to the goal
   (``"straight"``) or the scripted contact strategy (``"contact"``,
   :class:`~pegexplore.envs.demo_policies.ContactInsertion`, which starts from its own hover pose).
 
-Every episode returns a trace summary (:class:`Episode`): where the success came from (the
-phase of the step that inserted), whether the object was touched before, and so on.
+Every episode returns a trace summary (:class:`EpisodeTrace`): where the success came from
+(the phase of the step that inserted), whether the object was touched before, and so on.
 """
 
 from __future__ import annotations
@@ -23,14 +23,15 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .envs import geometry as G
-from .envs import make_env
-from .exploration import ExplorationConfig, Phase, WaypointFollower
-from .seeding import spawn
+from ..envs import geometry as G
+from ..envs import make_env
+from ..seeding import spawn
+from .config import ExplorationConfig
+from .follower import Phase, WaypointFollower
 from .steering import steer
 
-__all__ = ["ALIGNED_TIP_GAP", "Episode", "aligned_episode", "aligned_start", "control_episode",
-           "rate"]
+__all__ = ["ALIGNED_TIP_GAP", "EpisodeTrace", "aligned_episode", "aligned_start",
+           "control_episode", "rate"]
 
 ALIGNED_TIP_GAP = (0.0005, 0.002)
 """m, range of the height of the peg tips above the hole mouths in the aligned pre-insertion
@@ -41,7 +42,7 @@ _DEFAULTS = ExplorationConfig(method="goal-steer")
 
 
 @dataclasses.dataclass(frozen=True)
-class Episode:
+class EpisodeTrace:
     """One learner-free episode and where its outcome came from."""
 
     seed: int
@@ -73,7 +74,7 @@ def _in_a_mouth(env: Any) -> bool:
                for x, y in tips)
 
 
-def _run(env: Any, seed: int, first_obs: Any, choose: Any) -> Episode:
+def _run(env: Any, seed: int, first_obs: Any, choose: Any) -> EpisodeTrace:
     """Step ``env`` with ``choose(obs) -> (action, phase name)`` until the episode ends."""
     obs, steps, contact, touched, phase = first_obs, 0, 0, False, ""
     terminated = truncated = False
@@ -86,14 +87,14 @@ def _run(env: Any, seed: int, first_obs: Any, choose: Any) -> Episode:
             contact += 1
             if not terminated and not _in_a_mouth(u):
                 touched = True
-    return Episode(seed, bool(terminated), steps, phase if terminated else "", contact,
-                   touched, 0, False)
+    return EpisodeTrace(seed, bool(terminated), steps, phase if terminated else "", contact,
+                        touched, 0, False)
 
 
 def control_episode(task: str, seed: int, method: Literal["goal-steer", "random-waypoints",
                                                           "random"] = "goal-steer",
                     version: str = "v0", sim: dict[str, float] | None = None,
-                    episode_steps: int = 200) -> Episode:
+                    episode_steps: int = 200) -> EpisodeTrace:
     """One episode of ``method`` from ``reset(seed=seed)`` (module docstring)."""
     env = make_env(task, version=version, max_episode_steps=episode_steps,
                    **({"sim": sim} if sim else {}))
@@ -135,10 +136,10 @@ def aligned_start(env: Any, seed: int) -> np.ndarray:
 
 def aligned_episode(task: str, seed: int, policy: Literal["straight", "contact"] = "straight",
                     version: str = "v0", sim: dict[str, float] | None = None,
-                    episode_steps: int = 200) -> Episode:
+                    episode_steps: int = 200) -> EpisodeTrace:
     """From the aligned pose of reset ``seed`` (:func:`aligned_start`): straight-line steering
     to the goal, or the scripted contact strategy (which first rises to its hover pose)."""
-    from .envs.demo_policies import ContactInsertion, straight_line_action
+    from ..envs.demo_policies import ContactInsertion, straight_line_action
 
     env = make_env(task, version=version, max_episode_steps=episode_steps,
                    **({"sim": sim} if sim else {}))
@@ -154,10 +155,10 @@ def aligned_episode(task: str, seed: int, policy: Literal["straight", "contact"]
         env.close()
 
 
-def rate(episodes: list[Episode]) -> tuple[int, int]:
+def rate(episodes: list[EpisodeTrace]) -> tuple[int, int]:
     """(successes, episodes)."""
     return sum(e.success for e in episodes), len(episodes)
 
 
 PHASE_NAMES = {int(p): p.name.lower() for p in Phase}
-"""Phase code -> name (as in :data:`pegexplore.exploration.PHASES`)."""
+"""Phase code -> name (as in :data:`pegexplore.exploration.follower.PHASES`)."""

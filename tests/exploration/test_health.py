@@ -1,4 +1,4 @@
-"""Learner health (issue 10): each measure on hand-built networks and data, health.csv in a
+"""Learner health: each measure on hand-built networks and data, health.csv in a
 run directory, health as pure observation, and the failures the two remedies address."""
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ import pytest
 import torch
 
 from pegexplore.config import from_mapping
-from pegexplore.health import (
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.health import (
     CLOSE,
     FAR,
     HEALTH_COLUMNS,
@@ -29,10 +30,10 @@ from pegexplore.health import (
     read_series,
     value_fit,
 )
+from pegexplore.exploration.planner import Plan
+from pegexplore.exploration.runner import run_exploration
 from pegexplore.learner import Learner, LearnerConfig
 from pegexplore.networks import AdvantageEnsemble
-from pegexplore.planner import Plan
-from pegexplore.runner import ExplorationConfig, run_exploration
 
 torch.set_num_threads(1)
 

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from pegexplore.config import ConfigError
-from pegexplore.exploration import ExplorationConfig
+from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.learner import LearnerConfig
 
 # (field, the valid extreme(s), the first invalid value beyond, the stated valid range)
@@ -130,10 +130,10 @@ def test_a_wrongly_typed_learner_or_method_is_a_config_error_naming_the_field(ch
 
 
 def test_the_selected_preset_applies_the_methods_own_overrides(plant_selection):
-    """learner_preset="selected" (issue 10) applies the method's selected learner fields to
-    the fields left at their defaults and stays "selected"; a method without overrides, or
-    the literal preset, resolves to "literal" with LearnerConfig's defaults (so its hash is
-    the literal one)."""
+    """learner_preset="selected" (the screening study's choice) applies the method's selected
+    learner fields to the fields left at their defaults and stays "selected"; a method without
+    overrides, or the literal preset, resolves to "literal" with LearnerConfig's defaults (so
+    its hash is the literal one)."""
     plant_selection({"ours": {"tau": 0.02, "hidden": 48}, "qnet": {},
                      "ucb-greedy": {"tau": 0.03}})
     cfg = ExplorationConfig(method="ours")

@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pegexplore.exploration import PHASES, ExplorationConfig, Explorer
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.explorer import Explorer
+from pegexplore.exploration.follower import PHASES
 from pegexplore.methods import CONTROLS, METHOD_ORDER, METHODS, PAPER_METHODS
 from pegexplore.profiles import PROFILE_NAMES, load_profile
 from pegexplore.seeding import spawn

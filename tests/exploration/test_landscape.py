@@ -1,5 +1,5 @@
-"""The UCB landscape over a run (issue 14, item 3): snapshots of a run's network are small,
-load without pickles, redraw the same landscape, and record the run they came from."""
+"""The UCB landscape over a run (Sec. IV's planner objective): snapshots of a run's network are
+small, load without pickles, redraw the same landscape, and record the run they came from."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from pegexplore import landscape
-from pegexplore.runner import ExplorationConfig
+from pegexplore.exploration import landscape
+from pegexplore.exploration.config import ExplorationConfig
 
 
 def _cfg(method: str = "ours", episodes: int = 4) -> ExplorationConfig:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .io import atomic_savez, load_npz
+from ..io import atomic_savez, load_npz
 
 SNAPSHOT_EPISODES = (11, 40, -1)
 """Episodes (1-based; -1 = the last) whose plan, and the network it was planned with (after
@@ -57,7 +57,7 @@ class RunSnapshots:
     """The snapshots of one run, with what is needed to rebuild its network."""
 
     config: dict[str, Any]
-    """The run's :class:`~pegexplore.exploration.ExplorationConfig` as a mapping."""
+    """The run's :class:`~pegexplore.exploration.config.ExplorationConfig` as a mapping."""
     config_hash: str
     """Its config hash (the run directory's and the compact tables' key)."""
     goal: np.ndarray
@@ -90,7 +90,7 @@ def record(cfg: Any, episodes: Sequence[int] = SNAPSHOT_EPISODES) -> RunSnapshot
     """Rerun the exploration run ``cfg`` in memory (one thread, as every run) and record the
     network and plan of each of ``episodes`` (planned episodes only; :data:`SNAPSHOT_EPISODES`).
     """
-    from .exploration import Explorer
+    from .explorer import Explorer
 
     want = resolve_episodes(episodes, int(cfg.episodes))
     threads = torch.get_num_threads()
@@ -148,9 +148,9 @@ def load(path: str | Path) -> RunSnapshots:
 
 def network(run: RunSnapshots, snap: Snapshot) -> Any:
     """The run's network with ``snap``'s weights."""
-    from .config import from_mapping
-    from .learner import LearnerConfig, make_network
-    from .seeding import torch_generator
+    from ..config import from_mapping
+    from ..learner import LearnerConfig, make_network
+    from ..seeding import torch_generator
 
     lcfg = from_mapping(LearnerConfig, run.config["learner"])
     net = make_network(lcfg, len(run.goal), run.action_dim, torch_generator(0, "landscape"))
@@ -259,7 +259,7 @@ def plot(rows: Sequence[Grids]) -> Any:
     ours, Q-values for qnet)."""
     import matplotlib.pyplot as plt
 
-    from .plotting import rc_context
+    from ..plotting import rc_context
 
     cols = max(len(r.grids) for r in rows)
     with rc_context():

@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from pegexplore.steering import SteeringPerturbation, bound_action, rotation_matrix, steer
+from pegexplore.exploration.steering import (
+    SteeringPerturbation,
+    bound_action,
+    rotation_matrix,
+    steer,
+)
 
 MAX_OFFSET = np.array([0.1, 0.05, 0.2])
 

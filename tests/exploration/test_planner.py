@@ -8,9 +8,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from pegexplore.config import from_mapping
-from pegexplore.exploration import Explorer
-from pegexplore.planner import plan_waypoints, ucb_objective
-from pegexplore.runner import ExplorationConfig
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.explorer import Explorer
+from pegexplore.exploration.planner import plan_waypoints, ucb_objective
 
 
 def bumpy(w: np.ndarray) -> float:

@@ -6,7 +6,8 @@ and an action ``a`` moves the next scaled state by ``a * max_offset`` (DESIGN.md
 that heads straight for a waypoint ``w`` is ``(w - s) / max_offset``, shrunk uniformly (the
 direction kept) until every component lies in [-1, 1]. Far from the waypoint that is a full
 step along the straight line; the last step lands on it. Blocked by contact, the agent simply
-stops getting closer, which the exploration loop detects (``exploration.py``).
+stops getting closer, which the waypoint follower detects
+(:mod:`pegexplore.exploration.follower`).
 
 Perturbations of Fig. 4 act on the steering action only (never on the UCB or random actions):
 

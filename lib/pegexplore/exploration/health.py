@@ -57,8 +57,8 @@ import torch
 from scipy.spatial import cKDTree
 from torch import Tensor
 
-from .networks import AdvantageEnsemble, BootstrappedEnsemble, Spread
-from .seeding import spawn
+from ..networks import AdvantageEnsemble, BootstrappedEnsemble, Spread
+from ..seeding import spawn
 
 __all__ = [
     "CLOSE",
@@ -205,8 +205,9 @@ class HealthMonitor:
         self.rows: list[dict[str, Any]] = []
 
     def on_plan(self, plan: Any, actions: np.ndarray) -> None:
-        """Record a plan (:class:`~pegexplore.planner.Plan`) made with the fixed ``actions``:
-        its objective against random waypoint sets, and its waypoints' distance to the goal."""
+        """Record a plan (:class:`~pegexplore.exploration.planner.Plan`) made with the fixed
+        ``actions``: its objective against random waypoint sets, and its waypoints' distance to
+        the goal."""
         h, dim = plan.waypoints.shape
         sets = self._plan_rng.uniform(-1.0, 1.0, (RANDOM_PLANS * h, dim))
         values = self.learner.max_ucb(sets.astype(np.float32),

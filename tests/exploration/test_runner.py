@@ -9,13 +9,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from pegexplore import runner
 from pegexplore.cli import main
 from pegexplore.config import ConfigError, from_mapping, resolve
-from pegexplore.exploration import PHASES, STEP_KEYS
+from pegexplore.exploration import runner
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.explorer import STEP_KEYS
+from pegexplore.exploration.follower import PHASES
+from pegexplore.exploration.runner import load_exploration_run, run_exploration, run_in
 from pegexplore.io import load_npz
 from pegexplore.rundir import is_complete
-from pegexplore.runner import ExplorationConfig, load_exploration, run_exploration, run_in
 
 TINY: dict[str, Any] = {
     "task": "A", "method": "ours", "seed": 3, "episodes": 5, "random_episodes": 2,
@@ -111,7 +113,7 @@ def test_run_directory_holds_every_file(two_runs: tuple[Path, Path]) -> None:
     assert names == {"config.json", "episodes.csv", "timings.csv", "transitions.npz",
                      "waypoints.npz", "health.csv", "complete.json"}
     assert json.loads((path / "config.json").read_text())["hash"] == cfg.hash()
-    res = load_exploration(path)
+    res = load_exploration_run(path)
     tr = res.transitions
     assert set(tr) == set(STEP_KEYS) and set(DESIGN_KEYS) <= set(tr)
     n = len(tr["episode"])
