@@ -13,6 +13,11 @@ import pandas as pd
 
 from ..envs import geometry as geo
 from ..envs.calibration import calibrate_ft_guard, check_geometry
+from ..exploration.visits import (
+    HOLE_RADIUS,
+    closest_approach,
+    hole_focus,
+)
 from ..io import atomic_write_json, load_npz
 from ..robot_log.analysis import abort_summary, steps_to_success
 from ..robot_log.bag_import import load_log
@@ -21,11 +26,6 @@ from ..robot_log.io import load_robot_log, write_robot_log
 from ..robot_log.schema import RobotLogError
 from ..rundir import run_hash
 from ..sweep import SweepSpec, expand
-from ..visits import (
-    HOLE_RADIUS,
-    closest_approach,
-    hole_focus,
-)
 from ..workbook import Workbook
 from .common import (
     LITERAL,

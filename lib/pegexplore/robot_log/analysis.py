@@ -1,6 +1,6 @@
 """Analysis of a robot log (Sec. V-C, claim C11): steps to the first success, per-episode
 table, the force-torque guard's aborts; the C12 measure and the visitation histogram live in
-:mod:`pegexplore.visits`."""
+:mod:`pegexplore.exploration.visits`."""
 
 from __future__ import annotations
 

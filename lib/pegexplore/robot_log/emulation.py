@@ -36,7 +36,7 @@ def _phase_table(phase_names: Sequence[str] | Mapping[Any, Any] | None) -> dict[
     """Phase code -> log phase name, from ``phase_names`` or ``exploration.PHASES``."""
     if phase_names is None:
         try:
-            from ..exploration import PHASES
+            from ..exploration.follower import PHASES
         except ImportError:
             raise RobotLogError("pegexplore.exploration.PHASES is not available; pass "
                                 "phase_names (the name of each phase code)") from None
@@ -200,7 +200,8 @@ def scripted_run(root: str | Path, seed: int = 0, random_steps: int = 10,
     from ..envs import geometry as geo
     from ..envs import make_env
     from ..envs.demo_policies import ContactInsertion
-    from ..exploration import STEP_KEYS, Phase
+    from ..exploration.explorer import STEP_KEYS
+    from ..exploration.follower import Phase
     from ..io import atomic_savez, atomic_write_json
     from ..seeding import spawn
 
