@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, settings
 
-from pegexplore import presets
+from pegexplore.learner import presets
 
 settings.register_profile("pegexplore", max_examples=25, deadline=None, derandomize=True,
                           database=None, suppress_health_check=[HealthCheck.too_slow])

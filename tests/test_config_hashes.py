@@ -212,9 +212,9 @@ def test_the_committed_selected_rows_are_the_committed_selection(monkeypatch) ->
     ``selected.toml`` gives the default profile: `make figures` reuses them, runs nothing."""
     from pathlib import Path
 
-    from pegexplore import presets
+    from pegexplore.learner import presets
 
-    committed = Path(presets.__file__).with_name("selected.toml")  # not the session's empty one
+    committed = Path(presets.__file__).parents[1] / "selected.toml"  # not the session's empty one
     monkeypatch.setattr(presets, "SELECTION_FILE", committed)
     monkeypatch.setenv(presets.SELECTION_ENV, str(committed))
     wb = Workbook.open("default")

@@ -24,7 +24,7 @@ from pegexplore.exploration import (
     Phase,
     WaypointFollower,
 )
-from pegexplore.networks import AdvantageEnsemble, QEnsemble
+from pegexplore.learner.networks import AdvantageEnsemble, QEnsemble
 from pegexplore.planner import plan_waypoints, ucb_objective
 from pegexplore.runner import ExplorationConfig
 from pegexplore.seeding import spawn

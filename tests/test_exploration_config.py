@@ -12,7 +12,7 @@ import pytest
 
 from pegexplore.config import ConfigError
 from pegexplore.exploration import ExplorationConfig
-from pegexplore.learner import LearnerConfig
+from pegexplore.learner.config import LearnerConfig
 
 # (field, the valid extreme(s), the first invalid value beyond, the stated valid range)
 _BOUNDS: list[tuple[str, list[Any], Any, str]] = [

@@ -29,8 +29,9 @@ from pegexplore.health import (
     read_series,
     value_fit,
 )
-from pegexplore.learner import Learner, LearnerConfig
-from pegexplore.networks import AdvantageEnsemble
+from pegexplore.learner.agent import Learner
+from pegexplore.learner.config import LearnerConfig
+from pegexplore.learner.networks import AdvantageEnsemble
 from pegexplore.planner import Plan
 from pegexplore.runner import ExplorationConfig, run_exploration
 

@@ -40,12 +40,13 @@ def test_scores_table_marks_scores_against_the_target(mutation) -> None:
     base = {"tests": ["t.py"], "equivalent": 2, "date": "2026-12-17", "seconds": 600}
     results = {"stats": {**base, "mutants": 100, "killed": 79, "survived": 19, "score": 79 / 98,
                          "unchecked": 0},
-               "replay": {**base, "mutants": 50, "killed": 48, "survived": 0, "score": 1.0,
+               "learner.replay": {**base, "mutants": 50, "killed": 48, "survived": 0, "score": 1.0,
                           "unchecked": 25}}
     block = mutation.scores_table(results)
     rows = {line.split(" | ")[0].strip("| `"): line for line in block.splitlines()[2:]}
     assert "81% ok" in rows["stats.py"]  # 79 / (100 - 2) = 80.6%
-    assert "50 of 75 (partial)" in rows["replay.py"] and "100% ok" in rows["replay.py"]
+    replay = rows["learner/replay.py"]
+    assert "50 of 75 (partial)" in replay and "100% ok" in replay
     assert "not run yet" in rows["report.py"]
     results["stats"]["score"] = 0.79
     assert "79% **below**" in mutation.scores_table(results)
@@ -81,16 +82,16 @@ def test_select_tests_rewrites_only_the_selection(mutation, tmp_path) -> None:
 def test_recheck_refuses_without_a_run_or_after_the_module_changed(mutation, tmp_path,
                                                                    monkeypatch) -> None:
     monkeypatch.setattr(mutation, "ROOT", tmp_path)
-    (tmp_path / "lib" / "pegexplore").mkdir(parents=True)
-    (tmp_path / "lib" / "pegexplore" / "replay.py").write_text("x = 1\n")
-    with pytest.raises(SystemExit, match="no finished mutmut run of replay"):
-        mutation.recheck("replay")
-    work = tmp_path / "build" / "mutation" / "replay"
-    (work / "src" / "pegexplore").mkdir(parents=True)
-    (work / "src" / "pegexplore" / "replay.py").write_text("x = 2\n")
+    (tmp_path / "lib" / "pegexplore" / "learner").mkdir(parents=True)
+    (tmp_path / "lib" / "pegexplore" / "learner" / "replay.py").write_text("x = 1\n")
+    with pytest.raises(SystemExit, match=r"no finished mutmut run of learner\.replay"):
+        mutation.recheck("learner.replay")
+    work = tmp_path / "build" / "mutation" / "learner.replay"
+    (work / "src" / "pegexplore" / "learner").mkdir(parents=True)
+    (work / "src" / "pegexplore" / "learner" / "replay.py").write_text("x = 2\n")
     (work / "survivors.txt").write_text("")
     with pytest.raises(SystemExit, match="changed since the run"):
-        mutation.recheck("replay")
+        mutation.recheck("learner.replay")
 
 
 def test_unknown_module_is_a_one_line_error(mutation, capsys) -> None:
@@ -117,5 +118,5 @@ def test_a_recheck_adds_its_outcome_to_the_last_count(mutation, tmp_path) -> Non
 
 
 def test_jobs_below_one_is_a_one_line_error(mutation, capsys) -> None:
-    assert mutation.main(["--jobs", "0", "replay"]) == 2
+    assert mutation.main(["--jobs", "0", "learner.replay"]) == 2
     assert capsys.readouterr().err == "error: --jobs must be at least 1, got 0\n"

@@ -10,7 +10,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pegexplore import presets, report
+from pegexplore import report
+from pegexplore.learner import presets
 from pegexplore.paths import ROOT
 from pegexplore.stats import verdict_table
 from pegexplore.workbook import Workbook
@@ -23,7 +24,7 @@ TABLES = ("fig3_runs.csv", "fig3_design.csv", "fig4_runs.csv", "fig5_runs.csv",
 def _committed_selection(monkeypatch: pytest.MonkeyPatch) -> None:
     """RESULTS.md is generated with the committed selection (its labels, e.g. "no healthy
     configuration", are in the claims' details), not the tests' empty one."""
-    committed = Path(presets.__file__).with_name("selected.toml")
+    committed = Path(presets.__file__).parents[1] / "selected.toml"
     monkeypatch.setattr(presets, "SELECTION_FILE", committed)
     monkeypatch.setenv(presets.SELECTION_ENV, str(committed))
 

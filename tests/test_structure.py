@@ -79,7 +79,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str]:
 def test_import_graph_sees_function_level_imports() -> None:
     graph = import_graph()
     assert "pegexplore.exploration" in graph["pegexplore.runner"]
-    assert "pegexplore.fused" in graph["pegexplore.learner"]
+    assert "pegexplore.learner.fused" in graph["pegexplore.learner.agent"]
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
 
 

@@ -23,7 +23,7 @@ def _forbid(monkeypatch: pytest.MonkeyPatch) -> None:
     learner update, a simulator step or reset, a landscape from weights, a recorded rerun."""
     from pegexplore.envs.double_peg import DoublePegEnv
     from pegexplore.exploration import Explorer
-    from pegexplore.learner import Learner
+    from pegexplore.learner.agent import Learner
 
     def refuse(*args, **kwargs):
         raise AssertionError("a redraw computed something")

@@ -40,10 +40,16 @@ TARGET = 0.80
 """Score target per module (issue 16)."""
 
 MODULES: dict[str, tuple[str, list[str]]] = {
-    # name: (source file under lib/pegexplore, the test files that target it)
-    "networks": ("networks.py", ["test_networks.py"]),
-    "learner": ("learner.py", ["test_learner.py"]),
-    "replay": ("replay.py", ["test_replay.py"]),
+    # name: (source file under lib/pegexplore, the test files under tests/ that target it)
+    "learner.layers": ("learner/layers.py", ["learner/test_networks.py"]),
+    "learner.ensemble": ("learner/ensemble.py", ["learner/test_networks.py"]),
+    "learner.networks": ("learner/networks.py", ["learner/test_networks.py"]),
+    "learner.ucb": ("learner/ucb.py", ["learner/test_networks.py"]),
+    "learner.config": ("learner/config.py", ["learner/test_learner.py"]),
+    "learner.update_start": ("learner/update_start.py", ["learner/test_learner.py"]),
+    "learner.targets": ("learner/targets.py", ["learner/test_learner.py"]),
+    "learner.agent": ("learner/agent.py", ["learner/test_learner.py"]),
+    "learner.replay": ("learner/replay.py", ["learner/test_replay.py"]),
     "planner": ("planner.py", ["test_planner.py"]),
     "exploration": ("exploration.py", ["test_exploration.py", "test_exploration_config.py"]),
     "steering": ("steering.py", ["test_steering.py"]),
@@ -79,13 +85,11 @@ def prepare(name: str, work: Path) -> None:
     (work / "src").mkdir(parents=True)
     shutil.copytree(ROOT / "lib" / "pegexplore", work / "src" / "pegexplore",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    (work / "tests").mkdir()
-    # every test module is copied (some import helpers from others: test_ddpg_train imports
-    # test_ddpg_demos); only ``tests`` are run (pytest_add_cli_args_test_selection below)
-    for f in sorted({"conftest.py", *tests, *(p.name for p in (ROOT / "tests").glob("test_*.py"))}):
-        shutil.copy2(ROOT / "tests" / f, work / "tests" / f)
-    if (ROOT / "tests" / "data").is_dir():
-        shutil.copytree(ROOT / "tests" / "data", work / "tests" / "data")
+    # every test module is copied, in its folder (some import helpers from others:
+    # test_ddpg_train imports test_ddpg_demos); only ``tests`` are run
+    # (pytest_add_cli_args_test_selection below)
+    shutil.copytree(ROOT / "tests", work / "tests",
+                    ignore=shutil.ignore_patterns("__pycache__", ".pytest_cache"))
     # what the report's tests read: the committed tables of every profile (not the local run
     # folders), figures, notebooks, the Makefile (its rules) and RESULTS.md
     shutil.copytree(ROOT / "data", work / "data",
@@ -113,8 +117,10 @@ def _copy_tests(work: Path) -> None:
     made it, into ``work/mutants/tests`` (where mutmut runs them)."""
     for dest in (work / "tests", work / "mutants" / "tests"):
         if dest.is_dir():
-            for f in ROOT.joinpath("tests").glob("*.py"):
-                shutil.copy2(f, dest / f.name)
+            for f in ROOT.joinpath("tests").rglob("*.py"):
+                target = dest / f.relative_to(ROOT / "tests")
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(f, target)
 
 
 def _selection_line(tests: list[str]) -> str:

@@ -46,10 +46,12 @@ import numpy as np
 from .config import Config, from_mapping, legacy_field, require
 from .envs import MAX_EPISODE_STEPS, VERSIONS, make_env, space_dims
 from .health import HealthMonitor
-from .learner import Learner, LearnerConfig, resolve_update_start
+from .learner.agent import Learner
+from .learner.config import LearnerConfig
+from .learner.presets import resolve_preset
+from .learner.update_start import resolve_update_start
 from .methods import METHODS, Method, MethodName
 from .planner import Plan, plan_waypoints, ucb_objective
-from .presets import resolve_preset
 from .seeding import spawn
 from .steering import SteeringPerturbation, steer
 

@@ -57,7 +57,9 @@ import torch
 from scipy.spatial import cKDTree
 from torch import Tensor
 
-from .networks import AdvantageEnsemble, BootstrappedEnsemble, Spread
+from .learner.ensemble import BootstrappedEnsemble
+from .learner.networks import AdvantageEnsemble
+from .learner.ucb import Spread, spread_bonus
 from .seeding import spawn
 
 __all__ = [
@@ -114,7 +116,7 @@ def grid_stats(grid: Tensor, kappa: float, spread: Spread) -> dict[str, np.ndarr
     (``max_a mu``), each ``(N,)`` float64. Population variance, as the UCB (Sec. IV)."""
     mean = grid.mean(0)
     var = ((grid - mean) ** 2).mean(0)
-    bonus = kappa * (var if spread == "var" else var.sqrt())
+    bonus = spread_bonus(var, kappa, spread)
     ucb = mean + bonus
     best, idx = ucb.max(dim=1)
     at = bonus.gather(1, idx[:, None])[:, 0]

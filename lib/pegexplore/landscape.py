@@ -149,7 +149,8 @@ def load(path: str | Path) -> RunSnapshots:
 def network(run: RunSnapshots, snap: Snapshot) -> Any:
     """The run's network with ``snap``'s weights."""
     from .config import from_mapping
-    from .learner import LearnerConfig, make_network
+    from .learner.agent import make_network
+    from .learner.config import LearnerConfig
     from .seeding import torch_generator
 
     lcfg = from_mapping(LearnerConfig, run.config["learner"])

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from . import experiments as ex
-from .presets import selection_label
+from .learner.presets import selection_label
 from .screening import NO_HEALTHY
 from .stats import Verdict, decide, verdict, verdict_table
 from .workbook import Workbook

@@ -48,7 +48,7 @@ from .config import from_mapping
 from .exploration import STEP_KEYS, TIMERS, EpisodeLog, ExplorationConfig, Explorer
 from .health import HEALTH_COLUMNS
 from .io import atomic_savez, atomic_write_csv, load_npz
-from .learner import first_update_step, resolve_update_start
+from .learner.update_start import first_update_step, resolve_update_start
 from .methods import METHODS
 from .rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 

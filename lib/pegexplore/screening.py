@@ -181,8 +181,8 @@ def write_selection(wb: Workbook, runs: pd.DataFrame, path: Path | None = None) 
     ``path`` is given. Provenance: the table's path and SHA-256, profile, runs, commit."""
     import hashlib
 
+    from .learner.presets import SELECTION_FILE, write_selection_file
     from .paths import ROOT
-    from .presets import SELECTION_FILE, write_selection_file
     from .rundir import git_commit
 
     sc = wb.profile.screening

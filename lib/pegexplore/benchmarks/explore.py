@@ -20,12 +20,12 @@ import time
 from typing import Any, Literal
 
 from ..exploration import TIMERS
-from ..learner import LearnerConfig
+from ..learner.config import LearnerConfig
 from ..runner import ExplorationConfig, run_exploration
 
 IMPLS: dict[str, Literal["autograd", "fused"]] = {"": "autograd", "fused_": "fused"}
 """Key prefix -> ``learner.update_impl``: the per-run (autograd) path and the fused one
-(:mod:`pegexplore.fused`), measured one after the other in this process."""
+(:mod:`pegexplore.learner.fused`), measured one after the other in this process."""
 
 
 def run(cfg: Any) -> dict[str, Any]:

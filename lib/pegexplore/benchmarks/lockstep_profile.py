@@ -1,5 +1,5 @@
 """Profile of seeds in lockstep (issue 12): per-run cost of one gradient step and one action
-selection for K stacked runs (:class:`pegexplore.lockstep.StackedLearners`) against K
+selection for K stacked runs (:class:`pegexplore.learner.lockstep.StackedLearners`) against K
 separate fused learners, at the figures' settings (``ours``'s selected learner, Sec. IV:
 hidden 32, 10 heads, batch 2 per head, 100 sampled actions, fused update, neg_softplus,
 tau 0.01).
@@ -54,10 +54,10 @@ import numpy as np
 import torch
 
 from ..exploration import TIMERS
-from ..fused import _augmented_t, _work_buffers
-from ..learner import LearnerConfig
-from ..lockstep import StackedLearners
-from ..presets import resolve_preset
+from ..learner.config import LearnerConfig
+from ..learner.fused_ops import augmented_transposed, work_buffers
+from ..learner.lockstep import StackedLearners
+from ..learner.presets import resolve_preset
 from .nets import STATE_DIM, filled_learner
 
 
@@ -99,7 +99,7 @@ def measure_k(cfg: LearnerConfig, k: int, repeats: int) -> dict[str, float]:
 
 def floor(cfg: LearnerConfig, k: int, repeats: int) -> dict[str, float]:
     """Per stacked run, ms of the stacked targets' grid at K runs and of its matmuls alone
-    (a lone run is stacked with an idle ghost, :data:`pegexplore.lockstep.MIN_STACK`)."""
+    (a lone run is stacked with an idle ghost, :data:`pegexplore.learner.lockstep.MIN_STACK`)."""
     stk = StackedLearners([filled_learner(cfg, s, 50) for s in range(k)])
     k = stk.k
     h, m = cfg.n_heads, cfg.n_samples
@@ -108,8 +108,8 @@ def floor(cfg: LearnerConfig, k: int, repeats: int) -> dict[str, float]:
     fs = torch.randn(k, rows, cfg.hidden, generator=g)
     pa = torch.randn(k * h, cfg.hidden, m, generator=g)
     grid = cpu_seconds(lambda: stk.grid(stk.target, fs, pa), repeats) / k
-    weights = _augmented_t(stk.target.layers["head"][1:])
-    x, y1 = _work_buffers(2, cfg.hidden, rows * m)
+    weights = augmented_transposed(stk.target.layers["head"][1:])
+    x, y1 = work_buffers(2, cfg.hidden, rows * m)
     out = torch.empty(2, 1, rows * m)
 
     def matmuls() -> None:  # the grid loop's bmm calls only, chunks of 2 heads

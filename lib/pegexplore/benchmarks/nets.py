@@ -7,7 +7,7 @@ n_samples`` rows through the advantage-MLP. Reported, all measured in this one p
 - ``matmul_gflops``: the core's fp32 matrix-multiply rate (1024 x 1024 x 1024 ``torch.mm``),
   the yardstick of the FLOP fractions below (``matmul_gflops_end``: the same at the end, a
   check that the load did not change in between);
-- per setting (``fig`` = the figures' defaults :class:`~pegexplore.learner.LearnerConfig`,
+- per setting (``fig`` = the figures' defaults :class:`~pegexplore.learner.config.LearnerConfig`,
   ``h64`` = the same with hidden 64; not in quick mode also ``b4`` = 4 transitions per head
   and ``h64_b64`` = hidden 64 with 64 per head): ``update_ms`` (one full update: batch draw,
   targets, the gradient step of every head and V, target-network averaging), ``targets_ms``,
@@ -15,10 +15,10 @@ n_samples`` rows through the advantage-MLP. Reported, all measured in this one p
   matmuls executed, :func:`update_flops`), ``hot_bmm_flop_fraction`` (what a bare ``bmm`` of
   the hot layer's shape reaches: the ceiling at these shapes), ``loop_update_ms`` (the same
   update as a Python loop over heads, :func:`looped_gradient_step`) and ``speedup_vs_loop``,
-  ``act_ms`` (one :meth:`~pegexplore.learner.Learner.act`) and ``max_ucb5_ms`` (one planner
+  ``act_ms`` (one :meth:`~pegexplore.learner.agent.Learner.act`) and ``max_ucb5_ms`` (one planner
   objective evaluation: 5 states, a fixed candidate set);
 - ``fig_fused`` and ``h64_fused``: the same two settings on the fused path
-  (``learner.update_impl="fused"``, :mod:`pegexplore.fused`; its own targets, no loop
+  (``learner.update_impl="fused"``, :mod:`pegexplore.learner.fused`; its own targets, no loop
   reference), and ``*_speedup``: the per-run (autograd) path's time / the fused path's.
 
 Timings are the best of several rounds (each the mean of several calls), the usual guard
@@ -37,9 +37,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..learner import Learner, LearnerConfig, compute_targets
-from ..networks import AdvantageEnsemble, BootstrappedEnsemble, HeadMLP, count_parameters
-from ..replay import Batch
+from ..learner.agent import Learner
+from ..learner.config import LearnerConfig
+from ..learner.ensemble import BootstrappedEnsemble
+from ..learner.layers import HeadMLP, count_parameters
+from ..learner.networks import AdvantageEnsemble
+from ..learner.replay import Batch
+from ..learner.targets import compute_targets
 from ..seeding import spawn
 
 __all__ = ["looped_gradient_step", "looped_targets", "run", "update_flops"]
@@ -104,7 +108,7 @@ def update_flops(cfg: LearnerConfig, state_dim: int, action_dim: int) -> dict[st
 
 
 def _q_width(cfg: LearnerConfig) -> int:
-    from ..networks import q_head_width
+    from ..learner.networks import q_head_width
 
     return q_head_width(STATE_DIM, ACTION_DIM, cfg.n_heads, cfg.hidden)
 
@@ -124,8 +128,8 @@ def looped_targets(
     net: BootstrappedEnsemble, batch: Batch, bhat: torch.Tensor, actions: torch.Tensor,
     gamma: float,
 ) -> tuple[torch.Tensor | None, torch.Tensor]:
-    """:func:`~pegexplore.learner.compute_targets` written the straightforward way: each head
-    is its own 4-layer MLP on the summed features, applied in a Python loop over heads."""
+    """:func:`~pegexplore.learner.targets.compute_targets` written the straightforward way: each
+    head is its own 4-layer MLP on the summed features, applied in a Python loop over heads."""
     heads, n = batch.reward.shape
     is_adv = isinstance(net, AdvantageEnsemble)
     with torch.no_grad():
@@ -191,9 +195,9 @@ def measure(cfg: LearnerConfig, peak: float, seed: int, quick: bool) -> dict[str
     drawn = learner.draw()
     t_update = timed(learner.update, quick)
     if cfg.update_impl == "fused":
-        from ..fused import fused_targets
+        from ..learner.fused import fused_targets
 
-        view = learner._fused.target
+        view = learner.fused_step.target
         with torch.no_grad():
             t_targets = timed(lambda: fused_targets(view, *drawn, cfg.gamma, cfg.value_target),
                               quick)

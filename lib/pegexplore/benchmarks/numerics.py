@@ -26,7 +26,7 @@ MODES = ("native", "portable")
 _CHILD = """
 import json, sys, time
 from pegexplore import numerics
-from pegexplore.learner import LearnerConfig
+from pegexplore.learner.config import LearnerConfig
 from pegexplore.runner import ExplorationConfig, run_exploration
 import torch
 episodes, seed = int(sys.argv[1]), int(sys.argv[2])

@@ -24,7 +24,7 @@ from typing import Literal, NamedTuple, cast
 import numpy as np
 import torch
 
-from .io import atomic_savez, load_npz
+from ..io import atomic_savez, load_npz
 
 __all__ = ["Batch", "EnsembleReplay", "MemoryChoice"]
 

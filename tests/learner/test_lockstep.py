@@ -1,4 +1,4 @@
-"""Seeds in lockstep (:mod:`pegexplore.lockstep`, issue 12): the stacked learners' step is the
+"""Seeds in lockstep (:mod:`pegexplore.learner.lockstep`): the stacked learners' step is the
 fused step per run, and a run's numbers do not depend on which runs share its stack."""
 
 from __future__ import annotations
@@ -8,11 +8,12 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from test_fused_update import filled as fused_filled
 
 from pegexplore.benchmarks.lockstep_profile import figures_config
-from pegexplore.learner import Learner, LearnerConfig
-from pegexplore.lockstep import MIN_STACK, StackedLearners
-from test_fused_update import filled as fused_filled
+from pegexplore.learner.agent import Learner
+from pegexplore.learner.config import LearnerConfig
+from pegexplore.learner.lockstep import MIN_STACK, StackedLearners
 
 S = A = 3
 SMALL: dict[str, Any] = dict(n_heads=4, hidden=16, batch_size=2, n_samples=20, act_samples=20,
@@ -80,7 +81,7 @@ def test_stacked_step_is_the_fused_step_per_run(change: dict) -> None:
         stk.update(np.ones(len(seeds), bool))
     for ln, st, (p0, t0) in zip(separate, stk.learners, start, strict=False):
         assert st.n_updates == ln.n_updates == 8
-        assert st._batch_rng.bit_generator.state == ln._batch_rng.bit_generator.state
+        assert st.batch_rng.bit_generator.state == ln.batch_rng.bit_generator.state
         for mine, ref, x0 in ((st.net, ln.net, p0), (st.target, ln.target, t0)):
             bound = update_rounding_bound(flat(ref), steps=8)
             moved = float((flat(ref) - x0).abs().max())
@@ -111,11 +112,11 @@ def test_an_idle_run_is_untouched() -> None:
     cfg = LearnerConfig(**SMALL)
     stk = StackedLearners([filled(cfg, s) for s in (0, 1)])
     idle = stk.learners[1]
-    before = flat(idle.net), flat(idle.target), idle._batch_rng.bit_generator.state
+    before = flat(idle.net), flat(idle.target), idle.batch_rng.bit_generator.state
     for _ in range(3):
         stk.update(np.array([True, False]))
     assert torch.equal(flat(idle.net), before[0]) and torch.equal(flat(idle.target), before[1])
-    assert idle._batch_rng.bit_generator.state == before[2] and idle.n_updates == 0
+    assert idle.batch_rng.bit_generator.state == before[2] and idle.n_updates == 0
     assert stk.learners[0].n_updates == 3
     assert not torch.equal(flat(stk.learners[0].net), flat(filled(cfg, 0).net))
 

@@ -8,7 +8,7 @@ import torch
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pegexplore.replay import EnsembleReplay
+from pegexplore.learner.replay import EnsembleReplay
 
 H, C, S, A = 4, 50, 3, 2
 

@@ -15,10 +15,12 @@ from hypothesis import strategies as st
 
 from pegexplore.benchmarks.nets import looped_gradient_step
 from pegexplore.config import ConfigError, field_docs
-from pegexplore.fused import FusedStep
-from pegexplore.learner import Learner, LearnerConfig, compute_targets, draw_bhat, make_network
-from pegexplore.networks import sample_actions
-from pegexplore.replay import EnsembleReplay
+from pegexplore.learner.agent import Learner, make_network
+from pegexplore.learner.config import LearnerConfig
+from pegexplore.learner.fused import FusedStep
+from pegexplore.learner.layers import sample_actions
+from pegexplore.learner.replay import EnsembleReplay
+from pegexplore.learner.targets import compute_targets, draw_bhat
 from pegexplore.seeding import spawn, torch_generator
 
 S = A = 3
@@ -399,7 +401,7 @@ def test_q_net_converges_to_the_optimal_q():
 # -- the flat parameter vector and its optimiser -----------------------------------------------
 def test_parameters_are_views_of_one_flat_vector_and_gradients_accumulate_there():
     learner = filled(LearnerConfig(**SMALL))
-    flat = learner._flat
+    flat = learner.flat
     n = sum(p.numel() for p in learner.net.parameters())
     assert flat.numel() == n
     learner.update()
@@ -561,7 +563,7 @@ def test_reported_losses_are_the_regression_losses_toward_the_targets(change):
 
 @pytest.mark.parametrize("network", ["advantage", "q"])
 def test_update_impl_fused_runs_the_fused_step(network):
-    """``update_impl="fused"`` takes :class:`~pegexplore.fused.FusedStep`'s update (the same
+    """``update_impl="fused"`` takes :class:`~pegexplore.learner.fused.FusedStep`'s update (the same
     losses, gradient and weights bit for bit as that step on a same-seed learner) and agrees
     with the autograd reference up to float rounding."""
     cfg = LearnerConfig(network=network, **SMALL)
@@ -570,12 +572,12 @@ def test_update_impl_fused_runs_the_fused_step(network):
     drawn = fused.draw()
     got, want = fused.gradient_step(*drawn), FusedStep(ref).step(*drawn)
     assert got == want
-    assert torch.equal(fused._flat.grad, ref._flat.grad)
-    assert torch.equal(fused._flat, ref._flat) and torch.equal(fused._target_flat,
-                                                                ref._target_flat)
+    assert torch.equal(fused.flat.grad, ref.flat.grad)
+    assert torch.equal(fused.flat, ref.flat) and torch.equal(fused.target_flat,
+                                                                ref.target_flat)
     auto_stats = auto.gradient_step(*drawn)
     assert auto_stats == pytest.approx(got, rel=1e-5)
-    assert torch.allclose(auto._flat, fused._flat, atol=2e-5)
+    assert torch.allclose(auto.flat, fused.flat, atol=2e-5)
 
 
 @pytest.mark.parametrize("update_impl", ["autograd", "fused"])
@@ -623,7 +625,7 @@ def test_each_random_draw_comes_from_its_own_named_stream(update_impl):
 @pytest.mark.parametrize("choice", ["cycle", "uniform"])
 def test_memory_choice_draws_from_the_memory_stream(choice):
     """An episode's memory is chosen by ``cfg.memory_choice`` from the ``learner/memory``
-    stream (:mod:`pegexplore.replay`): ``cycle`` visits every memory once per block of
+    stream (:mod:`pegexplore.learner.replay`): ``cycle`` visits every memory once per block of
     ``n_heads`` episodes, ``uniform`` does not (12 blocks of 4 heads: all permutations by
     chance with probability 0.09^12)."""
     seed = 5

@@ -1,15 +1,16 @@
-"""Learner presets (issue 10): the paper's literal equations, or each method's configuration
+"""Learner presets: the paper's literal equations, or each method's configuration
 selected by the pre-registered screening study (``docs/learner-health.md``).
 
-The selection lives in ONE committed place, :data:`SELECTION_FILE` (``selected.toml`` beside
-this module), written by :func:`pegexplore.screening.write_selection` from the screening's
-table and nowhere typed by hand. Per method it holds the selection's label (``healthy`` or
+The selection lives in ONE committed place, :data:`SELECTION_FILE`
+(``lib/pegexplore/selected.toml``, package data), written by
+:func:`pegexplore.screening.write_selection` from the screening's table and nowhere typed by
+hand. Per method it holds the selection's label (``healthy`` or
 "no healthy configuration"), its mean successes, and ``overrides``: learner fields (without
 the ``learner.`` prefix) -> value, empty when the selection is the literal configuration;
 ``[provenance]`` names the table (and its SHA-256), the profile and the commit it came from.
 
 :func:`resolve_preset` applies a method's overrides to the learner fields left at
-:class:`~pegexplore.learner.LearnerConfig`'s defaults (a field set explicitly to its default
+:class:`~pegexplore.learner.config.LearnerConfig`'s defaults (a field set explicitly to its default
 value cannot be told apart and is overridden too); when nothing changes (no overrides, or every
 overridden field set explicitly) the preset resolves to ``literal``, so the config's hash is
 the literal one.
@@ -27,18 +28,18 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError
-from .io import atomic_write_text
+from ..config import ConfigError
+from ..io import atomic_write_text
 
 __all__ = ["SELECTION_FILE", "load_selection", "resolve_preset", "selected_overrides",
            "selection_label", "write_selection_file"]
 
-SELECTION_FILE = Path(__file__).resolve().with_name("selected.toml")
+SELECTION_FILE = Path(__file__).resolve().parent.parent / "selected.toml"
+"""The committed selection (package data: ``lib/pegexplore/selected.toml``)."""
 SELECTION_ENV = "PEGEXPLORE_SELECTION"
 """Environment variable naming another selection file (read at each load, so sweep worker
 processes and subprocesses see the same selection as the process that started them; the tests
 point it at an empty one)."""
-"""The committed selection (package data)."""
 
 LITERAL, SELECTED = "literal", "selected"
 

@@ -1,8 +1,8 @@
-"""When the learner starts updating (:attr:`pegexplore.learner.LearnerConfig.update_start`,
-Sec. IV: each head "is updated independently with data from its separate replay memory"):
-the two rules agree once every memory holds a batch, a head without its batch takes no step
-(weights, Adam moments and step count unchanged) on every update path, and on the robot the
-first gradient step comes in the first random episode."""
+"""When the learner starts updating (:mod:`pegexplore.learner.update_start`, Sec. IV: each head "is
+updated independently with data from its separate replay memory"): the two rules agree once
+every memory holds a batch, a head without its batch takes no step (weights, Adam moments and
+step count unchanged) on every update path, and on the robot the first gradient step comes in
+the first random episode."""
 
 from __future__ import annotations
 
@@ -15,15 +15,14 @@ import torch
 
 from pegexplore.config import ConfigError, hash_payload
 from pegexplore.exploration import ExplorationConfig, Explorer
-from pegexplore.learner import (
-    Learner,
-    LearnerConfig,
+from pegexplore.learner.agent import Learner, head_groups
+from pegexplore.learner.config import LearnerConfig
+from pegexplore.learner.lockstep import StackedLearners
+from pegexplore.learner.update_start import (
     first_update_step,
-    head_groups,
     resolve_update_start,
     update_mask,
 )
-from pegexplore.lockstep import StackedLearners
 from pegexplore.optim import FlatOptimiser
 from pegexplore.runner import run_exploration, run_first_update_step
 
@@ -58,7 +57,7 @@ def make(rule: str, counts: list[int], seed: int = 0, **change: Any) -> Learner:
 
 
 def snapshot(ln: Learner) -> dict[str, torch.Tensor]:
-    out = {"net": ln._flat.detach().clone(), "target": ln._target_flat.detach().clone(),
+    out = {"net": ln.flat.detach().clone(), "target": ln.target_flat.detach().clone(),
            "exp_avg": ln.optim.exp_avg.clone(), "exp_avg_sq": ln.optim.exp_avg_sq.clone()}
     out["group_steps"] = torch.from_numpy(ln.optim.group_steps.copy())
     return out
@@ -143,7 +142,7 @@ def test_a_head_without_its_batch_takes_no_step(impl, change) -> None:
     assert ln.head_updates[ready].tolist() == [steps, steps]
     groups = ln.optim.group_steps
     assert groups[0] == steps and (groups[1 + waiting] == 0).all()
-    grad = ln._flat.grad
+    grad = ln.flat.grad
     assert grad is not None
     for b in waiting:  # no loss on a waiting head: nothing of it reaches the shared part
         assert not grad[head_groups(ln.net) == 1 + b].any(), b
@@ -185,10 +184,10 @@ def test_a_late_heads_first_adam_step_is_a_first_step(impl) -> None:
     assert ln.memory.head == late and ln.update_mask() is not None
     sel = head_groups(ln.net) == 1 + late
     grad_floor = 1e3 * FlatOptimiser.eps  # |g| >> eps: the step is lr * g / (|g| + eps)
-    before = ln._flat.detach()[sel].clone()
+    before = ln.flat.detach()[sel].clone()
     ln.update()
-    move = (ln._flat.detach()[sel] - before).abs()
-    g = ln._flat.grad[sel].abs()
+    move = (ln.flat.detach()[sel] - before).abs()
+    g = ln.flat.grad[sel].abs()
     big = g > grad_floor
     assert big.sum() > 0.5 * sel.sum()
     # float32 rounding of lr * g / |g| at lr's scale (a few ulps of 1e-3 plus the weights')
@@ -199,7 +198,7 @@ def test_a_late_heads_first_adam_step_is_a_first_step(impl) -> None:
 
 # -- seeds in lockstep -------------------------------------------------------------------------
 def flat(module: torch.nn.Module) -> torch.Tensor:
-    """A module's parameters as one vector (a stacked learner's own ``_flat`` is stale)."""
+    """A module's parameters as one vector (a stacked learner's own ``flat`` is stale)."""
     return torch.cat([p.detach().reshape(-1) for p in module.parameters()]).clone()
 
 
@@ -306,7 +305,7 @@ def test_the_robots_planned_episodes_start_from_trained_heads() -> None:
     explorer = Explorer(cfg)
     try:
         ln = explorer.learner
-        init = ln._flat.detach().clone()
+        init = ln.flat.detach().clone()
         steps = cfg.random_episodes * cfg.episode_steps
         assert drive(explorer, steps, stop_at_first=False) == ln.cfg.batch_size
     finally:
@@ -318,7 +317,7 @@ def test_the_robots_planned_episodes_start_from_trained_heads() -> None:
     groups = head_groups(ln.net)
     for b in np.flatnonzero(~have):
         assert ln.head_updates[b] == 0
-        assert torch.equal(ln._flat.detach()[groups == 1 + b], init[groups == 1 + b])
+        assert torch.equal(ln.flat.detach()[groups == 1 + b], init[groups == 1 + b])
     literal = robot_configs("all_memories")[0]
     assert first_update_step(literal.learner, 0, [cfg.episode_steps] * cfg.episodes,
                              "all_memories") > steps

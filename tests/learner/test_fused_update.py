@@ -1,5 +1,6 @@
-"""The fused gradient step (:mod:`pegexplore.fused`) against the autograd one: same gradients
-and steps to float tolerance for every learner option, deterministic, same learning."""
+"""The fused gradient step (:mod:`pegexplore.learner.fused`) against the autograd one: same
+gradients and steps to float tolerance for every learner option, deterministic, same
+learning."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ import torch
 
 from float32 import close32
 from pegexplore.config import from_mapping
-from pegexplore.learner import Learner, LearnerConfig
+from pegexplore.learner.agent import Learner
+from pegexplore.learner.config import LearnerConfig
 from pegexplore.runner import ExplorationConfig, run_exploration
 
 S = A = 3
@@ -98,17 +100,17 @@ def test_fused_step_equals_autograd(shapes: dict[str, Any], change: dict[str, An
     assert stats_ref.keys() == stats_fused.keys()
     for k, v in stats_ref.items():
         assert stats_fused[k] == pytest.approx(v, rel=1e-5, abs=1e-7), k
-    assert ref._flat.grad is not None and fused._flat.grad is not None
-    assert float(ref._flat.grad.abs().max()) > 0
-    assert rel_max(fused._flat.grad, ref._flat.grad) <= 1e-5
-    assert float((fused._flat - ref._flat).detach().abs().max()) <= 2e-5
+    assert ref.flat.grad is not None and fused.flat.grad is not None
+    assert float(ref.flat.grad.abs().max()) > 0
+    assert rel_max(fused.flat.grad, ref.flat.grad) <= 1e-5
+    assert float((fused.flat - ref.flat).detach().abs().max()) <= 2e-5
     if ref.target is not ref.net:
-        assert float((fused._target_flat - ref._target_flat).detach().abs().max()) <= 2e-5
+        assert float((fused.target_flat - ref.target_flat).detach().abs().max()) <= 2e-5
     for _ in range(50):
         ref.update()
         fused.update()
     assert fused.n_updates == ref.n_updates
-    assert float((fused._flat - ref._flat).detach().abs().max()) <= 5e-3
+    assert float((fused.flat - ref.flat).detach().abs().max()) <= 5e-3
     # the public read-outs the probes use see the fused learner's weights
     s = torch.zeros(2, S)
     a = torch.zeros(2, A)
@@ -147,7 +149,7 @@ def test_the_fused_path_is_deterministic() -> None:
     one, two = (filled(LearnerConfig(**SMALL, update_impl="fused"), seed=3) for _ in range(2))
     for _ in range(20):
         assert one.update() == two.update()
-    assert torch.equal(one._flat, two._flat) and torch.equal(one._flat.grad, two._flat.grad)
+    assert torch.equal(one.flat, two.flat) and torch.equal(one.flat.grad, two.flat.grad)
 
 
 def test_the_fused_path_survives_a_checkpoint_and_a_copy(tmp_path) -> None:
@@ -167,7 +169,7 @@ def test_the_fused_path_survives_a_checkpoint_and_a_copy(tmp_path) -> None:
         a.update()
         b.update()
         c.update()
-    assert torch.equal(a._flat, b._flat) and torch.equal(a._flat, c._flat)
+    assert torch.equal(a.flat, b.flat) and torch.equal(a.flat, c.flat)
 
 
 def test_update_impl_is_hashed_only_when_fused() -> None:
@@ -224,13 +226,13 @@ def test_work_buffers_made_in_inference_mode_are_not_reused_outside_it() -> None
     """Acting (``best_action``, under ``torch.inference_mode``) and a gradient step (outside
     it) of the same shapes get their own work buffers: an inference tensor cannot be written
     outside inference mode (it failed when a test acted before stepping at batch size 1)."""
-    from pegexplore.fused import _work_buffers
+    from pegexplore.learner.fused_ops import work_buffers
 
     with torch.inference_mode():
-        inside = _work_buffers(2, 3, 17)
-    outside = _work_buffers(2, 3, 17)
+        inside = work_buffers(2, 3, 17)
+    outside = work_buffers(2, 3, 17)
     assert all(t.is_inference() for t in inside)
     assert not any(t.is_inference() for t in outside)
     outside[0].add_(1.0)  # writable outside inference mode
     with torch.inference_mode():
-        assert _work_buffers(2, 3, 17)[0] is inside[0]  # reused within the mode
+        assert work_buffers(2, 3, 17)[0] is inside[0]  # reused within the mode

@@ -10,16 +10,9 @@ import torch
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pegexplore.networks import (
-    AdvantageEnsemble,
-    BootstrappedEnsemble,
-    HeadLinear,
-    HeadMLP,
-    QEnsemble,
-    count_parameters,
-    q_head_width,
-    sample_actions,
-)
+from pegexplore.learner.ensemble import BootstrappedEnsemble
+from pegexplore.learner.layers import HeadLinear, HeadMLP, count_parameters, sample_actions
+from pegexplore.learner.networks import AdvantageEnsemble, QEnsemble, q_head_width
 
 S, A, H, HID = 3, 3, 5, 16
 

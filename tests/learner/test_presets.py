@@ -1,6 +1,6 @@
-"""Learner presets (issue 10): the screened selection becomes each method's default, the
-literal learner keeps its hash, and the selection file is written from the screening's
-table only."""
+"""Learner presets (:mod:`pegexplore.learner.presets`): the screened selection becomes each
+method's default, the literal learner keeps its hash, and the selection file is written from
+the screening's table only."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pegexplore import presets
 from pegexplore.config import ConfigError, from_mapping, resolve
-from pegexplore.learner import LearnerConfig
+from pegexplore.learner import presets
+from pegexplore.learner.config import LearnerConfig
 from pegexplore.runner import ExplorationConfig
 from pegexplore.screening import selection_entries, write_selection
 from pegexplore.workbook import Workbook
@@ -58,7 +58,7 @@ def test_an_unknown_field_in_the_selection_is_an_error(plant_selection) -> None:
 
 
 def test_the_committed_selection_file_is_valid() -> None:
-    data = tomllib.loads(Path(presets.__file__).with_name("selected.toml").read_text())
+    data = tomllib.loads((Path(presets.__file__).parents[1] / "selected.toml").read_text())
     fields = set(LearnerConfig.__dataclass_fields__)
     for entry in data.get("methods", {}).values():
         assert set(entry.get("overrides", {})) <= fields

@@ -1,4 +1,4 @@
-"""Seeds in lockstep (issue 12): K learners of one configuration as one batched computation.
+"""Seeds in lockstep: K learners of one configuration as one batched computation.
 
 The runs of one exploration configuration that differ only in their seed share a process;
 their networks (the paper's Fig. 2 ensembles, Sec. IV) are stacked along the existing head
@@ -6,105 +6,55 @@ dimension, so one gradient step (targets, both losses, backward, Adam, Polyak av
 action selection is one set of batched ops for all of them instead of one per run: eager
 torch's per-op cost (about 5 us) is paid once per tick instead of once per run.
 
-:class:`StackedLearners` holds the stacked weights; every run's own
-:class:`~pegexplore.learner.Learner` keeps its replay memories and random generators, and its
-network's parameters become views of its slice of the stacked weights (so the planner, the
+:class:`StackedLearners` holds the stacked weights and their optimiser
+(:mod:`pegexplore.learner.lockstep_stack`); every run's own
+:class:`~pegexplore.learner.agent.Learner` keeps its replay memories and random generators, and
+its network's parameters become views of its slice of the stacked weights (so the planner, the
 health probes and checkpoints read them unchanged). The arithmetic is the fused step's
-(:mod:`pegexplore.fused`), applied per stacked head; every element-wise factor that depends on
-the run (Adam's bias corrections, whether the run updates at all this tick) is a per-element
-vector, so the same ops act on a run's numbers whoever shares the batch. The factors are kept
-per run and optimiser group (the shared part, each head: :func:`pegexplore.learner.
-head_groups`), so a run whose learner starts its heads one at a time
-(``update_start="per_head"``, :func:`pegexplore.learner.update_mask`) steps only the heads
-whose memories hold a batch, as its own learner would.
+(:mod:`pegexplore.learner.fused`), applied per stacked head; every element-wise factor that
+depends on the run (Adam's bias corrections, whether the run updates at all this tick) is a
+per-element vector, so the same ops act on a run's numbers whoever shares the batch. The
+factors are kept per run and optimiser group (the shared part, each head:
+:func:`pegexplore.learner.agent.head_groups`), so a run whose learner starts its heads one at a
+time (``update_start="per_head"``, :func:`pegexplore.learner.update_start.update_mask`) steps
+only the heads whose memories hold a batch, as its own learner would.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
-from .fused import FusedStep, _augmented_t, _backward, _forward, _mlp, chunked_grid
-from .learner import Learner, UpdateMask, draw_bhat
-from .networks import AdvantageEnsemble, sample_actions
-from .optim import FlatOptimiser, flatten
+from .agent import Learner
+from .fused import FusedStep
+from .fused_ops import (
+    augmented_transposed,
+    chunked_grid,
+    mlp_apply,
+    mlp_backward,
+    mlp_forward,
+    output_backward,
+)
+from .layers import sample_actions
+from .lockstep_stack import MLPS, StackedOptimiser, StackedWeights
+from .networks import AdvantageEnsemble
+from .targets import draw_bhat
+from .ucb import ucb_from_heads
+from .update_start import UpdateMask
 
-__all__ = ["StackedLearners"]
+__all__ = ["MIN_STACK", "StackedLearners"]
 
-Layers = list[tuple[Tensor, Tensor]]
-_MLPS = ("state", "action", "head", "value")
 MIN_STACK = 2
 """Stacks have at least this many runs: torch's ``bmm`` with a batch of one takes another
 kernel (matrix-vector for one output column) whose rounding differs from the batched one's,
 so a lone run would not match itself among companions."""
-_PAD = 64
-"""The flat vectors are padded to a multiple of this many floats: no element falls in the
-scalar remainder loop of torch's vectorised kernels (its rounding could differ), whatever K."""
-
-
-def _mlp_of(net: nn.Module, name: str) -> Any:
-    return getattr(net, f"{name}_mlp")
-
-
-class _Stack:
-    """One stacked network (online or target): per MLP, the ``(weight, bias)`` of each layer
-    with the K runs' heads concatenated along dim 0, all views of one padded flat vector."""
-
-    def __init__(self, nets: Sequence[nn.Module], mlps: Sequence[str], with_grad: bool,
-                 n_heads: int):
-        params: list[nn.Parameter] = []
-        self.layers: dict[str, Layers] = {}
-        self.grads: dict[str, Layers] = {}
-        order: list[tuple[str, int, int]] = []
-        for name in mlps:
-            per_net = [_mlp_of(n, name).weights() for n in nets]
-            for i in range(len(per_net[0])):
-                for j in (0, 1):
-                    params.append(nn.Parameter(torch.cat([p[i][j].detach() for p in per_net])))
-                    order.append((name, i, j))
-        n = sum(p.numel() for p in params)
-        pad = nn.Parameter(torch.zeros(-n % _PAD))
-        values, grad = flatten([*params, pad], with_grad)
-        self.flat, self.grad = values, grad
-        self.params = params
-        for name in mlps:
-            count = len(_mlp_of(nets[0], name).weights())
-            self.layers[name] = [(params[order.index((name, i, 0))].detach(),
-                                  params[order.index((name, i, 1))].detach())
-                                 for i in range(count)]
-            if grad is not None:
-                self.grads[name] = [(params[order.index((name, i, 0))].grad,
-                                     params[order.index((name, i, 1))].grad)  # type: ignore
-                                    for i in range(count)]
-        # every run's own parameters become views of its slice
-        k = len(nets)
-        for name in mlps:
-            runs = zip(*(_mlp_of(n, name).weights() for n in nets), strict=True)
-            for (w, b), run_layers in zip(self.layers[name], runs, strict=True):
-                g = w.shape[0] // k
-                for r, (pw, pb) in enumerate(run_layers):
-                    pw.data = w[r * g:(r + 1) * g]
-                    pb.data = b[r * g:(r + 1) * g]
-        self.group_of = torch.zeros(values.numel(), dtype=torch.int64)
-        """The optimiser group of each element of the flat vector: ``r (1 + H)`` for run r's
-        shared part, ``r (1 + H) + 1 + b`` for its head b (padding: group 0)."""
-        offset = 0
-        for p, (name, _, _) in zip(params, order, strict=True):
-            rows = torch.arange(p.shape[0])
-            g = p.shape[0] // k
-            group = (rows // g) * (1 + n_heads)
-            if name in ("action", "head"):
-                group = group + 1 + rows % g
-            self.group_of[offset:offset + p.numel()] = group.repeat_interleave(p[0].numel())
-            offset += p.numel()
 
 
 class StackedLearners:
-    """K learners of one :class:`~pegexplore.learner.LearnerConfig` updated and queried as
+    """K learners of one :class:`~pegexplore.learner.config.LearnerConfig` updated and queried as
     one batched computation (module docstring). The learners must be fresh (no step taken);
     afterwards only this object updates them."""
 
@@ -128,26 +78,19 @@ class StackedLearners:
         self.k, self.h = len(learners), cfg.n_heads
         net = learners[0].net
         self.split = isinstance(net, AdvantageEnsemble)
-        self.net = net  # a template (its _output, sizes and slope)
+        self.net = net  # a template (its head_output, sizes and slope)
         self.slope = net.head_mlp.slope
-        mlps = _MLPS if self.split else _MLPS[:3]
-        self.online = _Stack([ln.net for ln in learners], mlps, True, self.h)
+        mlps = MLPS if self.split else MLPS[:3]
+        self.online = StackedWeights([ln.net for ln in learners], mlps, True, self.h)
         polyak = learners[0].target is not learners[0].net
-        self.target = (_Stack([ln.target for ln in learners], mlps, False, self.h) if polyak
+        self.target = (StackedWeights([ln.target for ln in learners], mlps, False, self.h) if polyak
                        else self.online)
-        flat = self.online.flat
-        self.exp_avg = torch.zeros_like(flat)
-        self.exp_avg_sq = torch.zeros_like(flat)
-        self._denom = torch.empty_like(flat)
-        self._tmp = torch.empty_like(flat)
-        self._c1 = torch.empty_like(flat)
-        self._c2 = torch.empty_like(flat)
-        self.steps = np.zeros(self.k * (1 + self.h), np.int64)
-        """Adam steps of each optimiser group (:attr:`_Stack.group_of`)."""
+        self.optimiser = StackedOptimiser(cfg, self.online, self.target, self.k * (1 + self.h))
+        """Adam (or SGD) and the Polyak move of the stacked weights, per run and group."""
         for ln in learners:
             ln.optim = None  # type: ignore[assignment]  # this object steps them
-            if ln._fused is not None:
-                ln._fused = FusedStep(ln)  # its views must see the stacked storage
+            if ln.fused_step is not None:
+                ln.fused_step = FusedStep(ln)  # its views must see the stacked storage
         self._weights_t: list[Tensor] | None = None
 
     # -- the update -------------------------------------------------------------------------
@@ -177,9 +120,9 @@ class StackedLearners:
             assert mask is not None
             head_mask[r], value_rows[r] = mask.heads, mask.value
             mem = ln.memory
-            idx = mem.sample_indices(ln._batch_rng, n, empty_ok=ln.update_rule == "per_head")
-            bhat[r] = draw_bhat(ln._batch_rng, h, n, cfg.bhat == "same")
-            actions[r] = sample_actions(cfg.n_samples, a_dim, ln._target_gen)
+            idx = mem.sample_indices(ln.batch_rng, n, empty_ok=ln.update_rule == "per_head")
+            bhat[r] = draw_bhat(ln.batch_rng, h, n, cfg.bhat == "same")
+            actions[r] = sample_actions(cfg.n_samples, a_dim, ln.target_gen)
             obs[r] = mem.obs[heads, idx]
             act[r] = mem.action[heads, idx]
             rew[r] = mem.reward[heads, idx]
@@ -190,11 +133,11 @@ class StackedLearners:
                   torch.from_numpy(nxt), torch.from_numpy(term), torch.from_numpy(bhat),
                   actions, active, None if full else (head_mask, value_rows))
 
-    def grid(self, stack: _Stack, fs: Tensor, pa: Tensor,
+    def grid(self, stack: StackedWeights, fs: Tensor, pa: Tensor,
              weights: list[Tensor] | None = None) -> Tensor:
         """Every stacked head at its own run's states x actions: ``fs (K, R, hidden)``,
         ``pa (K H, h, M)`` (feature-major first-layer action terms) -> ``(K H, R, M)``;
-        :func:`pegexplore.fused.grid_feature_major` with per-run states."""
+        :func:`pegexplore.learner.fused_ops.grid_feature_major` with per-run states."""
         head = stack.layers["head"]
         w1, b1 = head[0]
         kh, k = pa.shape[0], fs.shape[0]
@@ -203,10 +146,10 @@ class StackedLearners:
         fst = fs.transpose(1, 2).unsqueeze(1).expand(k, kh // k, -1, -1).reshape(kh, -1, r)
         ps = torch.baddbmm(b1.transpose(1, 2), w1.transpose(1, 2), fst)  # (KH, h, R)
         if weights is None:
-            weights = _augmented_t(head[1:])
+            weights = augmented_transposed(head[1:])
         c = max(1, min(self.h, self.net.chunk_bytes // (4 * (2 * hh + 1) * r * m)))
         c = -(-self.h // -(-self.h // c))  # balanced chunks of one run's heads
-        return self.net._output(chunked_grid(ps, pa, weights, self.slope, c))
+        return self.net.head_output(chunked_grid(ps, pa, weights, self.slope, c))
 
     def _targets(self, obs: Tensor, nxt: Tensor, rew: Tensor, term: Tensor, bhat: Tensor,
                  actions: Tensor) -> tuple[Tensor | None, Tensor]:
@@ -217,10 +160,10 @@ class StackedLearners:
         s_dim = obs.shape[-1]
         s2 = nxt.reshape(k, hn, s_dim)
         states = torch.cat([s2, obs.reshape(k, hn, s_dim)], 1) if self.split else s2
-        fs = _mlp(tg.layers["state"], states, self.slope)  # (K, HN or 2HN, hidden)
+        fs = mlp_apply(tg.layers["state"], states, self.slope)  # (K, HN or 2HN, hidden)
         m = actions.shape[1]
         a = actions.unsqueeze(1).expand(k, h, m, -1).reshape(k * h, m, -1)
-        fa = _mlp(tg.layers["action"], a, self.slope)
+        fa = mlp_apply(tg.layers["action"], a, self.slope)
         pa = torch.bmm(tg.layers["head"][0][0].transpose(1, 2), fa.transpose(1, 2))
         grid = self.grid(tg, fs[:, :hn], pa).view(k, h, hn, m)
         mu = grid.mean(1)  # (K, HN, M)
@@ -232,7 +175,7 @@ class StackedLearners:
         discount = (1.0 - term.reshape(k, hn)) * cfg.gamma
         if not self.split:
             return None, (reward + discount * head_next).view(k * h, n)
-        v = _mlp(tg.layers["value"], fs, self.slope).view(k, -1)
+        v = mlp_apply(tg.layers["value"], fs, self.slope).view(k, -1)
         v2, v1 = v[:, :hn], v[:, hn:]
         nx = v2 + mu[kk, rows, pi] if cfg.value_target == "greedy" else v2
         value = reward + discount * nx
@@ -261,31 +204,29 @@ class StackedLearners:
              masks: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """One stacked gradient step on per-run batches ``(K, H, N, ...)``; ``masks``: per
         run ``(K, H)`` the heads that step and the memories that feed the value loss
-        (:class:`~pegexplore.learner.UpdateMask`; ``None``: all)."""
-        from .fused import _output_backward
-
+        (:class:`~pegexplore.learner.update_start.UpdateMask`; ``None``: all)."""
         k, h = self.k, self.h
         n = rew.shape[2]
         on, slope, net = self.online, self.slope, self.net
         y_value, y_heads = self._targets(obs, nxt, rew, term, bhat, actions)
-        fs, s_in, s_pre = _forward(on.layers["state"], obs.reshape(k, h * n, -1), slope)
-        fa, a_in, a_pre = _forward(on.layers["action"], act.reshape(k * h, n, -1), slope)
+        fs, s_in, s_pre = mlp_forward(on.layers["state"], obs.reshape(k, h * n, -1), slope)
+        fa, a_in, a_pre = mlp_forward(on.layers["action"], act.reshape(k * h, n, -1), slope)
         z = fs.view(k * h, n, -1) + fa
-        x, h_in, h_pre = _forward(on.layers["head"], z, slope)
+        x, h_in, h_pre = mlp_forward(on.layers["head"], z, slope)
         x = x.squeeze(-1)
-        pred = net._output(x)
+        pred = net.head_output(x)
         heads = np.ones((k, h), bool) if masks is None else masks[0]
         if masks is not None:  # a head without its batch: target = prediction, no gradient
             y_heads = torch.where(torch.from_numpy(heads.reshape(-1, 1)), y_heads, pred)
         d_pred = self._loss_grad(pred, y_heads, float(h))
-        dx = _output_backward(net, x, d_pred).unsqueeze(-1)
-        dz = _backward(on.layers["head"], on.grads["head"], h_in, h_pre, dx, slope, True)
+        dx = output_backward(net, x, d_pred).unsqueeze(-1)
+        dz = mlp_backward(on.layers["head"], on.grads["head"], h_in, h_pre, dx, slope, True)
         assert dz is not None
-        _backward(on.layers["action"], on.grads["action"], a_in, a_pre, dz, slope, False)
+        mlp_backward(on.layers["action"], on.grads["action"], a_in, a_pre, dz, slope, False)
         dfs = dz.view(k, h * n, -1)
         if self.split:
             assert y_value is not None
-            v, v_in, v_pre = _forward(on.layers["value"], fs, slope)
+            v, v_in, v_pre = mlp_forward(on.layers["value"], fs, slope)
             v = v.view(k, h * n)
             per_run = None
             if masks is not None:  # each run's mean over its present memories' rows
@@ -293,13 +234,14 @@ class StackedLearners:
                 y_value = torch.where(rows, y_value, v)
                 per_run = masks[1].sum(1) * n
             d_v = self._loss_grad(v, y_value, 1.0, per_run)
-            d_fs_v = _backward(on.layers["value"], on.grads["value"], v_in, v_pre,
+            d_fs_v = mlp_backward(on.layers["value"], on.grads["value"], v_in, v_pre,
                                d_v.view(k, -1, 1), slope, True)
             assert d_fs_v is not None
             dfs = dfs + d_fs_v
-        _backward(on.layers["state"], on.grads["state"], s_in, s_pre, dfs, slope, False)
+        mlp_backward(on.layers["state"], on.grads["state"], s_in, s_pre, dfs, slope, False)
         active = np.asarray(active, bool)
-        self._optimise(np.concatenate([active[:, None], heads & active[:, None]], 1).reshape(-1))
+        groups = np.concatenate([active[:, None], heads & active[:, None]], 1).reshape(-1)
+        self.optimiser.step(groups)
         for r in np.flatnonzero(active):
             ln = self.learners[r]
             ln.n_updates += 1
@@ -309,54 +251,6 @@ class StackedLearners:
             if ln.target is not ln.net:
                 ln.target.weights_changed()
         self._weights_t = None
-
-    def _optimise(self, active: np.ndarray) -> None:
-        """Adam (or SGD) on the stacked flat vector and the Polyak move, with per-group
-        factors (``active``: ``(K (1 + H),)``, :attr:`_Stack.group_of`) as per-element
-        vectors (zero for the groups that do not step): the same ops act on every run's
-        elements whichever runs step."""
-        cfg = self.cfg
-        self.steps += active
-        on = self.online
-        p, g = on.flat.data, on.grad
-        assert g is not None
-        w1, w2, keep, tau = self._mask_vectors(active)
-        if cfg.optimiser == "sgd":
-            p.addcmul_(g, w1)
-        else:
-            b1, b2 = FlatOptimiser.betas
-            t = np.maximum(self.steps, 1)
-            c1 = np.where(active, -cfg.lr / (1.0 - b1 ** t), 0.0).astype(np.float32)
-            c2 = ((1.0 - b2 ** t) ** -0.5).astype(np.float32)
-            torch.index_select(torch.from_numpy(c1), 0, on.group_of, out=self._c1)
-            torch.index_select(torch.from_numpy(c2), 0, on.group_of, out=self._c2)
-            self.exp_avg.lerp_(g, w1)
-            self.exp_avg_sq.mul_(keep).addcmul_(torch.mul(g, w2, out=self._tmp), g)
-            denom = torch.add(self.exp_avg_sq, 1e-30, out=self._denom).sqrt_()
-            denom.mul_(self._c2).add_(FlatOptimiser.eps)
-            p.addcdiv_(torch.mul(self.exp_avg, self._c1, out=self._tmp), denom)
-        if self.target is not self.online:
-            self.target.flat.lerp_(p, tau)
-
-    def _mask_vectors(self, active: np.ndarray) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """Per-element ``(1 - b1 | -lr, 1 - b2, b2 | 1, tau)`` for the groups ``active``
-        (zero, zero, one, zero elsewhere), cached per mask (it changes only while runs and
-        heads start)."""
-        key = tuple(bool(a) for a in active)
-        cached = self.__dict__.get("_masks")
-        if cached is None or cached[0] != key:
-            cfg, group_of = self.cfg, self.online.group_of
-            act = torch.from_numpy(np.asarray(active, np.float32))
-            first = -cfg.lr if cfg.optimiser == "sgd" else 1.0 - FlatOptimiser.betas[0]
-            b2 = FlatOptimiser.betas[1]
-
-            def spread(v: Tensor) -> Tensor:
-                return torch.index_select(v, 0, group_of)
-
-            vecs = (spread(act * first), spread(act * (1.0 - b2)),
-                    spread(torch.where(act > 0, b2, 1.0)), spread(act * cfg.tau))
-            cached = self.__dict__["_masks"] = (key, vecs)
-        return cached[1]
 
     # -- acting -----------------------------------------------------------------------------
     @torch.inference_mode()
@@ -372,17 +266,17 @@ class StackedLearners:
         m = cfg.act_samples
         actions = torch.zeros(k, m, a_dim)
         for r in np.flatnonzero(which):
-            actions[r] = sample_actions(m, a_dim, self.learners[r]._act_gen)
+            actions[r] = sample_actions(m, a_dim, self.learners[r].act_gen)
         on = self.online
         if self._weights_t is None:
-            self._weights_t = _augmented_t(on.layers["head"][1:])
+            self._weights_t = augmented_transposed(on.layers["head"][1:])
         s = torch.as_tensor(np.asarray(states, np.float32)).view(k, 1, -1)
-        fs = _mlp(on.layers["state"], s, self.slope)  # (K, 1, hidden)
+        fs = mlp_apply(on.layers["state"], s, self.slope)  # (K, 1, hidden)
         a = actions.unsqueeze(1).expand(k, h, m, -1).reshape(k * h, m, -1)
-        fa = _mlp(on.layers["action"], a, self.slope)
+        fa = mlp_apply(on.layers["action"], a, self.slope)
         pa = torch.bmm(on.layers["head"][0][0].transpose(1, 2), fa.transpose(1, 2))
         g = self.grid(on, fs, pa, self._weights_t).view(k, h, 1, m)
-        score = _ucb(g, cfg.kappa, cfg.spread)  # (K, 1, M)
+        score = ucb_from_heads(g, cfg.kappa, cfg.spread, dim=1)  # (K, 1, M)
         idx = score[:, 0].argmax(1)
         out = actions[torch.arange(k), idx]
         out[torch.from_numpy(~np.asarray(which, bool))] = 0.0
@@ -393,11 +287,3 @@ class StackedLearners:
         out = np.zeros(self.k, bool)
         out[:self.runs] = np.asarray(mask, bool)
         return out
-
-
-def _ucb(g: Tensor, kappa: float, spread: Any) -> Tensor:
-    """:func:`pegexplore.networks.ucb_from_heads` over the head axis 1 of ``(K, H, ...)``."""
-    mean = g.mean(1)
-    dev = g - mean.unsqueeze(1)
-    var = (dev * dev).mean(1)
-    return mean + kappa * (var if spread == "var" else var.sqrt())
