@@ -42,9 +42,15 @@ TARGET = 0.80
 MODULES: dict[str, tuple[str, list[str]]] = {
     # name: (source file under lib/pegexplore, or a package folder ending in "/": every module
     # in it; the test files that target it, under tests/)
-    "networks": ("networks.py", ["test_networks.py"]),
-    "learner": ("learner.py", ["test_learner.py"]),
-    "replay": ("replay.py", ["test_replay.py"]),
+    "learner.layers": ("learner/layers.py", ["learner/test_networks.py"]),
+    "learner.ensemble": ("learner/ensemble.py", ["learner/test_networks.py"]),
+    "learner.networks": ("learner/networks.py", ["learner/test_networks.py"]),
+    "learner.ucb": ("learner/ucb.py", ["learner/test_networks.py"]),
+    "learner.config": ("learner/config.py", ["learner/test_learner.py"]),
+    "learner.update_start": ("learner/update_start.py", ["learner/test_learner.py"]),
+    "learner.targets": ("learner/targets.py", ["learner/test_learner.py"]),
+    "learner.agent": ("learner/agent.py", ["learner/test_learner.py"]),
+    "learner.replay": ("learner/replay.py", ["learner/test_replay.py"]),
     "planner": ("exploration/planner.py", ["exploration/test_planner.py"]),
     "exploration": ("exploration/explorer.py", ["exploration/test_explorer.py"]),
     "exploration.follower": ("exploration/follower.py", ["exploration/test_explorer.py"]),

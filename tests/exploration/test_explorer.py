@@ -18,8 +18,8 @@ from pegexplore.exploration.explorer import STEP_KEYS, TIMERS, EpisodeLog, Explo
 from pegexplore.exploration.follower import PHASES, WAYPOINT_STATUS, Phase, WaypointFollower
 from pegexplore.exploration.planner import plan_waypoints, ucb_objective
 from pegexplore.exploration.steering import bound_action, rotation_matrix, steer
+from pegexplore.learner.networks import AdvantageEnsemble, QEnsemble
 from pegexplore.methods import METHODS
-from pegexplore.networks import AdvantageEnsemble, QEnsemble
 from pegexplore.seeding import spawn
 
 MAX_OFFSET = np.array([0.1, 0.1, 0.1])

@@ -32,8 +32,9 @@ from pegexplore.exploration.health import (
 )
 from pegexplore.exploration.planner import Plan
 from pegexplore.exploration.runner import run_exploration
-from pegexplore.learner import Learner, LearnerConfig
-from pegexplore.networks import AdvantageEnsemble
+from pegexplore.learner.agent import Learner
+from pegexplore.learner.config import LearnerConfig
+from pegexplore.learner.networks import AdvantageEnsemble
 
 torch.set_num_threads(1)
 

@@ -22,11 +22,11 @@ from typing import Any, Literal
 from ..exploration.config import ExplorationConfig
 from ..exploration.explorer import TIMERS
 from ..exploration.runner import run_exploration
-from ..learner import LearnerConfig
+from ..learner.config import LearnerConfig
 
 IMPLS: dict[str, Literal["autograd", "fused"]] = {"": "autograd", "fused_": "fused"}
 """Key prefix -> ``learner.update_impl``: the per-run (autograd) path and the fused one
-(:mod:`pegexplore.fused`), measured one after the other in this process."""
+(:mod:`pegexplore.learner.fused`), measured one after the other in this process."""
 
 
 def run(cfg: Any) -> dict[str, Any]:

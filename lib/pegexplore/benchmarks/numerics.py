@@ -26,9 +26,9 @@ MODES = ("native", "portable")
 _CHILD = """
 import json, sys, time
 from pegexplore import numerics
-from pegexplore.learner import LearnerConfig
 from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.exploration.runner import run_exploration
+from pegexplore.learner.config import LearnerConfig
 import torch
 episodes, seed = int(sys.argv[1]), int(sys.argv[2])
 warm = ExplorationConfig(task="A", method="ours", seed=seed, episodes=2, random_episodes=1,

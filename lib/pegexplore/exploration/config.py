@@ -8,9 +8,9 @@ from typing import Any, ClassVar, Literal
 
 from ..config import Config, from_mapping, legacy_field, require
 from ..envs import MAX_EPISODE_STEPS, VERSIONS
-from ..learner import LearnerConfig
+from ..learner.config import LearnerConfig
+from ..learner.presets import resolve_preset
 from ..methods import METHODS, MethodName
-from ..presets import resolve_preset
 
 __all__ = ["ExplorationConfig"]
 

@@ -34,7 +34,8 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from ..envs import make_env, space_dims
-from ..learner import Learner, resolve_update_start
+from ..learner.agent import Learner
+from ..learner.update_start import resolve_update_start
 from ..methods import METHODS
 from ..seeding import spawn
 from .config import ExplorationConfig

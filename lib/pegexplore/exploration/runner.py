@@ -46,7 +46,7 @@ from .. import numerics
 from ..cli import Command
 from ..config import from_mapping
 from ..io import atomic_savez, atomic_write_csv, load_npz
-from ..learner import first_update_step, resolve_update_start
+from ..learner.update_start import first_update_step, resolve_update_start
 from ..methods import METHODS
 from ..rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 from .config import ExplorationConfig

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 import pandas as pd
 
 from .. import experiments as ex
-from ..presets import selection_label
+from ..learner.presets import selection_label
 from ..workbook import Workbook
 from .claims_fig3 import fig3_claims, v0_tag
 from .claims_later import design_claims, fig4_claims, fig5_claims, robot_abort_claims, robot_claims
