@@ -50,10 +50,10 @@ setup: $(STAMP)
 # Notebooks are committed without outputs. `make lab` saves them stripped (a pre-save hook), and
 # a git filter (nbstripout, .gitattributes) strips any notebook git reads, whatever saved it.
 # Cell ids and the kernel's language_info are kept (JupyterLab marks a notebook without it
-# unsaved on opening); papermill's metadata is dropped too (pegexplore.notebook.STRIP_KEYS).
+# unsaved on opening); papermill's metadata is dropped too (pegexplore.workbook.notebook.STRIP_KEYS).
 git-filter:
 	@if git rev-parse --git-dir >/dev/null 2>&1; then \
-	  keys=$$($(PY) -c 'from pegexplore.notebook import STRIP_KEYS; print(*STRIP_KEYS)') && \
+	  keys=$$($(PY) -c 'from pegexplore.workbook.notebook import STRIP_KEYS; print(*STRIP_KEYS)') && \
 	  git config filter.nbstripout.clean '"$(abspath $(PY))" -m nbstripout --keep-id' && \
 	  git config filter.nbstripout.smudge cat && \
 	  git config filter.nbstripout.required true && \
@@ -192,7 +192,7 @@ lab: $(STAMP)
 	echo "JupyterLab (kernel $(KERNEL), notebooks/): open http://$$host:$(LAB_PORT)/lab?token=$$token"; \
 	JUPYTER_TOKEN=$$token exec env -u MPLBACKEND $(VENV)/bin/jupyter lab --notebook-dir=notebooks \
 	  --ip=$(LAB_IP) --port=$(LAB_PORT) --ServerApp.port_retries=0 $(ALLOW_ROOT) \
-	  --FileContentsManager.pre_save_hook=pegexplore.notebook.strip_before_save \
+	  --FileContentsManager.pre_save_hook=pegexplore.workbook.notebook.strip_before_save \
 	  --LabApp.app_settings_dir="$(LAB_SETTINGS)" $(LAB_ARGS)
 
 # A real browser on the interactive path (not in .ci/run: docs/notebooks.md says why): Debian's

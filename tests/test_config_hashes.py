@@ -14,8 +14,9 @@ from pegexplore.config import Config, config_hash, legacy_field
 from pegexplore.methods import CONTROLS
 from pegexplore.paths import ROOT
 from pegexplore.runner import ExplorationConfig
-from pegexplore.sweep import expand
-from pegexplore.workbook import TEXT_COLUMNS, Workbook
+from pegexplore.workbook.session import Workbook
+from pegexplore.workbook.sweep_spec import expand
+from pegexplore.workbook.tables import TEXT_COLUMNS
 
 PINNED = {
     # (task, method, seed, learner.lr) -> hash, as committed in data/fig3_runs.csv

@@ -8,8 +8,8 @@ import pytest
 
 from pegexplore.exploration import PHASES, ExplorationConfig, Explorer
 from pegexplore.methods import CONTROLS, METHOD_ORDER, METHODS, PAPER_METHODS
-from pegexplore.profiles import PROFILE_NAMES, load_profile
 from pegexplore.seeding import spawn
+from pegexplore.workbook.profiles import PROFILE_NAMES, load_profile
 
 CONTROL_NAMES = ("goal-steer", "random-waypoints")
 

@@ -12,9 +12,9 @@ import pytest
 from pegexplore import experiments as ex
 from pegexplore import report
 from pegexplore.config import ConfigError, from_mapping
-from pegexplore.profiles import Profile, v1_episodes
-from pegexplore.sweep import expand
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.profiles import Profile, v1_episodes
+from pegexplore.workbook.session import Workbook
+from pegexplore.workbook.sweep_spec import expand
 
 
 def _wb(**changes):

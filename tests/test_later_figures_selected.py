@@ -241,7 +241,7 @@ def test_the_notebooks_tables_keep_the_learners_apart() -> None:
 
 def test_a_profile_running_fig5_on_the_selected_learner_needs_every_task() -> None:
     from pegexplore.config import ConfigError
-    from pegexplore.profiles import load_profile
+    from pegexplore.workbook.profiles import load_profile
 
     base = load_profile("default")
     with pytest.raises(ConfigError, match="selected_tasks"):

@@ -11,10 +11,12 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import report, screening
+from pegexplore import report
+from pegexplore.experiments import screening_plot
 from pegexplore.experiments.fig4 import _with_condition
 from pegexplore.paths import ROOT, for_profile
-from pegexplore.workbook import TEXT_COLUMNS, Workbook
+from pegexplore.workbook.session import Workbook
+from pegexplore.workbook.tables import TEXT_COLUMNS
 
 
 def _series(episodes: list[int], dead: float, rng: float) -> str:
@@ -47,7 +49,7 @@ def _screening_runs() -> pd.DataFrame:
 
 def test_the_health_plots_draw_from_a_hand_made_table() -> None:
     runs = _screening_runs()
-    fig = screening.plot_learner_health(runs)
+    fig = screening_plot.plot_learner_health(runs)
     axes = fig.axes
     assert len(axes) == 6 * 2  # six measures x (ours, qnet)
     ours_dead = axes[0]
@@ -58,7 +60,7 @@ def test_the_health_plots_draw_from_a_hand_made_table() -> None:
     assert np.allclose(literal.get_ydata(), 3.0) and literal.get_xdata()[0] == 5
     qnet_dead = axes[1]  # qnet's selection is its literal configuration: one line
     assert any("literal = selection" in line.get_label() for line in qnet_dead.get_lines())
-    fig2 = screening.plot_screening(runs)
+    fig2 = screening_plot.plot_screening(runs)
     assert len(fig2.axes) == 4
 
 
@@ -67,8 +69,8 @@ def test_the_health_plot_draws_the_smoke_screening_table() -> None:
     if not path.is_file():
         pytest.skip("no smoke screening table (pegexplore screen --set profile=smoke)")
     runs = pd.read_csv(path, dtype=TEXT_COLUMNS)
-    assert screening.plot_learner_health(runs).axes
-    assert screening.plot_screening(runs).axes
+    assert screening_plot.plot_learner_health(runs).axes
+    assert screening_plot.plot_screening(runs).axes
 
 
 def test_collapse_table_reproduces_the_literal_runs_probes() -> None:

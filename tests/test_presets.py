@@ -13,10 +13,10 @@ import pytest
 
 from pegexplore import presets
 from pegexplore.config import ConfigError, from_mapping, resolve
+from pegexplore.experiments.screening import selection_entries, write_selection
 from pegexplore.learner import LearnerConfig
 from pegexplore.runner import ExplorationConfig
-from pegexplore.screening import selection_entries, write_selection
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 OURS = {"advantage_output": "neg_softplus", "tau": 0.01, "update_impl": "fused"}
 

@@ -16,7 +16,7 @@ from types import ModuleType
 import pytest
 
 from pegexplore import paths, report
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 ROOT = paths.ROOT
 """The checkout (read before any test moves ``paths.ROOT``)."""

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from pegexplore import report
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 
 def _fig3(task: str, method: str, successes: list[int], focus: float, n_ep: int = 10) -> list:

@@ -16,9 +16,10 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import figures, report
+from pegexplore import report
 from pegexplore.stats import Verdict
-from pegexplore.workbook import Workbook
+from pegexplore.workbook import figures
+from pegexplore.workbook.session import Workbook
 from test_later_figures_selected import _robot, _run
 from test_learner_health_report import _fig3_runs, _screening_runs, _series
 

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from pegexplore import report
-from pegexplore.screening import NO_HEALTHY
+from pegexplore.experiments.screening import NO_HEALTHY
 from pegexplore.stats import Verdict
 from test_report import _abort_rows, _fig3, _selected
 

@@ -13,7 +13,7 @@ import pytest
 
 from pegexplore import report
 from pegexplore.stats import Verdict
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_report import _selected
 
 C1 = "C1 task {}: ours > {} (successful episodes)"

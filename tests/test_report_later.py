@@ -17,7 +17,7 @@ import pytest
 from pegexplore import report
 from pegexplore.experiments.fig4 import _with_condition
 from pegexplore.stats import Verdict
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_later_figures_selected import _design, _fig3, _robot
 from test_learner_health_report import _fig3_runs, _fig4_runs
 from test_report_blocks import _v

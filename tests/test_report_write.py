@@ -15,7 +15,7 @@ import pytest
 
 from pegexplore import paths, report
 from pegexplore.stats import verdict_table
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_learner_health_report import _screening_runs
 from test_report import _abort_rows, _write
 

@@ -13,7 +13,7 @@ import pytest
 from pegexplore import presets, report
 from pegexplore.paths import ROOT
 from pegexplore.stats import verdict_table
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 TABLES = ("fig3_runs.csv", "fig3_design.csv", "fig4_runs.csv", "fig5_runs.csv",
           "fig5_demos.csv", "robot_abort_runs.csv", "robot_log_summary.json")

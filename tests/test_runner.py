@@ -14,8 +14,8 @@ from pegexplore.cli import main
 from pegexplore.config import ConfigError, from_mapping, resolve
 from pegexplore.exploration import PHASES, STEP_KEYS
 from pegexplore.io import load_npz
-from pegexplore.rundir import is_complete
 from pegexplore.runner import ExplorationConfig, load_exploration, run_exploration, run_in
+from pegexplore.workbook.rundir import is_complete
 
 TINY: dict[str, Any] = {
     "task": "A", "method": "ours", "seed": 3, "episodes": 5, "random_episodes": 2,

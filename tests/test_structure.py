@@ -106,7 +106,7 @@ def test_experiments_all_is_what_it_exports() -> None:
 
 def test_one_list_of_methods() -> None:
     from pegexplore import exploration, plotting
-    from pegexplore.profiles import Profile
+    from pegexplore.workbook.profiles import Profile
 
     assert typing.get_args(methods.MethodName) == tuple(methods.METHODS)
     assert set(methods.METHOD_ORDER) == set(methods.METHODS)

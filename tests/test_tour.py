@@ -15,7 +15,7 @@ from pegexplore import landscape
 from pegexplore.envs import make_env
 from pegexplore.envs.render import blue_outlines
 from pegexplore.experiments import tour as tour_module
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 
 def _forbid(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -35,7 +35,7 @@ def _forbid(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_the_redraw_runs_no_learner_no_simulator_step_and_no_network(monkeypatch) -> None:
-    from pegexplore.redraw import redraw
+    from pegexplore.workbook.redraw import redraw
 
     _forbid(monkeypatch)
     wb = Workbook.open("default")

@@ -243,8 +243,8 @@ def robot_configs(rule: str) -> list[ExplorationConfig]:
     """The workbook's robot runs (the default profile's emulated log's configuration, every
     seed), with ``learner.update_start=rule``."""
     from pegexplore import experiments
-    from pegexplore.sweep import expand
-    from pegexplore.workbook import Workbook
+    from pegexplore.workbook.session import Workbook
+    from pegexplore.workbook.sweep_spec import expand
 
     wb = Workbook.open("default")
     (single,) = expand(experiments.robot_spec(wb))

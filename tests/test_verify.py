@@ -14,10 +14,10 @@ import pytest
 from pegexplore import paths
 from pegexplore.cli import main
 from pegexplore.experiments import fig3_specs
-from pegexplore.experiments.common import _summarise
+from pegexplore.experiments.common import summarise_runs
 from pegexplore.experiments.verify import sample
-from pegexplore.sweep import SweepSpec, expand
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
+from pegexplore.workbook.sweep_spec import SweepSpec, expand
 
 ROWS = [("fig3-A-random", 0), ("fig3-A-random", 1), ("fig3-A-ours", 0)]
 """(sweep, seed) of the tiny table's rows, in its order."""
@@ -38,7 +38,7 @@ def committed(tmp_path_factory: pytest.TempPathFactory) -> tuple[object, pd.Data
         seed = base.pop("seed")
         one.append(SweepSpec(name="tiny", kind="explore", base=base, grid={}, seeds=[seed]))
     runs = wb.run(one)
-    table = _summarise(list(specs.values()))(runs)
+    table = summarise_runs(list(specs.values()))(runs)
     wb.write_table("fig3_runs", table)
     shutil.rmtree(wb.paths.runs)
     return root, table

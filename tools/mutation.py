@@ -40,7 +40,7 @@ TARGET = 0.80
 """Score target per module (issue 16)."""
 
 MODULES: dict[str, tuple[str, list[str]]] = {
-    # name: (source file under lib/pegexplore, the test files that target it)
+    # name: (source file under lib/pegexplore, the test files that target it, under tests/)
     "networks": ("networks.py", ["test_networks.py"]),
     "learner": ("learner.py", ["test_learner.py"]),
     "replay": ("replay.py", ["test_replay.py"]),
@@ -53,8 +53,9 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
     "report": ("report.py", ["test_report.py", "test_results_md.py", "test_report_write.py",
                             "test_report_blocks.py", "test_report_fig3.py",
-                            "test_report_later.py", "test_report_claims.py", "test_figures.py",
-                            "test_learner_health_report.py", "test_later_figures_selected.py"]),
+                            "test_report_later.py", "test_report_claims.py",
+                            "workbook/test_figures.py", "test_learner_health_report.py",
+                            "test_later_figures_selected.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
@@ -82,8 +83,7 @@ def prepare(name: str, work: Path) -> None:
     (work / "tests").mkdir()
     # every test module is copied (some import helpers from others: test_ddpg_train imports
     # test_ddpg_demos); only ``tests`` are run (pytest_add_cli_args_test_selection below)
-    for f in sorted({"conftest.py", *tests, *(p.name for p in (ROOT / "tests").glob("test_*.py"))}):
-        shutil.copy2(ROOT / "tests" / f, work / "tests" / f)
+    _copy_test_files(ROOT / "tests", work / "tests")
     if (ROOT / "tests" / "data").is_dir():
         shutil.copytree(ROOT / "tests" / "data", work / "tests" / "data")
     # what the report's tests read: the committed tables of every profile (not the local run
@@ -113,8 +113,18 @@ def _copy_tests(work: Path) -> None:
     made it, into ``work/mutants/tests`` (where mutmut runs them)."""
     for dest in (work / "tests", work / "mutants" / "tests"):
         if dest.is_dir():
-            for f in ROOT.joinpath("tests").glob("*.py"):
-                shutil.copy2(f, dest / f.name)
+            _copy_test_files(ROOT / "tests", dest)
+
+
+def _copy_test_files(src: Path, dest: Path) -> None:
+    """The ``*.py`` files of ``src`` and its sub-folders (``tests/workbook/``...) into
+    ``dest``, at the same relative paths."""
+    for f in src.rglob("*.py"):
+        if "__pycache__" in f.parts:
+            continue
+        target = dest / f.relative_to(src)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, target)
 
 
 def _selection_line(tests: list[str]) -> str:

@@ -2,11 +2,12 @@
 selected by the pre-registered screening study (``docs/learner-health.md``).
 
 The selection lives in ONE committed place, :data:`SELECTION_FILE` (``selected.toml`` beside
-this module), written by :func:`pegexplore.screening.write_selection` from the screening's
-table and nowhere typed by hand. Per method it holds the selection's label (``healthy`` or
-"no healthy configuration"), its mean successes, and ``overrides``: learner fields (without
-the ``learner.`` prefix) -> value, empty when the selection is the literal configuration;
-``[provenance]`` names the table (and its SHA-256), the profile and the commit it came from.
+this module), written by :func:`pegexplore.experiments.screening.write_selection` from the
+screening's table and nowhere typed by hand. Per method it holds the selection's label
+(``healthy`` or "no healthy configuration"), its mean successes, and ``overrides``: learner
+fields (without the ``learner.`` prefix) -> value, empty when the selection is the literal
+configuration; ``[provenance]`` names the table (and its SHA-256), the profile and the commit
+it came from.
 
 :func:`resolve_preset` applies a method's overrides to the learner fields left at
 :class:`~pegexplore.learner.LearnerConfig`'s defaults (a field set explicitly to its default

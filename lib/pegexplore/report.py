@@ -24,10 +24,10 @@ import numpy as np
 import pandas as pd
 
 from . import experiments as ex
+from .experiments.screening import NO_HEALTHY
 from .presets import selection_label
-from .screening import NO_HEALTHY
 from .stats import Verdict, decide, verdict, verdict_table
-from .workbook import Workbook
+from .workbook.session import Workbook
 
 __all__ = [
     "HEALTH_NAME",
@@ -794,7 +794,7 @@ def results_health(ctx: ResultsContext) -> str:
     """The learner health of Fig. 3's runs that carry it (runs made after the probes
     existed: the selected learner's), per configuration, with the screening's thresholds;
     and issue 10's check (ours selected, task A, seeds 0-4, every learning rate)."""
-    from . import screening
+    from .experiments import screening
 
     fig3 = ex.with_preset(ctx.fig3)
     if "health_dead_heads" not in fig3 or not fig3["health_dead_heads"].notna().any():
@@ -1140,8 +1140,8 @@ def _provenance(entry: dict[str, Any] | None) -> list[str]:
 
 def figure_index(wb: Workbook) -> str:
     """The figure index of ``wb``'s profile as markdown (see :func:`write_figure_index`)."""
-    from .figures import FIGURES, claims_line
     from .paths import ROOT
+    from .workbook.figures import FIGURES, claims_line
 
     figs, data = wb.paths.figures, wb.paths.data
     manifest_path = figs / "manifest.json"
@@ -1155,7 +1155,7 @@ def figure_index(wb: Workbook) -> str:
            "that draws it, the tables it is drawn from and the runs behind it (config hashes "
            "from `manifest.json`). Written by `notebooks/05_replication_report.ipynb` "
            "(`pegexplore.report.write_figure_index`) from the figure registry "
-           f"`lib/pegexplore/figures.py`; the verdicts are in {verdicts_ref}. "
+           f"`lib/pegexplore/workbook/figures.py`; the verdicts are in {verdicts_ref}. "
            f"Executed notebooks, as HTML: `build/{name}/html/` after `make figures"
            f"{'' if name == 'default' else ' PROFILE=' + name}`.", ""]
     missing = []
@@ -1231,7 +1231,7 @@ def collapse_table(runs: pd.DataFrame, method: str = "ours",
     kappa * spread at the UCB's argmax (``ucb_spread``). ``episodes``: default
     :data:`COLLAPSE_EPISODES`, or every probed episode when the runs reach none of them (the
     smoke profile's)."""
-    from .screening import series_matrix
+    from .experiments.screening_plot import series_matrix
 
     rows = runs[(runs.method == method) & (runs["changes"] == 0)]
     out = []
@@ -1258,7 +1258,7 @@ def collapse_table(runs: pd.DataFrame, method: str = "ours",
 
 def screening_markdown(runs: pd.DataFrame) -> str:
     """The screening's per-configuration table and each method's selection as markdown."""
-    from .screening import screening_table, select_configs
+    from .experiments.screening import screening_table, select_configs
 
     table = screening_table(runs)
     sel = select_configs(runs)

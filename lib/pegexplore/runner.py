@@ -3,7 +3,7 @@
 
 ``run_exploration(cfg, out)`` runs ``cfg.episodes`` episodes of :class:`~pegexplore.
 exploration.Explorer` and, with ``out``, writes the run directory ``out/explore-<hash>/``
-(:mod:`pegexplore.rundir`), every file atomically:
+(:mod:`pegexplore.workbook.rundir`), every file atomically:
 
 - ``config.json``: the resolved config (first);
 - ``episodes.csv``: one row per episode: index, random_episode, success, return, length,
@@ -50,7 +50,7 @@ from .health import HEALTH_COLUMNS
 from .io import atomic_savez, atomic_write_csv, load_npz
 from .learner import first_update_step, resolve_update_start
 from .methods import METHODS
-from .rundir import MARKER, is_complete, mark_complete, prepare, run_dir
+from .workbook.rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 
 __all__ = ["COMMAND", "ExplorationConfig", "ExplorationResult", "load_exploration",
            "run_exploration", "run_first_update_step", "run_in"]

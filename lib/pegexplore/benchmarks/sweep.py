@@ -17,7 +17,8 @@ import tempfile
 import time
 from typing import Any
 
-from ..sweep import SweepConfig, parse_sweep, run_sweep
+from ..workbook.sweep import SweepConfig, run_sweep
+from ..workbook.sweep_spec import parse_sweep
 
 
 def _warm() -> int:

@@ -26,8 +26,8 @@ from ..config import Config, ConfigError, require
 from ..envs import space_dims
 from ..io import atomic_write_csv
 from ..optim import FlatAdam, flatten
-from ..rundir import is_complete, mark_complete, prepare, run_dir
 from ..seeding import spawn, torch_generator
+from ..workbook.rundir import is_complete, mark_complete, prepare, run_dir
 from .config import hash_without_data_location
 from .demos import load_demos
 from .evaluation import Evaluator, make_env
@@ -179,7 +179,7 @@ def train_bc(cfg: BCConfig, out: str | Path | None = None) -> BCResult:
 
 def run_bc_in(root: str | Path, cfg: BCConfig) -> Path:
     """The run directory of ``cfg`` under ``root``, training first unless it is complete
-    (for ``sweep.RUN_KINDS["bc"]``)."""
+    (for ``workbook.sweep_spec.RUN_KINDS["bc"]``)."""
     directory = run_dir(root, RUN_KIND, cfg)
     if not is_complete(directory):
         train_bc(cfg, out=root)

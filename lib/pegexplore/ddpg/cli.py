@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from ..cli import Command, UserError
-from ..rundir import is_complete, run_dir
+from ..workbook.rundir import is_complete, run_dir
 from .bc import BCConfig, train_bc
 from .config import DDPGConfig
 from .train import RUN_KIND, train_ddpg

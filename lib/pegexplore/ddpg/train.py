@@ -26,8 +26,8 @@ from tqdm import tqdm
 from ..config import ConfigError
 from ..envs import space_dims
 from ..io import atomic_write_csv
-from ..rundir import is_complete, mark_complete, prepare, run_dir
 from ..seeding import spawn
+from ..workbook.rundir import is_complete, mark_complete, prepare, run_dir
 from .agent import DDPGAgent
 from .config import DDPGConfig
 from .demos import DemoFeeder, load_demos
@@ -178,7 +178,7 @@ def train_ddpg(cfg: DDPGConfig, out: str | Path | None = None,
 
 def run_in(root: str | Path, cfg: DDPGConfig) -> Path:
     """The run directory of ``cfg`` under ``root``, training first unless it is complete
-    (the sweep runner's entry point, ``sweep.RUN_KINDS["ddpg"]``)."""
+    (the sweep runner's entry point, ``workbook.sweep_spec.RUN_KINDS["ddpg"]``)."""
     directory = run_dir(root, RUN_KIND, cfg)
     if not is_complete(directory):
         train_ddpg(cfg, out=root, progress=False)

@@ -219,8 +219,8 @@ SIM_VERSIONS: dict[str, SimParams] = {
 selection rule chose (``pegexplore calibrate``, docs/calibration.md, Amendment 1; the selected
 row of data/sim_calibration.csv): the coupled servo of a position-controlled arm (one path in
 (x, y, theta), stopped as a whole by contact) and holes of 8.2 mm (0.2 mm clearance, inside the
-0.1-0.6 mm of FDM sliding fits); everything else as v0. tests/test_sim_calibration.py holds
-every criterion on it."""
+0.1-0.6 mm of FDM sliding fits); everything else as v0.
+tests/experiments/test_sim_calibration.py holds every criterion on it."""
 
 
 def sim_params(version: str = "v0", changes: dict[str, float] | None = None) -> SimParams:

@@ -11,15 +11,15 @@ One module per figure: :mod:`.fig3` (with the design ablations C9/C10), :mod:`.f
 :mod:`.fig5` and :mod:`.fig5_plot`, :mod:`.robot` (C11, C12), :mod:`.tour`; what they share
 (sweep specs, table rows and labels, the best configuration) is :mod:`.common`;
 :mod:`.partial` is ``pegexplore partial``. This package only re-exports them (and
-:class:`~pegexplore.workbook.Workbook`, the notebooks' ``ex.Workbook``); the figures' redraw
-from their tables is :mod:`pegexplore.redraw`.
+:class:`~pegexplore.workbook.session.Workbook`, the notebooks' ``ex.Workbook``); the figures'
+redraw from their tables is :mod:`pegexplore.workbook.redraw`.
 """
 
 from __future__ import annotations
 
 from ..methods import PAPER_METHODS
 from ..visits import HOLE_RADIUS, hole_focus, peg_tips
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .common import (
     LITERAL,
     SELECTED,

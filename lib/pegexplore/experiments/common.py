@@ -18,10 +18,10 @@ from ..exploration import ExplorationConfig
 from ..health import health_summary
 from ..io import load_npz
 from ..methods import MethodName
-from ..rundir import is_complete, read_config, run_hash
-from ..sweep import SweepSpec, expand, flatten_table
 from ..visits import hole_focus
-from ..workbook import Workbook
+from ..workbook.rundir import is_complete, read_config, run_hash
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import SweepSpec, expand, flatten_table
 
 LITERAL, SELECTED = "literal", "selected"
 """Values of ``learner_preset`` (:mod:`pegexplore.presets`): the paper's equations, or each
@@ -104,7 +104,9 @@ def _relabel(specs: Sequence[SweepSpec]) -> Callable[[pd.DataFrame], pd.DataFram
     return relabel
 
 
-def _summarise(specs: Sequence[SweepSpec]):
+def summarise_runs(specs: Sequence[SweepSpec]):
+    """The summary function of ``specs``' exploration runs: complete run directories -> one
+    row each (:func:`exploration_summary`) labelled with its sweep, point and preset."""
     labels = _labels(specs)
 
     def summarise(paths: list[Path]) -> pd.DataFrame:

@@ -11,15 +11,14 @@ import pandas as pd
 
 from ..methods import CONTROLS, METHOD_ORDER
 from ..plotting import plot_mean_sem, rc_context
-from ..profiles import v1_episodes
-from ..sweep import SweepSpec
-from ..workbook import Workbook
+from ..workbook.profiles import v1_episodes
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import SweepSpec
 from .common import (
     LITERAL,
     SELECTED,
     _has_selection,
     _relabel,
-    _summarise,
     best_point,
     best_runs,
     exploration_spec,
@@ -28,6 +27,7 @@ from .common import (
     preset_suffix,
     split_preset,
     success_matrix,
+    summarise_runs,
     table_presets,
     with_preset,
 )
@@ -74,7 +74,7 @@ def run_fig3(wb: Workbook, version: str = "v0") -> pd.DataFrame:
     if not specs:
         return pd.DataFrame()
     name = FIG3_TABLES[version]
-    return wb.table(name, specs, _summarise(specs), reuse=[name], relabel=_relabel(specs))
+    return wb.table(name, specs, summarise_runs(specs), reuse=[name], relabel=_relabel(specs))
 
 
 FIG3_TABLES = {"v0": "fig3_runs", "v1": "fig3_v1_runs"}
@@ -175,7 +175,7 @@ def run_design_ablations(wb: Workbook, fig3: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame()
     specs = design_specs(wb, fig3)
     # the committed rows of the other preset are reused when their run directories are gone
-    return wb.table("fig3_design", specs, _summarise(specs), reuse=["fig3_design"],
+    return wb.table("fig3_design", specs, summarise_runs(specs), reuse=["fig3_design"],
                     relabel=_relabel(specs))
 
 

@@ -8,18 +8,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..sweep import SweepSpec
-from ..workbook import Workbook
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import SweepSpec
 from .common import (
     LITERAL,
     _relabel,
-    _summarise,
     best_configs,
     best_runs,
     exploration_spec,
     figure_presets,
     preset_suffix,
     success_matrix,
+    summarise_runs,
     table_presets,
     with_preset,
 )
@@ -63,7 +63,7 @@ def run_fig4(wb: Workbook) -> pd.DataFrame:
     Fig. 4's table are kept (adding the selected sweeps runs only those)."""
     fig3 = wb.fig3_runs()
     specs = fig4_specs(wb, fig3)
-    return _with_condition(wb.table("fig4_runs", specs, _summarise(specs),
+    return _with_condition(wb.table("fig4_runs", specs, summarise_runs(specs),
                                     reuse=["fig4_runs", "fig3_runs"], relabel=_relabel(specs)))
 
 

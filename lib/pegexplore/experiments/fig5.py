@@ -16,10 +16,10 @@ from ..ddpg.demos import closest_index
 from ..envs import ENV_IDS
 from ..exploration import ExplorationConfig
 from ..io import load_npz
-from ..rundir import read_config, run_hash
 from ..stats import wilson_interval
-from ..sweep import SweepSpec, expand
-from ..workbook import Workbook
+from ..workbook.rundir import read_config, run_hash
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import SweepSpec, expand
 from .common import (
     LITERAL,
     best_runs,

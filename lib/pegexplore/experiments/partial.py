@@ -10,10 +10,10 @@ from typing import Any
 
 from ..cli import Command
 from ..config import Config, require
-from ..profiles import PROFILE_NAMES
-from ..sweep import SweepSpec
-from ..workbook import Workbook
-from .common import _summarise
+from ..workbook.profiles import PROFILE_NAMES
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import SweepSpec
+from .common import summarise_runs
 from .fig3 import design_specs, fig3_specs
 from .fig4 import fig4_specs
 from .fig5 import _summarise_ddpg, fig5_specs
@@ -26,18 +26,18 @@ def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..
     abort sensitivity) whose inputs are here."""
     out: dict[str, tuple[list[SweepSpec], Callable[..., Any]]] = {}
     specs = fig3_specs(wb)
-    out["fig3_runs"] = (specs, _summarise(specs))
+    out["fig3_runs"] = (specs, summarise_runs(specs))
     specs = fig3_specs(wb, "v1")
     if specs:
-        out["fig3_v1_runs"] = (specs, _summarise(specs))
+        out["fig3_v1_runs"] = (specs, summarise_runs(specs))
     data = wb.paths.data
     if (data / "fig3_runs.csv").is_file():
         fig3 = wb.fig3_runs()
         specs = fig4_specs(wb, fig3)
-        out["fig4_runs"] = (specs, _summarise(specs))
+        out["fig4_runs"] = (specs, summarise_runs(specs))
         if wb.profile.design_ablations and "A" in wb.profile.tasks:
             specs = design_specs(wb, fig3)
-            out["fig3_design"] = (specs, _summarise(specs))
+            out["fig3_design"] = (specs, summarise_runs(specs))
         specs = robot_abort_specs(wb)
         out["robot_abort_runs"] = (specs, _summarise_robot_abort(specs))
     if (data / "fig5_demos.csv").is_file():

@@ -23,23 +23,23 @@ from ..robot_log import (
     steps_to_success,
     write_robot_log,
 )
-from ..rundir import run_hash
-from ..sweep import SweepSpec, expand
 from ..visits import (
     HOLE_RADIUS,
     closest_approach,
     hole_focus,
 )
-from ..workbook import Workbook
+from ..workbook.rundir import run_hash
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import SweepSpec, expand
 from .common import (
     LITERAL,
     _relabel,
-    _summarise,
     best_point,
     exploration_spec,
     figure_presets,
     preset_suffix,
     split_preset,
+    summarise_runs,
     table_presets,
     with_preset,
 )
@@ -119,7 +119,7 @@ def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
 
 
 def _summarise_robot_abort(specs: Sequence[SweepSpec]):
-    base = _summarise(specs)
+    base = summarise_runs(specs)
 
     def summarise(paths: list[Path]) -> pd.DataFrame:
         extra = []

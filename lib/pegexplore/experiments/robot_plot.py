@@ -19,7 +19,7 @@ from ..plotting import (
     sequential_colors,
 )
 from ..visits import closest_approach, peg_tips, visitation_histogram
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .common import LITERAL, SELECTED, success_matrix, table_presets, with_preset
 from .robot import ROBOT_STEPS, first_success_steps
 

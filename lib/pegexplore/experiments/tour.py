@@ -23,7 +23,7 @@ from ..envs import geometry as G
 from ..envs import make_env
 from ..exploration import PHASES, ExplorationConfig, Explorer
 from ..plotting import rc_context
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .common import best_runs
 
 
@@ -156,7 +156,7 @@ def tour_tables(wb: Workbook) -> Tour:
     """The tour's tables from ``data/`` (:data:`TOUR_ROLLOUT`, :data:`TOUR_EPISODES`); the
     run (:func:`tour_run`, seconds) only when one is missing or was made by another config,
     and then written there."""
-    from ..workbook import read_csv_table
+    from ..workbook.tables import read_csv_table
 
     cfg = tour_config(wb)
     paths = [wb.paths.data / name for name in (TOUR_ROLLOUT, TOUR_EPISODES)]

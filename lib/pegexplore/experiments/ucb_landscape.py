@@ -19,8 +19,8 @@ import pandas as pd
 
 from .. import landscape
 from ..exploration import ExplorationConfig
-from ..sweep import expand
-from ..workbook import Workbook
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import expand
 from .common import LITERAL, SELECTED, best_runs, has_selected
 from .fig3 import fig3_specs
 

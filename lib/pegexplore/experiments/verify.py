@@ -35,10 +35,11 @@ import pandas as pd
 
 from ..cli import Command, UserError
 from ..config import Config, require
-from ..profiles import PROFILE_NAMES
-from ..sweep import SweepSpec, expand, run_sweeps
-from ..workbook import Workbook
-from .common import _summarise
+from ..workbook.profiles import PROFILE_NAMES
+from ..workbook.session import Workbook
+from ..workbook.sweep import run_sweeps
+from ..workbook.sweep_spec import SweepSpec, expand
+from .common import summarise_runs
 from .fig3 import design_specs, fig3_specs
 from .fig4 import fig4_specs
 from .robot import _summarise_robot_abort, robot_abort_specs
@@ -93,9 +94,9 @@ def _tables(wb: Workbook) -> Iterator[tuple[str, list[SweepSpec], Summarise]]:
         return
     fig3 = wb.fig3_runs()
     build: dict[str, tuple[Callable[[], list[SweepSpec]], Callable[..., Summarise]]] = {
-        "fig3_runs": (lambda: fig3_specs(wb), _summarise),
-        "fig4_runs": (lambda: fig4_specs(wb, fig3), _summarise),
-        "fig3_design": (lambda: design_specs(wb, fig3), _summarise),
+        "fig3_runs": (lambda: fig3_specs(wb), summarise_runs),
+        "fig4_runs": (lambda: fig4_specs(wb, fig3), summarise_runs),
+        "fig3_design": (lambda: design_specs(wb, fig3), summarise_runs),
         "robot_abort_runs": (lambda: robot_abort_specs(wb), _summarise_robot_abort),
     }
     for name, (specs_of, summary_of) in build.items():

@@ -3,9 +3,10 @@
 One :class:`Figure` per figure (showyourwork's rule: a figure names the script that makes it and
 the data it depends on). :data:`FIGURES` is the single list; the figure index
 (:func:`pegexplore.report.write_figure_index`, ``figures/README.md``) is written from it, and it
-is what the redraw check (:mod:`pegexplore.redraw`), the report and the provenance
-(:meth:`pegexplore.workbook.Workbook.record`) read as well, so that adding a figure is one entry
-here and one rule in the Makefile (``tests/test_figures.py`` holds the two together).
+is what the redraw check (:mod:`pegexplore.workbook.redraw`), the report and the provenance
+(:meth:`pegexplore.workbook.session.Workbook.record`) read as well, so that adding a figure
+is one entry here and one rule in the Makefile (``tests/workbook/test_figures.py`` holds the
+two together).
 
 A figure's files are ``<figures folder>/<stem>.<format>`` for each of its ``formats``; its
 tables are files of the profile's data folder (``data/`` or ``data/<profile>/``); its notebook
@@ -152,7 +153,7 @@ FIGURES: tuple[Figure, ...] = (
     ),
     Figure(
         stem="learner_health", title="Learner health over a run", notebook="06_learner_health",
-        plot="screening.plot_learner_health", tables=("screening_runs.csv",),
+        plot="experiments.screening_plot.plot_learner_health", tables=("screening_runs.csv",),
         caption="The screening's health measures over episodes (dead heads, UCB range and "
         "spread, novelty ratio, mean range), mean +- s.e. over seeds, literal vs selected.",
         claims=("C1",),
@@ -161,7 +162,7 @@ FIGURES: tuple[Figure, ...] = (
     ),
     Figure(
         stem="screening", title="The pre-registered screening study", notebook="06_learner_health",
-        plot="screening.plot_screening", tables=("screening_runs.csv",),
+        plot="experiments.screening_plot.plot_screening", tables=("screening_runs.csv",),
         caption="Per configuration of the screening grid: successful episodes and the three "
         "health medians against their thresholds; the selection marked.",
         claims=("C1",),

@@ -1,5 +1,6 @@
-"""Run directories packed on a worker and landed on the driver (pegexplore.transfer), and a
-run executed as a Ray worker executes it (pegexplore.cluster.execute), without a cluster."""
+"""Run directories packed on a worker and landed on the driver (pegexplore.workbook.transfer),
+and a run executed as a Ray worker executes it (pegexplore.workbook.cluster.run_on_worker),
+without a cluster."""
 
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from pegexplore import cluster, jobs, transfer
 from pegexplore.config import Config, config_hash
 from pegexplore.io import atomic_write_json
-from pegexplore.rundir import MARKER, is_complete, mark_complete, prepare, run_dir
+from pegexplore.workbook import cluster, jobs, transfer
+from pegexplore.workbook.rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 
 
 def make_run(root: Path, name: str = "fake-0123456789ab") -> Path:
@@ -134,8 +135,8 @@ def test_a_run_executed_as_on_a_worker_lands_as_a_local_run(
     target = (__name__, "ReaderConfig", "run_in")
     local = jobs.run_one("reader", target, cfg.to_dict(), str(tmp_path / "local"), 1)
     assert local["ok"], local
-    res = cluster.execute("reader", target, cfg.to_dict(), 1, cluster.installed_versions(),
-                          transfer.pack_inputs("reader", cfg.to_dict()))
+    res = cluster.run_on_worker("reader", target, cfg.to_dict(), 1, cluster.installed_versions(),
+                                transfer.pack_inputs("reader", cfg.to_dict()))
     assert res["ok"], res
     assert not Path(res["path"]).exists()  # the worker's scratch folder is gone
     files = transfer.restore_inputs("reader", res["files"], cfg.to_dict())
@@ -148,7 +149,7 @@ def test_a_run_executed_as_on_a_worker_lands_as_a_local_run(
 
 def test_a_worker_with_other_versions_runs_nothing(tmp_path: Path) -> None:
     expected = {**cluster.installed_versions(), "torch": "0.0.1"}
-    res = cluster.execute("reader", (__name__, "ReaderConfig", "run_in"),
-                          ReaderConfig().to_dict(), 1, expected, {})
+    res = cluster.run_on_worker("reader", (__name__, "ReaderConfig", "run_in"),
+                                ReaderConfig().to_dict(), 1, expected, {})
     assert res["ok"] is False and "the driver has 0.0.1" in res["fatal"]
     assert "files" not in res

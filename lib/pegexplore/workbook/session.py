@@ -8,9 +8,9 @@ without any run when it already holds exactly the runs the profile asks for (sam
 hashes), so a fresh clone redraws every figure from the committed tables in seconds; such a
 redraw leaves ``manifest.json`` as it was (the redraw's own commit and time go to
 ``build/<profile>/redraws.json``, not committed). A committed table is validated when it is
-read (:func:`read_csv_table`): a damaged one stops with an error naming its file and line,
-instead of being taken for missing runs; and before any sweep starts, the number of runs and
-their estimated core-seconds are printed.
+read (:func:`~pegexplore.workbook.tables.read_csv_table`): a damaged one stops with an error
+naming its file and line, instead of being taken for missing runs; and before any sweep
+starts, the number of runs and their estimated core-seconds are printed.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import csv
 import dataclasses
 import json
 import math
-import re
 import sys
 import time
 from collections.abc import Callable, Collection, Sequence
@@ -29,115 +28,24 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .config import ConfigError
-from .io import atomic_write_bytes, atomic_write_json, atomic_write_text, exclusive
-from .paths import ROOT, Paths, for_profile
+from ..config import ConfigError
+from ..io import atomic_write_bytes, atomic_write_text
+from ..paths import Paths, for_profile
+from .manifest import record_figure
 from .profiles import Profile, load_profile
-from .rundir import git_commit, is_complete, run_dir
-from .sweep import SweepConfig, SweepSpec, expand, run_sweeps
+from .rundir import is_complete, run_dir
+from .sweep import SweepConfig, run_sweeps
+from .sweep_spec import SweepSpec, expand
+from .tables import TableError, read_csv_table, where
 
-__all__ = ["PROVENANCE", "TEXT_COLUMNS", "SavedFigure", "TableError", "Workbook", "gif_bytes",
-           "read_csv_table"]
-
-TEXT_COLUMNS = {c: str for c in ("hash", "config_hash", "point", "success", "eval_episode",
-                                 "eval_success", "eval_success_rate", "eval_env_steps",
-                                 "health_series", "closest_mm")}
-"""Columns of the compact tables that are strings (0/1 or number lists), never numbers."""
-
-_TEXT_FORMATS = {  # what a cell of these columns may hold (empty allowed)
-    "success": re.compile(r"[01]*"),
-    "eval_success": re.compile(r"[01]*"),
-    "eval_episode": re.compile(r"\d+( \d+)*"),
-    "eval_success_rate": re.compile(r"[-+0-9.eE]+( [-+0-9.eE]+)*"),
-    "closest_mm": re.compile(r"[0-9.eE+-]+( [0-9.eE+-]+)*"),
-}
-
-PROVENANCE = ("commit", "notebook_wall_s")
-"""Fields of a manifest entry that say when and by which commit its runs were made: kept as
-they are while the rest of the entry (notebook, profile, config hashes, seeds, the runs'
-measured wall time) stays the same, so a redraw does not overwrite them."""
-
-
-class TableError(ValueError):
-    """A committed table is damaged (truncated, a row with missing fields, a wrong type)."""
-
-
-def _where(path: Path) -> str:
-    try:
-        return str(path.resolve().relative_to(ROOT.resolve()))
-    except ValueError:
-        return str(path)
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def read_csv_table(path: Path) -> pd.DataFrame:
-    """Read a compact table after checking that it is whole: it ends with a line end, every
-    row has the header's fields, ``hash`` values are unique config hashes, the 0/1 and
-    number-list columns have their format, and a column of numbers holds only numbers.
-
-    A damaged table raises :class:`TableError` on one line naming the file, the line and how
-    to restore the committed copy (``git checkout -- FILE``).
-    """
-    path = Path(path)
-    text = path.read_text(encoding="utf-8")
-    where = _where(path)
-
-    def fail(line: int, problem: str) -> TableError:
-        return TableError(f"{where} line {line}: {problem}; the table is damaged: restore the "
-                          f"committed copy with `git checkout -- {where}` (or delete the file "
-                          "to recompute it)")
-
-    lines = text.count("\n")
-    if not text.strip():
-        raise fail(1, "the file is empty")
-    if not text.endswith("\n"):
-        raise fail(lines + 1, "the last line is cut off (no line end)")
-    reader = csv.reader(text.splitlines())
-    header = next(reader)
-    if len(set(header)) != len(header) or not all(header):
-        raise fail(1, "the header has empty or repeated column names")
-    numeric: dict[str, tuple[bool, int]] = {}  # column -> (numbers?, line of its first value)
-    seen: dict[str, int] = {}
-    for row in reader:
-        n = reader.line_num
-        if len(row) != len(header):
-            raise fail(n, f"{len(row)} fields where the header has {len(header)}")
-        for name, cell in zip(header, row, strict=True):
-            if cell == "" and name == "hash":
-                raise fail(n, "the config hash is empty")
-            if cell == "":
-                continue
-            fmt = _TEXT_FORMATS.get(name)
-            if fmt is not None:
-                if not fmt.fullmatch(cell):
-                    raise fail(n, f"column {name!r} holds {cell[:40]!r}")
-            elif name not in TEXT_COLUMNS:
-                is_num = _is_number(cell)
-                first = numeric.setdefault(name, (is_num, n))
-                if first[0] != is_num:
-                    kind = "numbers" if first[0] else "text"
-                    raise fail(n, f"column {name!r} holds {cell[:40]!r} where line {first[1]} "
-                                  f"and the rows before hold {kind}")
-        if "hash" in header:
-            h = row[header.index("hash")]
-            if h in seen:
-                raise fail(n, f"config hash {h} repeats line {seen[h]}")
-            seen[h] = n
-    return pd.read_csv(path, dtype=TEXT_COLUMNS)
+__all__ = ["SavedFigure", "Workbook", "gif_bytes"]
 
 
 class SavedFigure(list):
     """The paths :meth:`Workbook.save_figure` wrote; shown in a notebook as the saved PNG."""
 
     def __repr__(self) -> str:
-        return "saved " + ", ".join(_where(Path(p)) for p in self)
+        return "saved " + ", ".join(where(Path(p)) for p in self)
 
     def _repr_png_(self) -> bytes | None:
         png = [p for p in self if Path(p).suffix == ".png"]
@@ -162,7 +70,7 @@ class Workbook:
     """One notebook's session: its profile, folders and sweep settings."""
 
     profile: Profile
-    """The experiment scale (``lib/pegexplore/profiles/<name>.toml``)."""
+    """The experiment scale (``lib/pegexplore/workbook/profiles/<name>.toml``)."""
     paths: Paths
     """Folders for figures, tables, runs and scratch output."""
     workers: int = 2
@@ -202,8 +110,8 @@ class Workbook:
         backend = (f"the Ray cluster at `{self.ray_address}`" if self.ray_address
                    else f"{self.workers} worker processes")
         return (f"**Workbook**, profile `{p.name}`: {len(p.seeds)} seeds, tasks "
-                f"{', '.join(p.tasks)}; figures in `{_where(self.paths.figures)}/`, tables in "
-                f"`{_where(self.paths.data)}/`, cached runs in `{_where(self.paths.runs)}/`; "
+                f"{', '.join(p.tasks)}; figures in `{where(self.paths.figures)}/`, tables in "
+                f"`{where(self.paths.data)}/`, cached runs in `{where(self.paths.runs)}/`; "
                 f"missing runs would run on {backend}.")
 
     # ---- sweeps and cached tables ------------------------------------------------------------
@@ -387,7 +295,7 @@ class Workbook:
         ends with this call shows the figure once, with any matplotlib backend)."""
         import matplotlib.pyplot as plt
 
-        from .plotting import savefig_atomic
+        from ..plotting import savefig_atomic
 
         paths = savefig_atomic(fig, self.paths.figures / stem)
         plt.close(fig)
@@ -402,44 +310,10 @@ class Workbook:
         return path
 
     def record(self, stem: str, notebook: str, runs: pd.DataFrame | None) -> None:
-        """Add or update ``stem``'s entry of ``figures/manifest.json``.
+        """Add or update ``stem``'s entry of ``figures/manifest.json``
+        (:func:`~pegexplore.workbook.manifest.record_figure`)."""
+        record_figure(self.paths, self.profile.name, self.started, stem, notebook, runs)
 
-        The entry's :data:`PROVENANCE` (commit, notebook wall time) is the runs': it is kept
-        while the rest of the entry is unchanged (a redraw from the same tables), and set
-        anew when the runs changed (other config hashes or seeds, other measured wall times).
-        The file is written only when its content changes; the redraw's own commit and time
-        go to ``build/<profile>/redraws.json`` (not committed).
-        """
-        with exclusive(self.paths.build / "manifest.lock"):  # notebooks run side by side
-            self._record(stem, notebook, runs)
-
-    def _record(self, stem: str, notebook: str, runs: pd.DataFrame | None) -> None:
-        path = self.paths.figures / "manifest.json"
-        old_text = path.read_text() if path.is_file() else ""
-        manifest = json.loads(old_text) if old_text else {}
-        entry: dict[str, Any] = {
-            "notebook": f"notebooks/{notebook}.ipynb", "profile": self.profile.name,
-        }
-        if runs is not None and "hash" in runs:
-            entry["config_hashes"] = sorted(set(map(str, runs["hash"])))
-            entry["seeds"] = sorted({int(s) for s in runs["seed"]}) if "seed" in runs else []
-            if "wall_s" in runs:  # compute time of the runs themselves (cached or not)
-                entry["runs_wall_s"] = round(float(runs["wall_s"].sum()), 1)
-        now = {"commit": git_commit(),
-               "notebook_wall_s": round(time.perf_counter() - self.started, 1)}
-        old = manifest.get(stem, {})
-        same = {k: v for k, v in old.items() if k not in PROVENANCE} == entry and \
-            all(k in old for k in PROVENANCE)
-        entry.update({k: old[k] for k in PROVENANCE} if same else now)
-        manifest[stem] = entry
-        text = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
-        if text != old_text:
-            atomic_write_text(path, text)
-        log = self.paths.build / "redraws.json"
-        redraws = json.loads(log.read_text()) if log.is_file() else {}
-        redraws[stem] = {**now, "notebook": entry["notebook"], "runs_provenance_kept": same,
-                         "at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        atomic_write_json(log, redraws)
     def write_text(self, name: str, text: str) -> Path:
         """Write ``figures/<name>`` atomically."""
         path = self.paths.figures / name

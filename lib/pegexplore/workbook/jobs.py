@@ -9,7 +9,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from .config import from_mapping
+from ..config import from_mapping
 from .rundir import run_dir
 
 __all__ = ["Job", "run_one"]

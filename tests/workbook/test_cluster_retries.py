@@ -1,5 +1,5 @@
 """The Ray path's bookkeeping without a cluster: lost runs resubmitted and counted, a cluster
-left without CPUs, the version check's message (pegexplore.cluster)."""
+left without CPUs, the version check's message (pegexplore.workbook.cluster)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,11 @@ from typing import Any
 
 import pytest
 
-from pegexplore import cluster, jobs, sweep
+import pegexplore
 from pegexplore.cli import UserError
 from pegexplore.config import Config
-from pegexplore.rundir import is_complete, mark_complete, prepare, run_dir
+from pegexplore.workbook import cluster, jobs, sweep, sweep_spec
+from pegexplore.workbook.rundir import is_complete, mark_complete, prepare, run_dir
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,13 +129,13 @@ def test_the_source_digest_follows_the_package_source(tmp_path: Path) -> None:
 
 def test_the_shipped_runtime_env_is_this_package_without_caches() -> None:
     env = cluster.runtime_env(torch_threads=3)
-    assert env["py_modules"] == [str(Path(sweep.__file__).resolve().parent)]
+    assert env["py_modules"] == [str(Path(pegexplore.__file__).resolve().parent)]
     assert "__pycache__" in env["excludes"] and env["env_vars"]["OMP_NUM_THREADS"] == "3"
 
 
 def test_a_sweep_reports_its_retried_runs(tmp_path: Path,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(sweep.RUN_KINDS, "tiny", (__name__, "TinyConfig", "run_in"))
+    monkeypatch.setitem(sweep_spec.RUN_KINDS, "tiny", (__name__, "TinyConfig", "run_in"))
     def fake_ray_results(todo: Mapping[str, jobs.Job], address: str, workers: int,
                          torch_threads: int, retries: int,
                          patience: float) -> Iterator[dict[str, Any]]:
@@ -148,7 +149,7 @@ def test_a_sweep_reports_its_retried_runs(tmp_path: Path,
             yield {**res, "path": key}
 
     monkeypatch.setattr(cluster, "ray_results", fake_ray_results)
-    spec = sweep.parse_sweep({"kind": "tiny", "seeds": [0, 1], "grid": {"x": [1.0, 2.0]}})
+    spec = sweep_spec.parse_sweep({"kind": "tiny", "seeds": [0, 1], "grid": {"x": [1.0, 2.0]}})
     said: list[str] = []
     res = sweep.run_sweep(spec, tmp_path, sweep.SweepConfig(backend="ray", progress=False),
                           log=said.append)
@@ -173,7 +174,7 @@ class StandInRay:
                 return str(cfg["x"])
 
         assert options == {"num_cpus": 1, "max_retries": 0}  # retries are drive()'s
-        return lambda fn: Task() if fn is cluster.execute else ray
+        return lambda fn: Task() if fn is cluster.run_on_worker else ray
 
     def put(self, value: Any) -> Any:
         return value
@@ -193,12 +194,12 @@ def test_the_ray_backend_sorts_ray_errors_into_lost_runs_and_fatal_ones(tmp_path
                                                              c.to_dict(), str(tmp_path), 1)
             for c in cfgs.values()}
     done = jobs.run_one(*todo[next(iter(todo))][:3], str(tmp_path / "worker"), 1)
-    from pegexplore.transfer import pack_run
+    from pegexplore.workbook.transfer import pack_run
 
     answers = {"1.0": {"ok": True, "seconds": 1.0, "files": pack_run(done["path"])},
                "2.0": ex.NodeDiedError("the node running the task died"),
                "3.0": ex.RayTaskError("execute", "Traceback\nModuleNotFoundError: no "
-                                      "pegexplore.cluster", ModuleNotFoundError("x")),
+                                      "pegexplore.workbook.cluster", ModuleNotFoundError("x")),
                "4.0": ex.RuntimeEnvSetupError("pip failed"),
                "5.0": {"ok": False, "fatal": "worker node w: torch 1, the driver has 2"}}
     backend = cluster.RayBackend(StandInRay(answers), todo, {})
@@ -235,5 +236,5 @@ def test_a_refused_connection_is_one_line_naming_the_fix(error: Any, says: str) 
                                  "is_initialized": staticmethod(lambda: False)})
     with pytest.raises(UserError, match=f"^cannot connect to the Ray cluster at h:1: .*{says}") \
             as got:
-        cluster._connect(ray, "h:1", 1, 1)
+        cluster.connect_ray(ray, "h:1", 1, 1)
     assert "\n" not in str(got.value)

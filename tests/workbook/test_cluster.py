@@ -32,8 +32,8 @@ from pathlib import Path
 
 import pytest
 
-from pegexplore import sweep
-from pegexplore.rundir import is_complete
+from pegexplore.workbook import sweep, sweep_spec
+from pegexplore.workbook.rundir import is_complete
 
 pytestmark = [pytest.mark.slow, pytest.mark.ray]
 
@@ -253,8 +253,8 @@ def test_runs_on_a_worker_without_the_drivers_disk_land_on_the_driver(
     f.write_text(SPEC.format(episodes=4))
     proc = run_cli(f, out, cluster)
     assert proc.returncode == 0, proc.stderr
-    spec = sweep.load_sweep(f)
-    n = len(sweep.expand(spec))
+    spec = sweep_spec.load_sweep(f)
+    n = len(sweep_spec.expand(spec))
     runs = sorted(out.glob("explore-*"))
     assert len(runs) == n and all(is_complete(d) for d in runs)
     assert "0 retried" in proc.stderr
@@ -291,7 +291,7 @@ def test_a_node_killed_mid_sweep_costs_only_its_run_in_flight(cluster: Cluster,
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     stderr = (tmp_path / "sweep.log").read_text()
-    n = len(sweep.expand(sweep.load_sweep(f)))
+    n = len(sweep_spec.expand(sweep_spec.load_sweep(f)))
     runs = sorted(out.glob("explore-*"))
     assert len(runs) == n and all(is_complete(d) for d in runs), stderr
     retried = int(stderr.rsplit(" retried after", 1)[0].rsplit(", ", 1)[-1])

@@ -1,4 +1,4 @@
-"""The screening study (issue 10): its selection rule on hand-made tables, and the smoke
+"""The screening study: its selection rule on hand-made tables, and the smoke
 profile's screening end to end."""
 
 from __future__ import annotations
@@ -12,17 +12,17 @@ import pandas as pd
 import pytest
 
 from pegexplore.cli import main
-from pegexplore.paths import for_profile
-from pegexplore.profiles import load_profile
-from pegexplore.screening import (
+from pegexplore.experiments.screening import (
     NO_HEALTHY,
     run_screening,
     screening_specs,
     screening_table,
     select_configs,
 )
-from pegexplore.sweep import expand
-from pegexplore.workbook import Workbook
+from pegexplore.paths import for_profile
+from pegexplore.workbook.profiles import load_profile
+from pegexplore.workbook.session import Workbook
+from pegexplore.workbook.sweep_spec import expand
 
 
 def _runs(configs: list[dict[str, Any]]) -> pd.DataFrame:

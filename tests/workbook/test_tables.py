@@ -10,11 +10,12 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import workbook as wbmod
 from pegexplore.methods import CONTROLS
 from pegexplore.paths import ROOT
-from pegexplore.sweep import expand
-from pegexplore.workbook import TableError, Workbook, read_csv_table
+from pegexplore.workbook import session as wbmod
+from pegexplore.workbook.session import Workbook
+from pegexplore.workbook.sweep_spec import expand
+from pegexplore.workbook.tables import TableError, read_csv_table
 
 
 class _NoRuns(Exception):
@@ -146,10 +147,10 @@ def test_make_figures_shows_the_cost_lines_of_a_notebook() -> None:
     the terminal through papermill's stderr_file."""
     import io
 
-    from pegexplore.notebook import _CostLines
+    from pegexplore.workbook.notebook import CostLines
 
     out = io.StringIO()
-    stream = _CostLines(out)
+    stream = CostLines(out)
     stream.write("explore A/ours:  10%|#  | 1/10\r")
     stream.write("default: 4 run(s) to do, estimated 455 core-seconds (about 0.1 h on 2 "
                  "worker(s))\nsweep fig3-A-ours: 20 runs, 16 already complete, 4 to run\n")

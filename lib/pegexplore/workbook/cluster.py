@@ -1,6 +1,6 @@
 """Sweeps on a Ray cluster: code shipped, versions checked, results landed, lost runs retried.
 
-``pegexplore sweep --backend ray --address ADDR`` (:mod:`pegexplore.sweep`) connects to the
+``pegexplore sweep --backend ray --address ADDR`` (:mod:`pegexplore.workbook.sweep`) connects to the
 cluster with this package as a Ray ``runtime_env`` ``py_modules`` entry (the driver's own
 copy, so workers need only the pinned dependencies, not the code), then, before any run:
 
@@ -8,9 +8,9 @@ copy, so workers need only the pinned dependencies, not the code), then, before 
   driver's versions and the package the driver's source (:func:`installed_versions`); a
   difference is a one-line error naming the package and both versions. Each run checks
   again (for nodes that join later);
-- runs each config in a scratch folder of its worker (:func:`execute`); the finished run
+- runs each config in a scratch folder of its worker (:func:`run_on_worker`); the finished run
   directory comes back as bytes and is landed atomically in the driver's root
-  (:mod:`pegexplore.transfer`), so no run lives only on a worker's disk;
+  (:mod:`pegexplore.workbook.transfer`), so no run lives only on a worker's disk;
 - resubmits a run whose worker process or node died (:func:`drive`; runs are idempotent
   by config hash, a landed run is never written twice) up to ``retries`` times, counted in
   each result's ``attempts``; a cluster without CPUs, at the start or for ``patience``
@@ -32,19 +32,19 @@ from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
-from .cli import UserError
+from ..cli import UserError
 from .jobs import Job, run_one
 from .rundir import git_commit
 from .transfer import RUN_INPUTS, land_run, pack_inputs, pack_run, restore_inputs, unpack_inputs
 
-__all__ = ["PINNED", "Backend", "Lost", "drive", "execute", "installed_versions",
-           "ray_results", "runtime_env", "version_mismatch"]
+__all__ = ["PINNED", "Backend", "Lost", "connect_ray", "drive", "installed_versions",
+           "ray_results", "run_on_worker", "runtime_env", "version_mismatch"]
 
 PINNED = ("torch", "numpy", "pymunk", "gymnasium")
 """Distributions whose versions every worker node must share with the driver (a run's
 numbers depend on them); the rest of environment.txt does not enter a run."""
 
-PACKAGE = Path(__file__).resolve().parent
+PACKAGE = Path(__file__).resolve().parents[1]
 """The package folder the driver imports, shipped to the cluster as it is."""
 
 
@@ -86,11 +86,11 @@ def version_mismatch(expected: Mapping[str, str], got: Mapping[str, str],
             "see docs/cluster.md)")
 
 
-def execute(kind: str, target: tuple[str, str, str], cfg: dict[str, Any], torch_threads: int,
-            expected: Mapping[str, str], inputs: Mapping[str, dict[str, bytes]]
-            ) -> dict[str, Any]:
+def run_on_worker(kind: str, target: tuple[str, str, str], cfg: dict[str, Any],
+                  torch_threads: int, expected: Mapping[str, str],
+                  inputs: Mapping[str, dict[str, bytes]]) -> dict[str, Any]:
     """One run on a worker: check versions, run ``cfg`` in a scratch folder (its input runs
-    landed beside it), return :func:`pegexplore.jobs.run_one`'s report with the finished
+    landed beside it), return :func:`pegexplore.workbook.jobs.run_one`'s report with the finished
     run directory packed as ``files`` (or ``fatal``, the one-line version mismatch)."""
     bad = version_mismatch(expected, installed_versions(), f"worker node {socket.gethostname()}")
     if bad:
@@ -191,7 +191,7 @@ class RayBackend:
 
     def __init__(self, ray: Any, jobs: Mapping[str, Job], expected: Mapping[str, str]):
         self.ray, self.jobs, self.expected = ray, jobs, dict(expected)
-        self.task = ray.remote(num_cpus=1, max_retries=0)(execute)
+        self.task = ray.remote(num_cpus=1, max_retries=0)(run_on_worker)
         self.inputs: dict[tuple[str, ...], Any] = {}  # input run dirs -> packed, in Ray
 
     def submit(self, key: str) -> Hashable:
@@ -274,7 +274,7 @@ def check_workers(ray: Any, expected: Mapping[str, str]) -> int:
     return len(nodes)
 
 
-def _connect(ray: Any, address: str, workers: int, torch_threads: int) -> bool:
+def connect_ray(ray: Any, address: str, workers: int, torch_threads: int) -> bool:
     """``ray.init`` unless already connected; whether this call connected."""
     if ray.is_initialized():
         return False
@@ -303,7 +303,7 @@ def _connect(ray: Any, address: str, workers: int, torch_threads: int) -> bool:
 def ray_results(jobs: Mapping[str, Job], address: str, workers: int, torch_threads: int,
                 retries: int, patience: float) -> Iterator[dict[str, Any]]:
     """The reports of ``jobs`` (run directory -> job) run on the Ray cluster at ``address``
-    (the options of :class:`pegexplore.sweep.SweepConfig`), each run landed in its
+    (the options of :class:`pegexplore.workbook.sweep.SweepConfig`), each run landed in its
     directory before its report is yielded."""
     if not jobs:
         return
@@ -312,7 +312,7 @@ def ray_results(jobs: Mapping[str, Job], address: str, workers: int, torch_threa
     except ImportError:
         raise UserError("the ray backend needs the optional extra: "
                         "pip install -e .[ray]") from None
-    started = _connect(ray, address, workers, torch_threads)
+    started = connect_ray(ray, address, workers, torch_threads)
     try:
         expected = installed_versions()
         check_workers(ray, expected)

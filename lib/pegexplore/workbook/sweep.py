@@ -12,61 +12,37 @@ A sweep file names a run kind, the fields shared by every run, a grid and the se
     "learner.kappa" = [1.0, 1.96]   # dotted keys (or nested tables) reach nested configs
 
 It expands into ``len(product(grid)) * len(seeds)`` configs, all validated before anything
-runs. Each run goes to its own directory ``DIR/<kind>-<hash>/`` (:mod:`pegexplore.rundir`);
-runs already complete are skipped, so a killed sweep restarted with the same command finishes
-with the same results (an unfinished run is redone from scratch). The remaining runs go to
-joblib's loky processes (default 2 workers, one torch thread each) or to Ray
-(``--backend ray --address ADDR``; ``local`` starts a private local instance): there each run
-executes in a scratch folder of its worker node and its finished directory is landed in
-``DIR`` by the driver, lost runs are retried (:mod:`pegexplore.cluster`, docs/cluster.md). A
-run that raises is reported with its config, the sweep goes on, and the command exits 1 at
-the end with the failures in ``DIR/sweep-<name>-failures.json``.
+runs. Each run goes to its own directory ``DIR/<kind>-<hash>/``
+(:mod:`pegexplore.workbook.rundir`); runs already complete are skipped, so a killed sweep
+restarted with the same command finishes with the same results (an unfinished run is redone
+from scratch). The remaining runs go to joblib's loky processes (default 2 workers, one torch
+thread each) or to Ray (``--backend ray --address ADDR``; ``local`` starts a private local
+instance): there each run executes in a scratch folder of its worker node and its finished
+directory is landed in ``DIR`` by the driver, lost runs are retried
+(:mod:`pegexplore.workbook.cluster`, docs/cluster.md). A run that raises is reported with
+its config, the sweep goes on, and the command exits 1 at the end with the failures in
+``DIR/sweep-<name>-failures.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
-import itertools
 import json
 import os
 import sys
-from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
-from .cli import Command, UserError
-from .config import Config, ConfigError, from_mapping, load_toml, merge, require, set_dotted
-from .io import atomic_write_json
+from ..cli import Command
+from ..config import Config, require
+from ..io import atomic_write_json
 from .jobs import Job, run_one
 from .rundir import is_complete, read_config, run_dir, run_hash
+from .sweep_spec import RUN_KINDS, SweepSpec, expand, flatten_table, load_sweep
 
-__all__ = [
-    "RUN_KINDS",
-    "SweepConfig",
-    "SweepResult",
-    "SweepSpec",
-    "expand",
-    "flatten_table",
-    "load_runs",
-    "load_sweep",
-    "run_sweep",
-    "run_sweeps",
-]
-
-RUN_KINDS: dict[str, tuple[str, str, str]] = {
-    "explore": ("pegexplore.runner", "ExplorationConfig", "run_in"),
-    "ddpg": ("pegexplore.ddpg.train", "DDPGConfig", "run_in"),
-    "bc": ("pegexplore.ddpg.bc", "BCConfig", "run_bc_in"),
-}
-"""Run kind -> (module, config class, ``run_in(root, cfg) -> Path``), imported lazily.
-
-A kind's ``run_in`` writes ``root/<kind>-<config hash>/`` with :mod:`pegexplore.rundir` and
-returns at once when that run is already complete."""
-
-_SWEEP_KEYS = {"kind", "base", "grid", "seeds"}
-
+__all__ = ["COMMAND", "SweepConfig", "SweepResult", "load_runs", "run_sweep", "run_sweeps"]
 
 @dataclasses.dataclass(frozen=True)
 class SweepConfig(Config):
@@ -99,22 +75,6 @@ class SweepConfig(Config):
 
 
 @dataclasses.dataclass(frozen=True)
-class SweepSpec:
-    """A parsed sweep file."""
-
-    name: str
-    """The sweep's name (the file's stem); names its manifest and failures files."""
-    kind: str
-    """Run kind, a key of :data:`RUN_KINDS`."""
-    base: dict[str, Any]
-    """Fields shared by every run (nested tables for nested configs)."""
-    grid: dict[str, list[Any]]
-    """Dotted field name -> values, in file order."""
-    seeds: list[int]
-    """Seeds, each run for every grid point."""
-
-
-@dataclasses.dataclass(frozen=True)
 class SweepResult:
     """What a sweep did."""
 
@@ -128,82 +88,6 @@ class SweepResult:
     """Wall seconds of each run executed by this call, by run directory."""
     retried: int = 0
     """Resubmissions of runs whose Ray worker or node was lost (0 on joblib)."""
-
-
-def flatten_table(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"a": {"b": [1]}}`` -> ``{"a.b": [1]}`` (non-table values are leaves)."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        if isinstance(v, Mapping):
-            out.update(flatten_table(v, f"{prefix}{k}."))
-        else:
-            out[prefix + k] = v
-    return out
-
-
-def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and check a sweep file (unknown keys, empty lists, a seed in the grid...)."""
-    p = Path(path)
-    data = load_toml(p)
-    return parse_sweep(data, name=p.stem)
-
-
-def parse_sweep(data: Mapping[str, Any], name: str = "sweep") -> SweepSpec:
-    """Check a sweep table (see the module docstring) into a :class:`SweepSpec`."""
-    unknown = sorted(set(data) - _SWEEP_KEYS)
-    if unknown:
-        raise ConfigError(f"sweep {name}: unknown key(s) {', '.join(unknown)}; "
-                          f"valid keys: {', '.join(sorted(_SWEEP_KEYS))}")
-    kind = data.get("kind", "explore")
-    require(kind in RUN_KINDS, "kind", "one of " + ", ".join(map(repr, RUN_KINDS)), kind)
-    base = data.get("base", {})
-    require(isinstance(base, Mapping), "base", "a table of config fields", base)
-    grid = flatten_table(data.get("grid", {}))
-    for k, v in grid.items():
-        require(isinstance(v, list) and len(v) > 0, f"grid.{k}", "a non-empty list", v)
-    seeds = data.get("seeds", [0])
-    require(isinstance(seeds, list) and len(seeds) > 0
-            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds),
-            "seeds", "a non-empty list of non-negative integers", seeds)
-    require(len(set(seeds)) == len(seeds), "seeds", "a list without repeats", seeds)
-    for where, keys in (("base", flatten_table(base)), ("grid", grid)):
-        require("seed" not in keys, f"{where}.seed", "absent: list seeds in `seeds = [...]`",
-                keys.get("seed"))
-    return SweepSpec(name=name, kind=kind, base=dict(base), grid=grid, seeds=list(seeds))
-
-
-def config_class(kind: str) -> type[Config]:
-    """The config class of a run kind (imports its module)."""
-    module, cls, _ = RUN_KINDS[kind]
-    return getattr(_import_kind(kind, module), cls)
-
-
-def _import_kind(kind: str, module: str) -> Any:
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as e:
-        if e.name and module.startswith(e.name):
-            raise UserError(f"run kind {kind!r} needs module {module}, which is not "
-                            "part of this build") from None
-        raise
-
-
-def expand(spec: SweepSpec) -> list[Config]:
-    """Every config of the sweep: the grid's product (file order) times the seeds, validated.
-
-    A config listed twice (the same hash) is kept once.
-    """
-    cls = config_class(spec.kind)
-    keys = list(spec.grid)
-    out: dict[str, Config] = {}
-    for values in itertools.product(*(spec.grid[k] for k in keys)):
-        point: dict[str, Any] = {}
-        for k, v in zip(keys, values, strict=True):
-            set_dotted(point, k, v)
-        for seed in spec.seeds:
-            cfg = from_mapping(cls, merge(merge(spec.base, point), {"seed": seed}))
-            out.setdefault(cfg.hash(), cfg)
-    return list(out.values())
 
 
 def _joblib_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:

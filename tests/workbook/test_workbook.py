@@ -13,12 +13,12 @@ import pytest
 from pegexplore import experiments as ex
 from pegexplore.cli import UserError, main
 from pegexplore.config import ConfigError
-from pegexplore.notebook import NotebookConfig, execute, strip_outputs
-from pegexplore.profiles import PROFILE_NAMES, load_profile
-from pegexplore.redraw import redraw
-from pegexplore.rundir import run_hash
-from pegexplore.sweep import expand
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.notebook import NotebookConfig, execute, strip_outputs
+from pegexplore.workbook.profiles import PROFILE_NAMES, load_profile
+from pegexplore.workbook.redraw import redraw
+from pegexplore.workbook.rundir import run_hash
+from pegexplore.workbook.session import Workbook
+from pegexplore.workbook.sweep_spec import expand
 
 
 def test_every_profile_loads_and_unknown_lists_valid() -> None:
@@ -74,7 +74,7 @@ def test_cell_timeout_is_reported(tmp_path) -> None:
 
 
 def test_notebook_gets_only_the_parameters_it_declares(tmp_path) -> None:
-    from pegexplore.notebook import declared_parameters
+    from pegexplore.workbook.notebook import declared_parameters
 
     nb = tmp_path / "profile_only.ipynb"
     _notebook(nb, 'assert profile == "smoke"\n'
@@ -164,7 +164,7 @@ def test_success_auc_charges_the_exploration_offset() -> None:
 def test_table_is_reused_only_for_the_same_runs(tmp_path) -> None:
     import shutil
 
-    from pegexplore.sweep import SweepSpec
+    from pegexplore.workbook.sweep_spec import SweepSpec
 
     wb = Workbook.open("smoke", workers=1, root=tmp_path)
     wb.progress = False
@@ -193,7 +193,7 @@ def test_refresh_resummarises_the_local_runs_of_a_complete_committed_table(tmp_p
     columns included), the others stay as committed; without it the table is kept as is."""
     import shutil
 
-    from pegexplore.sweep import SweepSpec
+    from pegexplore.workbook.sweep_spec import SweepSpec
 
     wb = Workbook.open("smoke", workers=1, root=tmp_path)
     wb.progress = False
@@ -219,7 +219,7 @@ def test_refresh_resummarises_the_local_runs_of_a_complete_committed_table(tmp_p
 def test_table_runs_only_what_no_partial_or_reused_row_holds(tmp_path) -> None:
     import shutil
 
-    from pegexplore.sweep import SweepSpec
+    from pegexplore.workbook.sweep_spec import SweepSpec
 
     wb = Workbook.open("smoke", workers=1, root=tmp_path)
     wb.progress = False
@@ -320,7 +320,7 @@ def test_robot_abort_specs_scale_both_thresholds(tmp_path) -> None:
 
 @pytest.mark.parametrize("bad", [[], [0.0], [1.0, 1.0], ["x"], [True]])
 def test_bad_robot_abort_scales_are_rejected(bad) -> None:
-    from pegexplore.profiles import Profile
+    from pegexplore.workbook.profiles import Profile
 
     with pytest.raises(ConfigError, match="robot_abort_scales"):
         Profile(name="t", robot_abort_scales=bad)
@@ -460,8 +460,8 @@ def test_fig5_summary_records_env_steps_per_evaluation(tmp_path) -> None:
     """The summary of a DDPGfD run keeps each evaluation's env steps and what its
     exploration data cost in env steps (the first demo_episodes episodes, random included)."""
     from pegexplore.io import atomic_savez, atomic_write_csv
-    from pegexplore.rundir import mark_complete, prepare, run_dir
-    from pegexplore.sweep import SweepSpec
+    from pegexplore.workbook.rundir import mark_complete, prepare, run_dir
+    from pegexplore.workbook.sweep_spec import SweepSpec
 
     explore = tmp_path / "explore-x"
     explore.mkdir()
@@ -484,7 +484,7 @@ def test_fig5_summary_records_env_steps_per_evaluation(tmp_path) -> None:
 
 
 def test_executed_notebooks_are_exported_to_html(tmp_path) -> None:
-    from pegexplore.notebook import export_html, html_path
+    from pegexplore.workbook.notebook import export_html, html_path
 
     executed = tmp_path / "build" / "quick" / "notebooks" / "03_policy_learning.ipynb"
     executed.parent.mkdir(parents=True)

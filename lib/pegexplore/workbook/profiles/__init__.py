@@ -17,8 +17,8 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from ..config import Config, ConfigError, from_mapping, load_toml, require
-from ..methods import METHOD_ORDER
+from ...config import Config, ConfigError, from_mapping, load_toml, require
+from ...methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
 SELECTED_FIGURES = ("fig3", "fig4", "design", "fig5", "robot")
@@ -82,8 +82,8 @@ class Profile(Config):
     FT_TORQUE_THRESHOLD) multiplied by each of these factors."""
 
     selected_figures: list[str] = dataclasses.field(default_factory=list)
-    """Figures that also run every method at its selected learner configuration (issue 10,
-    ``learner_preset="selected"``; :mod:`pegexplore.presets`) beside the literal one:
+    """Figures that also run every method at its selected learner configuration
+    (``learner_preset="selected"``; :mod:`pegexplore.presets`) beside the literal one:
     ``fig3`` (on ``selected_tasks``), and at ours' best selected Fig. 3 configuration
     ``fig4`` (task A), ``design`` (C9/C10, task A), ``fig5`` (the demonstrations, DDPGfD and
     behaviour cloning on each task of ``selected_tasks``) and ``robot`` (the emulated robot run
@@ -104,7 +104,7 @@ class Profile(Config):
     """ExplorationConfig fields of every v1 run, on top of ``base`` (dotted keys)."""
 
     screening: dict[str, Any] = dataclasses.field(default_factory=dict)
-    """The pre-registered screening study (:mod:`pegexplore.screening`;
+    """The pre-registered screening study (:mod:`pegexplore.experiments.screening`;
     ``docs/learner-health.md``): ``task``, ``seeds``, ``episodes``, ``base`` (fields
     shared by its runs, dotted keys) and ``grid`` (per method, field -> list of values).
     Empty: the profile has no screening study."""

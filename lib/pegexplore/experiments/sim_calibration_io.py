@@ -1,5 +1,5 @@
-"""The calibration's table and figure (:mod:`pegexplore.sim_calibration`): the CSV and each
-knob against the criteria."""
+"""The calibration's table and figure (:mod:`pegexplore.experiments.sim_calibration`): the
+CSV and each knob against the criteria."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .envs import geometry as G
-from .io import atomic_write_csv
+from ..envs import geometry as G
+from ..io import atomic_write_csv
 
 __all__ = ["COLUMNS", "plot_calibration", "read_rows", "write_rows"]
 
@@ -63,7 +63,7 @@ def plot_calibration(rows: Sequence[dict[str, Any]], stem: str | Path) -> Any:
     changed values with its own goal-steer rates starred there."""
     import matplotlib.pyplot as plt
 
-    from .plotting import rc_context, savefig_atomic
+    from ..plotting import rc_context, savefig_atomic
 
     v0 = G.SIM_VERSIONS["v0"]
     chosen = next((r for r in rows if r.get("selected")), None)

@@ -1,7 +1,7 @@
 """Every figure drawn again from its tables only (no run): what CI compares with the committed
-figures (``tests/test_workbook.py``). Which figures there are, their tables and the function
-that draws each come from the registry (:data:`pegexplore.figures.FIGURES`); this module only
-says how each plot function's arguments are read from those tables.
+figures (``tests/workbook/test_workbook.py``). Which figures there are, their tables and the
+function that draws each come from the registry (:data:`pegexplore.workbook.figures.FIGURES`);
+this module only says how each plot function's arguments are read from those tables.
 """
 
 from __future__ import annotations
@@ -9,17 +9,20 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from . import experiments as ex
-from . import landscape, screening
+from .. import experiments as ex
+from .. import landscape
+from ..experiments import screening
+from ..robot_log import load_robot_log
 from .figures import FIGURES, plot_function
-from .robot_log import load_robot_log
-from .workbook import Workbook, gif_bytes, read_csv_table
+from .session import Workbook, gif_bytes
+from .tables import read_csv_table
 
 __all__ = ["TOUR", "plot_arguments", "redraw"]
 
 TOUR = ("tour_tasks", "tour_rollout")
 """The tour's figures: ``tour_tasks`` draws the tasks at fixed poses (no table, no step),
-``tour_rollout`` the GIF from the tour's rollout table (:data:`~.experiments.TOUR_ROLLOUT`)."""
+``tour_rollout`` the GIF from the tour's rollout table
+(:data:`~pegexplore.experiments.TOUR_ROLLOUT`)."""
 
 
 def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:

@@ -17,9 +17,7 @@ from pegexplore.difficulty import aligned_episode, control_episode
 from pegexplore.envs import ENV_IDS, VERSIONS, env_id, make_env
 from pegexplore.envs import geometry as G
 from pegexplore.envs.servo import LEAD, PathReference
-from pegexplore.exploration import ExplorationConfig, Explorer
-from pegexplore.paths import ROOT
-from pegexplore.sim_calibration import (
+from pegexplore.experiments.sim_calibration import (
     A2_MAX,
     A2_RESETS,
     ALIGNED_RESETS,
@@ -31,7 +29,9 @@ from pegexplore.sim_calibration import (
     select,
     single_candidates,
 )
-from pegexplore.sim_calibration_io import read_rows
+from pegexplore.experiments.sim_calibration_io import read_rows
+from pegexplore.exploration import ExplorationConfig, Explorer
+from pegexplore.paths import ROOT
 
 V1 = G.SIM_VERSIONS.get("v1")
 needs_v1 = pytest.mark.skipif(V1 is None, reason="v1 is not defined: the calibration's "

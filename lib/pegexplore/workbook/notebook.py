@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from .cli import Command, UserError
-from .config import Config, require
+from ..cli import Command, UserError
+from ..config import Config, require
 from .profiles import PROFILE_NAMES, load_profile
 
 KERNEL = "pegexplore"
@@ -35,7 +35,8 @@ class NotebookConfig(Config):
     """How ``pegexplore notebook NOTEBOOK`` runs a notebook."""
 
     profile: str = "default"
-    """Experiment scale: smoke, quick, default or paper (``lib/pegexplore/profiles/*.toml``)."""
+    """Experiment scale: smoke, quick, default or paper
+    (``lib/pegexplore/workbook/profiles/*.toml``)."""
     out: str = ""
     """Executed notebook path; empty = ``build/<profile>/notebooks/<name>.ipynb``."""
     timeout_s: int = 4 * 3600
@@ -78,7 +79,7 @@ def execute(notebook: str | Path, cfg: NotebookConfig) -> Path:
         pm.execute_notebook(
             str(nb), str(out), parameters=params, kernel_name=cfg.kernel, cwd=str(nb.parent),
             progress_bar=sys.stderr.isatty(), execution_timeout=cfg.timeout_s,
-            stderr_file=_CostLines(sys.stderr),
+            stderr_file=CostLines(sys.stderr),
         )
     except PapermillExecutionError as e:
         raise UserError(
@@ -125,7 +126,7 @@ def export_html(executed: str | Path, target: str | Path) -> Path:
     import nbconvert
     import nbformat
 
-    from .io import atomic_write_text
+    from ..io import atomic_write_text
 
     src, dst = Path(executed), Path(target)
     try:
@@ -139,7 +140,7 @@ def export_html(executed: str | Path, target: str | Path) -> Path:
     return dst
 
 
-class _CostLines:
+class CostLines:
     """A stream for papermill's ``stderr_file``: passes on the lines of the notebook's stderr
     that say what a sweep is about to cost (``Workbook.run``'s estimate, ``run_sweeps``' plan),
     so that ``make figures`` shows them before the runs start; the rest (progress bars) stays
@@ -208,7 +209,7 @@ def strip_outputs(path: str | Path) -> bool:
     changed."""
     import nbformat
 
-    from .io import atomic_write_text
+    from ..io import atomic_write_text
 
     p = Path(path)
     text = p.read_text()

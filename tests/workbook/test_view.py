@@ -1,4 +1,4 @@
-"""The notebooks' tables for people (pegexplore.view): formatted cells, readable labels,
+"""The notebooks' tables for people (pegexplore.workbook.view): formatted cells, readable labels,
 whole text, no index, no raw dicts."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pegexplore import view
+from pegexplore.workbook import view
 
 
 @pytest.mark.parametrize("value, text", [

@@ -1,6 +1,6 @@
 """Sweeps: expansion and validation, skipping complete runs, crashes, Ray, kill and resume.
 
-Most tests use a tiny run kind defined here (``fake``), registered in ``sweep.RUN_KINDS`` for
+Most tests use a tiny run kind defined here (``fake``), registered in ``sweep_spec.RUN_KINDS`` for
 the test; worker processes import it from this module (loky and our local Ray instance carry
 ``sys.path`` over). The kill-and-resume test runs real exploration runs in a real sweep
 process.
@@ -19,11 +19,11 @@ from pathlib import Path
 
 import pytest
 
-from pegexplore import sweep
 from pegexplore.cli import main
 from pegexplore.config import Config, ConfigError, require
 from pegexplore.io import atomic_write_json
-from pegexplore.rundir import is_complete, mark_complete, prepare, run_dir
+from pegexplore.workbook import sweep, sweep_spec
+from pegexplore.workbook.rundir import is_complete, mark_complete, prepare, run_dir
 
 # -- a tiny run kind ------------------------------------------------------------------------
 
@@ -71,7 +71,7 @@ def run_in(root: Path, cfg: FakeConfig) -> Path:
 
 @pytest.fixture
 def fake_kind(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(sweep.RUN_KINDS, "fake", (__name__, "FakeConfig", "run_in"))
+    monkeypatch.setitem(sweep_spec.RUN_KINDS, "fake", (__name__, "FakeConfig", "run_in"))
 
 
 def write(path: Path, text: str) -> Path:
@@ -93,27 +93,27 @@ x = [1.0, 2.0]
 
 
 def test_expand_is_the_grid_product_times_the_seeds(fake_kind: None, tmp_path: Path) -> None:
-    spec = sweep.load_sweep(write(tmp_path / "s.toml", SPEC))
+    spec = sweep_spec.load_sweep(write(tmp_path / "s.toml", SPEC))
     assert spec.name == "s" and spec.kind == "fake"
-    configs = sweep.expand(spec)
+    configs = sweep_spec.expand(spec)
     assert len(configs) == 2 * 2 * 3
     combos = {(c.x, c.inner.y, c.seed) for c in configs}  # type: ignore[attr-defined]
     assert combos == {(x, y, s) for x in (1.0, 2.0) for y in (0.0, 10.0) for s in (0, 1, 2)}
     assert len({c.hash() for c in configs}) == 12
     # nested-table spelling of the same grid gives the same configs
     nested = SPEC.replace('"inner.y" = [0.0, 10.0]', "inner.y = [0.0, 10.0]")
-    again = sweep.expand(sweep.load_sweep(write(tmp_path / "t.toml", nested)))
+    again = sweep_spec.expand(sweep_spec.load_sweep(write(tmp_path / "t.toml", nested)))
     assert [c.hash() for c in again] == [c.hash() for c in configs]
 
 
 def test_default_kind_is_explore() -> None:
-    assert sweep.parse_sweep({"seeds": [0]}).kind == "explore"
+    assert sweep_spec.parse_sweep({"seeds": [0]}).kind == "explore"
 
 
 def test_ddpg_kind_expands() -> None:
-    spec = sweep.parse_sweep({"kind": "ddpg", "seeds": [0, 1],
-                              "grid": {"noise": ["normal_0.2", "ou_0.2"]}})
-    configs = sweep.expand(spec)
+    spec = sweep_spec.parse_sweep({"kind": "ddpg", "seeds": [0, 1],
+                                   "grid": {"noise": ["normal_0.2", "ou_0.2"]}})
+    configs = sweep_spec.expand(spec)
     assert type(configs[0]).__name__ == "DDPGConfig" and len(configs) == 4
 
 
@@ -132,7 +132,7 @@ def test_bad_sweep_files_fail_before_any_run(fake_kind: None, tmp_path: Path, te
                                              message: str) -> None:
     f = write(tmp_path / "bad.toml", text)
     with pytest.raises(ConfigError, match=message):
-        sweep.expand(sweep.load_sweep(f))
+        sweep_spec.expand(sweep_spec.load_sweep(f))
     assert main(["sweep", str(f), "--out", str(tmp_path / "runs")]) == 2
     assert not (tmp_path / "runs").exists()
 
@@ -153,13 +153,13 @@ def values(runs: list[Path]) -> list[float]:
 
 def test_sweep_runs_in_two_processes_and_skips_complete_runs(fake_kind: None,
                                                               tmp_path: Path) -> None:
-    spec = sweep.load_sweep(write(tmp_path / "s.toml", SPEC.replace("sleep = 0.0",
-                                                                    "sleep = 0.2")))
+    spec = sweep_spec.load_sweep(write(tmp_path / "s.toml", SPEC.replace("sleep = 0.0",
+                                                                         "sleep = 0.2")))
     opts = sweep.SweepConfig(workers=2, progress=False)
     res = sweep.run_sweep(spec, tmp_path / "runs", opts)
     assert res.skipped == 0 and res.failures == [] and len(res.runs) == 12
     assert all(is_complete(p) for p in res.runs)
-    expected = [c.x * c.seed + c.inner.y for c in sweep.expand(spec)]  # type: ignore[attr-defined]
+    expected = [c.x * c.seed + c.inner.y for c in sweep_spec.expand(spec)]  # type: ignore[attr-defined]
     assert values(res.runs) == expected
     pids = {json.loads((p / "result.json").read_text())["pid"] for p in res.runs}
     assert os.getpid() not in pids and len(pids) == 2  # two worker processes did the work
@@ -192,19 +192,19 @@ def test_a_crashing_run_is_reported_and_the_sweep_goes_on(fake_kind: None, tmp_p
 
 
 def test_one_worker_runs_in_process(fake_kind: None, tmp_path: Path) -> None:
-    spec = sweep.parse_sweep({"kind": "fake", "seeds": [5], "grid": {"x": [1.0, 2.0]}})
+    spec = sweep_spec.parse_sweep({"kind": "fake", "seeds": [5], "grid": {"x": [1.0, 2.0]}})
     res = sweep.run_sweep(spec, tmp_path, sweep.SweepConfig(workers=1, progress=False))
     assert values(res.runs) == [5.0, 10.0]
 
 
 def test_sweeps_share_one_pool_and_a_shared_run_runs_once(fake_kind: None,
                                                           tmp_path: Path) -> None:
-    a = sweep.parse_sweep({"kind": "fake", "seeds": [0, 1], "base": {"sleep": 0.1},
-                           "grid": {"x": [1.0, 2.0]}})
+    a = sweep_spec.parse_sweep({"kind": "fake", "seeds": [0, 1], "base": {"sleep": 0.1},
+                                "grid": {"x": [1.0, 2.0]}})
     a = dataclasses.replace(a, name="a")
-    b = dataclasses.replace(sweep.parse_sweep({"kind": "fake", "seeds": [1, 2],
-                                               "base": {"sleep": 0.1},
-                                               "grid": {"x": [2.0], "fail": [False, True]}}),
+    b = dataclasses.replace(sweep_spec.parse_sweep({"kind": "fake", "seeds": [1, 2],
+                                                    "base": {"sleep": 0.1},
+                                                    "grid": {"x": [2.0], "fail": [False, True]}}),
                             name="b")
     opts = sweep.SweepConfig(workers=2, progress=False)
     ra, rb = sweep.run_sweeps([a, b], tmp_path, opts)
@@ -228,8 +228,8 @@ def test_ray_backend_on_a_local_instance(fake_kind: None, tmp_path: Path,
     pytest.importorskip("ray")
     # the raylet waits 15 s for its agents by default, too short on a loaded 2-core machine
     monkeypatch.setenv("RAY_agent_register_timeout_ms", "120000")
-    spec = sweep.parse_sweep({"kind": "fake", "seeds": [0, 1], "base": {"sleep": 0.1},
-                              "grid": {"x": [1.0, 2.0], "fail": [False, True]}})
+    spec = sweep_spec.parse_sweep({"kind": "fake", "seeds": [0, 1], "base": {"sleep": 0.1},
+                                   "grid": {"x": [1.0, 2.0], "fail": [False, True]}})
     opts = sweep.SweepConfig(backend="ray", address="local", workers=2, progress=False)
     res = sweep.run_sweep(spec, tmp_path, opts)
     assert len(res.runs) == 8 and len(res.failures) == 4
@@ -272,8 +272,8 @@ def snapshot(root: Path) -> dict[str, bytes]:
 
 def test_kill_minus_nine_and_resume_loses_nothing(tmp_path: Path) -> None:
     f = write(tmp_path / "kill.toml", KILL_SPEC)
-    spec = sweep.load_sweep(f)
-    n = len(sweep.expand(spec))
+    spec = sweep_spec.load_sweep(f)
+    n = len(sweep_spec.expand(spec))
     reference = sweep.run_sweep(spec, tmp_path / "ref", sweep.SweepConfig(workers=1,
                                                                           progress=False))
     assert not reference.failures

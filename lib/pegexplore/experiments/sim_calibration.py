@@ -1,7 +1,7 @@
 """The simulator calibration (docs/calibration.md): screen candidate physical parameters on the
 learner-free controls, apply the pre-registered selection rule, write the table and figure.
 
-Criteria per candidate (:func:`measure`, episodes from :mod:`pegexplore.difficulty`):
+Criteria per candidate (:func:`measure_candidate`, episodes from :mod:`pegexplore.difficulty`):
 
 - A1: task A, aligned pose, straight steering inserts without touching before the mouths in
   >= 19 of 20 (resets :data:`ALIGNED_RESETS`);
@@ -27,10 +27,10 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Literal
 
-from .cli import Command
-from .config import Config, require
-from .difficulty import aligned_episode, control_episode
-from .envs import geometry as G
+from ..cli import Command
+from ..config import Config, require
+from ..difficulty import aligned_episode, control_episode
+from ..envs import geometry as G
 from .sim_calibration_io import write_rows
 
 __all__ = [
@@ -42,7 +42,7 @@ __all__ = [
     "RANDOM_RESETS",
     "RANGES",
     "combinations",
-    "measure",
+    "measure_candidate",
     "passes",
     "select",
 ]
@@ -85,7 +85,7 @@ COMBINED_MAX = 36
 TABLE = Path("data/sim_calibration.csv")
 FIGURE = Path("docs/sim_calibration")
 """The figure's stem: beside docs/calibration.md until it is in the figure registry
-(:mod:`pegexplore.figures`, which needs a make target and the figure index)."""
+(:mod:`pegexplore.workbook.figures`, which needs a make target and the figure index)."""
 
 
 def relative_change(changes: dict[str, float]) -> float:
@@ -96,8 +96,8 @@ def relative_change(changes: dict[str, float]) -> float:
                for k, v in changes.items())
 
 
-def measure(changes: dict[str, float], a2_resets: Sequence[int] = A2_RESETS,
-            progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+def measure_candidate(changes: dict[str, float], a2_resets: Sequence[int] = A2_RESETS,
+                      progress: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Every criterion's count on the candidate v0 + ``changes`` (the table's row)."""
     sim = dict(changes)
     tick = progress or (lambda n: None)
@@ -134,7 +134,7 @@ def measure(changes: dict[str, float], a2_resets: Sequence[int] = A2_RESETS,
 
 
 def episodes_per_candidate(a2_n: int = len(A2_RESETS)) -> int:
-    """Episodes :func:`measure` runs per candidate."""
+    """Episodes :func:`measure_candidate` runs per candidate."""
     return 3 * len(ALIGNED_RESETS) + 2 * len(RANDOM_RESETS) + 2 * a2_n
 
 
@@ -210,7 +210,7 @@ def combinations(rows: Sequence[dict[str, Any]]) -> list[dict[str, float]]:
 
 
 def _measure(changes: dict[str, float]) -> dict[str, Any]:
-    return measure(changes)
+    return measure_candidate(changes)
 
 
 def screen(candidates: Sequence[dict[str, float]], rows: list[dict[str, Any]],
@@ -228,7 +228,7 @@ def screen(candidates: Sequence[dict[str, float]], rows: list[dict[str, Any]],
         with tqdm(total=len(todo) * episodes_per_candidate(), unit="episode",
                   desc="calibrate") as bar:
             for c in todo:
-                rows.append(measure(c, progress=bar.update))
+                rows.append(measure_candidate(c, progress=bar.update))
                 write_rows(path, rows)
         return rows
     with ProcessPoolExecutor(workers) as pool, tqdm(total=len(todo), unit="candidate",
