@@ -17,7 +17,7 @@ import pytest
 
 from pegexplore import paths, report
 from pegexplore.report.index_md import INDEX_NAME
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 ROOT = paths.ROOT
 """The checkout (read before any test moves ``paths.ROOT``)."""

@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore import screening
+from pegexplore.experiments import screening, screening_plot
 from pegexplore.experiments.fig4 import _with_condition
 from pegexplore.paths import ROOT
 from pegexplore.report.claims_later import fig4_claims
-from pegexplore.workbook import TEXT_COLUMNS
+from pegexplore.workbook.tables import TEXT_COLUMNS
 
 
 def _series(episodes: list[int], dead: float, rng: float) -> str:
@@ -84,7 +84,7 @@ def _fig4_runs(fig3: pd.DataFrame) -> pd.DataFrame:
 
 def test_the_health_plots_draw_from_a_hand_made_table() -> None:
     runs = _screening_runs()
-    fig = screening.plot_learner_health(runs)
+    fig = screening_plot.plot_learner_health(runs)
     axes = fig.axes
     assert len(axes) == 6 * 2  # six measures x (ours, qnet)
     ours_dead = axes[0]
@@ -95,7 +95,7 @@ def test_the_health_plots_draw_from_a_hand_made_table() -> None:
     assert np.allclose(literal.get_ydata(), 3.0) and literal.get_xdata()[0] == 5
     qnet_dead = axes[1]  # qnet's selection is its literal configuration: one line
     assert any("literal = selection" in line.get_label() for line in qnet_dead.get_lines())
-    fig2 = screening.plot_screening(runs)
+    fig2 = screening_plot.plot_screening(runs)
     assert len(fig2.axes) == 4
 
 
@@ -104,8 +104,8 @@ def test_the_health_plot_draws_the_smoke_screening_table() -> None:
     if not path.is_file():
         pytest.skip("no smoke screening table (pegexplore screen --set profile=smoke)")
     runs = pd.read_csv(path, dtype=TEXT_COLUMNS)
-    assert screening.plot_learner_health(runs).axes
-    assert screening.plot_screening(runs).axes
+    assert screening_plot.plot_learner_health(runs).axes
+    assert screening_plot.plot_screening(runs).axes
 
 
 def test_fig3_draws_the_selected_rows_with_the_literal_ones_dashed() -> None:

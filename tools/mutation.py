@@ -63,7 +63,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "report": ("report/", [*(f"report/test_{m}.py" for m in (
         "claims", "claims_fig3", "claims_later", "context", "formatting", "index_md", "results",
         "results_fig3", "results_fig5", "results_health", "results_later", "screening_md")),
-        "test_results_md.py", "test_figures.py", "test_selected_learner_figures.py",
+        "test_results_md.py", "workbook/test_figures.py", "test_selected_learner_figures.py",
         "test_later_figures_per_learner.py"]),
 }
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}

@@ -10,8 +10,8 @@ from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.exploration.explorer import Explorer
 from pegexplore.exploration.follower import PHASES
 from pegexplore.methods import CONTROLS, METHOD_ORDER, METHODS, PAPER_METHODS
-from pegexplore.profiles import PROFILE_NAMES, load_profile
 from pegexplore.seeding import spawn
+from pegexplore.workbook.profiles import PROFILE_NAMES, load_profile
 
 CONTROL_NAMES = ("goal-steer", "random-waypoints")
 

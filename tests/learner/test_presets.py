@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 
 from pegexplore.config import ConfigError, from_mapping, resolve
+from pegexplore.experiments.screening import selection_entries, write_selection
 from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.learner import presets
 from pegexplore.learner.config import LearnerConfig
-from pegexplore.screening import selection_entries, write_selection
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 OURS = {"advantage_output": "neg_softplus", "tau": 0.01, "update_impl": "fused"}
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 
 @pytest.fixture(scope="module")

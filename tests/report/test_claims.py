@@ -14,7 +14,7 @@ import pytest
 
 from pegexplore.report.claims import evaluate_claims, pending_claims, verdicts_for
 from pegexplore.report.results import write_report
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 
 
 def _fig3(task: str, method: str, successes: list[int], focus: float, n_ep: int = 10) -> list:

@@ -14,6 +14,7 @@ from test_claims import _abort_rows
 from test_claims_fig3 import _by_claim, _fig3_table
 
 from pegexplore import experiments as ex
+from pegexplore.experiments.screening import NO_HEALTHY
 from pegexplore.report.claims_later import (
     design_claims,
     fig4_claims,
@@ -21,7 +22,6 @@ from pegexplore.report.claims_later import (
     robot_abort_claims,
     robot_claims,
 )
-from pegexplore.screening import NO_HEALTHY
 from pegexplore.stats import Verdict
 from test_later_figures_per_learner import _design, _sel_fig3, _sel_fig5
 

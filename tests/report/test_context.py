@@ -11,7 +11,7 @@ import pandas as pd
 
 from pegexplore.report.context import ResultsContext, verdict_on_tasks
 from pegexplore.stats import Verdict
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_selected_learner_figures import _fig3_runs
 
 

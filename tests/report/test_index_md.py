@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from pegexplore import figures
 from pegexplore.report.index_md import figure_index, manifest_seeds_text, provenance_lines
-from pegexplore.workbook import Workbook
+from pegexplore.workbook import figures
+from pegexplore.workbook.session import Workbook
 
 
 @pytest.mark.parametrize(("seeds", "text"), [

@@ -25,7 +25,7 @@ from pegexplore.report.results import (
 )
 from pegexplore.report.rule import VERDICT_RULE
 from pegexplore.stats import verdict_table
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_selected_learner_figures import _fig3_runs
 
 

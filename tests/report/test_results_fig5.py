@@ -10,7 +10,7 @@ import pandas as pd
 from test_context import _ctx, _v
 
 from pegexplore.report.results_fig5 import fig5_bullets, fig5_steps_bullet, fig5_table
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_later_figures_per_learner import _run
 
 

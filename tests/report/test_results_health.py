@@ -11,7 +11,7 @@ from test_results_later import _later_ctx
 
 from pegexplore.report.context import ResultsContext
 from pegexplore.report.results_health import results_health
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_selected_learner_figures import _fig3_runs
 
 

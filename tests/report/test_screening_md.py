@@ -13,7 +13,7 @@ from test_results import OLD_README, readme  # noqa: F401 (readme: a fixture)
 
 from pegexplore.paths import ROOT, for_profile
 from pegexplore.report import screening_md
-from pegexplore.workbook import Workbook
+from pegexplore.workbook.session import Workbook
 from test_selected_learner_figures import _screening_runs, _series
 
 

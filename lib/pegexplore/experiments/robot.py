@@ -24,18 +24,18 @@ from ..robot_log.bag_import import load_log
 from ..robot_log.emulation import from_exploration
 from ..robot_log.io import load_robot_log, write_robot_log
 from ..robot_log.schema import RobotLogError
-from ..rundir import run_hash
-from ..sweep import SweepSpec, expand
-from ..workbook import Workbook
+from ..workbook.rundir import run_hash
+from ..workbook.session import Workbook
+from ..workbook.sweep_spec import SweepSpec, expand
 from .common import (
     LITERAL,
     _relabel,
-    _summarise,
     best_point,
     exploration_spec,
     figure_presets,
     preset_suffix,
     split_preset,
+    summarise_runs,
     table_presets,
     with_preset,
 )
@@ -115,7 +115,7 @@ def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
 
 
 def _summarise_robot_abort(specs: Sequence[SweepSpec]):
-    base = _summarise(specs)
+    base = summarise_runs(specs)
 
     def summarise(paths: list[Path]) -> pd.DataFrame:
         extra = []

@@ -19,7 +19,7 @@ from ..plotting import (
     rc_context,
     sequential_colors,
 )
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .common import LITERAL, SELECTED, success_matrix, table_presets, with_preset
 from .robot import ROBOT_STEPS, first_success_steps
 

@@ -85,7 +85,7 @@ class ExplorationConfig(Config):
     """The learner: networks, replay, updates, UCB (kappa, spread, n_samples)."""
     learner_preset: Literal["selected", "literal"] = legacy_field("selected", legacy="literal")
     """``selected``: the method's learner configuration chosen by the screening study
-    (``lib/pegexplore/selected.toml``, :mod:`pegexplore.presets`) is applied to the learner
+    (``lib/pegexplore/selected.toml``, :mod:`pegexplore.learner.presets`) is applied to the learner
     fields left at LearnerConfig's defaults. Caveat: a field set explicitly to its default
     value cannot be told from an unset one and is overridden too; set
     ``learner_preset="literal"`` to run exactly the learner you give. ``literal``: the paper's

@@ -10,7 +10,7 @@ import pandas as pd
 
 from .. import experiments as ex
 from ..learner.presets import selection_label
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .claims_fig3 import fig3_claims, v0_tag
 from .claims_later import design_claims, fig4_claims, fig5_claims, robot_abort_claims, robot_claims
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .. import experiments as ex
-from ..screening import NO_HEALTHY
+from ..experiments.screening import NO_HEALTHY
 from ..stats import Verdict, verdict
 
 
@@ -44,7 +44,7 @@ def label_detail(v: Verdict, preset: str, methods: tuple[str, ...],
 def fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None,
                  version: str = "") -> list[Verdict]:
     """C1 and C12 per task, on the selected configurations where the table has them
-    (:func:`_views`); ``labels``: method -> selection label (:mod:`pegexplore.presets`).
+    (:func:`_views`); ``labels``: method -> selection label (:mod:`pegexplore.learner.presets`).
     C1 also compares ours with the learner-free ``goal-steer`` control where the table has
     it (the floor of every exploration claim). ``version``: a tag naming the tasks' simulator
     version after the task (empty: the table is the only Fig. 3 table)."""

@@ -9,7 +9,7 @@ import pandas as pd
 
 from .. import experiments as ex
 from ..stats import Verdict
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .claims import evaluate_claims
 
 CORES = 2

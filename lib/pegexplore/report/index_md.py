@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .formatting import plural
 
 INDEX_NAME = "README.md"
@@ -54,8 +54,8 @@ def provenance_lines(entry: dict[str, Any] | None) -> list[str]:
 
 def figure_index(wb: Workbook) -> str:
     """The figure index of ``wb``'s profile as markdown (see :func:`write_figure_index`)."""
-    from ..figures import FIGURES, claims_line
     from ..paths import ROOT
+    from ..workbook.figures import FIGURES, claims_line
 
     figs, data = wb.paths.figures, wb.paths.data
     manifest_path = figs / "manifest.json"
@@ -69,7 +69,7 @@ def figure_index(wb: Workbook) -> str:
            "that draws it, the tables it is drawn from and the runs behind it (config hashes "
            "from `manifest.json`). Written by `notebooks/05_replication_report.ipynb` "
            "(`pegexplore.report.write_figure_index`) from the figure registry "
-           f"`lib/pegexplore/figures.py`; the verdicts are in {verdicts_ref}. "
+           f"`lib/pegexplore/workbook/figures.py`; the verdicts are in {verdicts_ref}. "
            f"Executed notebooks, as HTML: `build/{name}/html/` after `make figures"
            f"{'' if name == 'default' else ' PROFILE=' + name}`.", ""]
     missing = []

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..stats import verdict_table
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .claims import pending_claims
 from .context import CORES, ResultsContext
 from .formatting import num

@@ -19,7 +19,7 @@ def results_health(ctx: ResultsContext) -> str:
     existed: the selected learner's), per configuration, with the screening's thresholds;
     and the health check of ours' selected learner on task A, seeds 0-4, every learning rate
     (:data:`HEALTH_CHECK_SEEDS`)."""
-    from .. import screening
+    from ..experiments import screening
 
     fig3 = ex.with_preset(ctx.fig3)
     if "health_dead_heads" not in fig3 or not fig3["health_dead_heads"].notna().any():

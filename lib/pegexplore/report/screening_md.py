@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..workbook import Workbook
+from ..workbook.session import Workbook
 from .formatting import markdown_table
 
 HEALTH_NAME = "screening.md"
@@ -29,7 +29,7 @@ def collapse_table(runs: pd.DataFrame, method: str = "ours",
     kappa * spread at the UCB's argmax (``ucb_spread``). ``episodes``: default
     :data:`COLLAPSE_EPISODES`, or every probed episode when the runs reach none of them (the
     smoke profile's)."""
-    from ..screening import series_matrix
+    from ..experiments.screening_plot import series_matrix
 
     rows = runs[(runs.method == method) & (runs["changes"] == 0)]
     out = []
@@ -56,7 +56,7 @@ def collapse_table(runs: pd.DataFrame, method: str = "ours",
 
 def screening_markdown(runs: pd.DataFrame) -> str:
     """The screening's per-configuration table and each method's selection as markdown."""
-    from ..screening import screening_table, select_configs
+    from ..experiments.screening import screening_table, select_configs
 
     table = screening_table(runs)
     sel = select_configs(runs)

@@ -16,11 +16,7 @@ from pegexplore.config import ConfigError
 from pegexplore.envs import ENV_IDS, VERSIONS, env_id, make_env
 from pegexplore.envs import geometry as G
 from pegexplore.envs.servo import LEAD, PathReference
-from pegexplore.exploration.config import ExplorationConfig
-from pegexplore.exploration.difficulty import aligned_episode, control_episode
-from pegexplore.exploration.explorer import Explorer
-from pegexplore.paths import ROOT
-from pegexplore.sim_calibration import (
+from pegexplore.experiments.sim_calibration import (
     A2_MAX,
     A2_RESETS,
     ALIGNED_RESETS,
@@ -32,7 +28,11 @@ from pegexplore.sim_calibration import (
     select,
     single_candidates,
 )
-from pegexplore.sim_calibration_io import read_rows
+from pegexplore.experiments.sim_calibration_io import read_rows
+from pegexplore.exploration.config import ExplorationConfig
+from pegexplore.exploration.difficulty import aligned_episode, control_episode
+from pegexplore.exploration.explorer import Explorer
+from pegexplore.paths import ROOT
 
 V1 = G.SIM_VERSIONS.get("v1")
 needs_v1 = pytest.mark.skipif(V1 is None, reason="v1 is not defined: the calibration's "
