@@ -69,17 +69,28 @@ def read_config(path: str | Path) -> dict[str, Any]:
     return json.loads((Path(path) / "config.json").read_text())["config"]
 
 
-def git_commit() -> str:
-    """The workbook's git commit (``+dirty`` if the tree has changes), or ``unknown``; a
-    Ray worker runs a shipped copy outside git and gets the driver's in PEGEXPLORE_COMMIT."""
+GIT_STATUS = ("git", "-c", "filter.nbstripout.clean=cat", "-c", "filter.nbstripout.required=false",
+              "status", "--porcelain", "--untracked-files=no")
+"""How :func:`git_commit` asks whether the tree is dirty: with the notebooks' clean filter
+turned off. The filter starts a Python process per notebook whose timestamp git has not
+seen, so after a checkout, a copy or a ``touch`` the plain ``git status`` took over 10 s and
+the commit was recorded as ``unknown`` (for every run and figure). Notebooks are kept
+stripped in the tree (``make lab`` saves them so, papermill writes to ``build/``), so the
+raw comparison gives the same answer; a notebook saved with outputs counts as a change."""
+
+
+def git_commit(where: str | Path | None = None) -> str:
+    """The git commit of ``where`` (default: the workbook's checkout) with ``+dirty`` if the
+    tree has changes, or ``unknown``; a Ray worker runs a shipped copy outside git and gets
+    the driver's in PEGEXPLORE_COMMIT."""
     if os.environ.get("PEGEXPLORE_COMMIT"):
         return os.environ["PEGEXPLORE_COMMIT"]
-    here = Path(__file__).resolve().parent
+    here = Path(where) if where is not None else Path(__file__).resolve().parent
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
                              text=True, check=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=here, capture_output=True, text=True, timeout=10).stdout
+        dirty = subprocess.run(list(GIT_STATUS), cwd=here, capture_output=True, text=True,
+                               check=True, timeout=10).stdout
         return sha + ("+dirty" if dirty.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
