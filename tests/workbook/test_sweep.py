@@ -223,6 +223,7 @@ def test_sweeps_share_one_pool_and_a_shared_run_runs_once(fake_kind: None,
 
 
 @pytest.mark.ray
+@pytest.mark.slow  # a Ray instance's start-up: minutes on a loaded 2-core machine
 def test_ray_backend_on_a_local_instance(fake_kind: None, tmp_path: Path,
                                         monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("ray")
