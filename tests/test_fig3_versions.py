@@ -84,7 +84,20 @@ def test_c1_compares_ours_with_the_goal_steer_control_and_tags_the_version():
     assert not any(c.startswith("C12") and "goal-steer" in c for c in claims)
     control = next(v for v in verdicts if "goal-steer" in v.claim)
     assert control.effect == pytest.approx(6.5 - 3.0)
-    assert v0_tag(fig3) == " (v0 tasks: steering to the goal solves 30% of A)"
+    assert v0_tag(fig3, "A") == " (v0 tasks: steering to the goal solves 30% of A)"
+    assert v0_tag(fig3, "B") == " (v0 tasks)"  # no control rows of B
+
+
+def test_each_tasks_v0_rows_carry_that_tasks_control_rate():
+    fig3 = pd.concat([_rows(t, m, v) for t in ("A", "B")
+                      for m, v in (("ours", [5, 6, 7, 8]), ("qnet", [1, 2, 1, 2]))]
+                     + [_rows("A", "goal-steer", [3, 3, 3, 3]),
+                        _rows("B", "goal-steer", [1, 1, 1, 1])])
+    claims = [v.claim for v in fig3_claims(fig3, version=lambda task: v0_tag(fig3, task))]
+    assert "C1 task A (v0 tasks: steering to the goal solves 30% of A): ours > qnet " \
+           "(successful episodes)" in claims
+    assert "C1 task B (v0 tasks: steering to the goal solves 10% of B): ours > qnet " \
+           "(successful episodes)" in claims
 
 
 def test_pegexplore_partial_saves_the_v1_table_when_the_profile_runs_it():

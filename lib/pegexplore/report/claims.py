@@ -42,7 +42,7 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     labels = {m: selection_label(m) for m in ex.PAPER_METHODS}
     if (data / "fig3_v1_runs.csv").is_file():  # v1 first (the headline), v0 beside it
         verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels, " (v1 tasks)")
-                    + fig3_claims(fig3, labels, v0_tag(fig3)))
+                    + fig3_claims(fig3, labels, lambda task: v0_tag(fig3, task)))
     else:
         verdicts = fig3_claims(fig3, labels)
     if (data / "fig3_design.csv").is_file():

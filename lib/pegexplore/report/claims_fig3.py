@@ -5,6 +5,7 @@ chosen on the same seeds the claims are judged on (as the paper does)."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -42,13 +43,14 @@ def label_detail(v: Verdict, preset: str, methods: tuple[str, ...],
 
 
 def fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None,
-                 version: str = "") -> list[Verdict]:
+                 version: str | Callable[[str], str] = "") -> list[Verdict]:
     """C1 and C12 per task, on the selected configurations where the table has them
     (:func:`_views`); ``labels``: method -> selection label (:mod:`pegexplore.learner.presets`).
     C1 also compares ours with the learner-free ``goal-steer`` control where the table has
     it (the floor of every exploration claim). ``version``: a tag naming the tasks' simulator
-    version after the task (empty: the table is the only Fig. 3 table)."""
+    version after the task, or task -> tag (empty: the table is the only Fig. 3 table)."""
     labels, best_runs = labels or {}, ex.BestRuns(fig3)
+    tag_of = version if callable(version) else (lambda _task: version)
     out = []
     for col, claim, bases in (
             ("successes", "C1 task {task}{version}{tag}: ours > {base} (successful episodes)",
@@ -62,7 +64,8 @@ def fig3_claims(fig3: pd.DataFrame, labels: dict[str, str] | None = None,
                     if base not in set(fig3[fig3.task == task].method):
                         continue
                     other = best_runs(task, base, preset)[col].to_numpy(np.float64)
-                    v = verdict(claim.format(task=task, version=version, tag=tag, base=base),
+                    v = verdict(claim.format(task=task, version=tag_of(task), tag=tag,
+                                             base=base),
                                 ours, other, direction="greater", threshold=0.0)
                     out.append(label_detail(v, preset, ("ours", base), labels))
     return out
@@ -77,8 +80,9 @@ def control_rate(fig3: pd.DataFrame, task: str, control: str = "goal-steer") -> 
     return float(rows["successes"].sum() / rows["episodes"].sum())
 
 
-def v0_tag(fig3: pd.DataFrame) -> str:
-    """The v0 rows' tag beside the v1 ones: what steering to the goal solves there."""
-    rate = control_rate(fig3, "A")
+def v0_tag(fig3: pd.DataFrame, task: str) -> str:
+    """The tag of ``task``'s v0 rows beside the v1 ones: what steering to the goal solves of
+    that task's episodes there."""
+    rate = control_rate(fig3, task)
     return " (v0 tasks)" if rate is None else \
-        f" (v0 tasks: steering to the goal solves {rate:.0%} of A)"
+        f" (v0 tasks: steering to the goal solves {rate:.0%} of {task})"
