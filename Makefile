@@ -126,7 +126,7 @@ DEPS := $(LIB_SRC) environment.txt $(STAMP)
 notebook = $(PEGEXPLORE) notebook $< --set profile=$(PROFILE) --set workers=$(WORKERS) \
 	--set ray_address='"$(RAY_ADDRESS)"' || { rm -f $(1); exit 1; }
 
-# Learner health and the screening study (issue 10): the screening's table is made once by
+# Learner health and the screening study: the screening's table is made once by
 # `pegexplore screen` (cached runs; for the default profile it also writes the selected
 # presets, lib/pegexplore/selected.toml); the notebook only reads it. Profiles without a
 # [screening] section (paper) skip it.

@@ -20,9 +20,9 @@ from pegexplore.ddpg.demos import (
     average_distances,
     closest_index,
     closest_to_average,
-    cumulative_successes,
     load_demos,
     load_exploration,
+    run_cumulative_successes,
 )
 from pegexplore.ddpg.normalization import RunningMeanStd
 from pegexplore.ddpg.replay import ReplayMemory, SumTree
@@ -201,7 +201,7 @@ def test_closest_to_average_over_run_directories(tmp_path):
     runs = [write_exploration_run(tmp_path, seed=s, episodes=10, random_episodes=2,
                                   successes=succ)
             for s, succ in [(0, ()), (1, (3, 5, 7)), (2, (2, 3, 4, 5, 6, 7, 8, 9))]]
-    assert list(cumulative_successes(runs[1])) == [0, 0, 0, 1, 1, 2, 2, 3, 3, 3]
+    assert list(run_cumulative_successes(runs[1])) == [0, 0, 0, 1, 1, 2, 2, 3, 3, 3]
     assert closest_to_average(runs) == runs[1]
 
 
@@ -371,7 +371,7 @@ def test_injection_stores_every_column_of_the_exploration_transitions(tmp_path):
 def test_cumulative_successes_are_integer_counts(tmp_path):
     """Fig. 3's curve is an integer count per episode, random episodes included."""
     d = write_exploration_run(tmp_path, episodes=6, random_episodes=2, successes=(0, 4))
-    c = cumulative_successes(d)
+    c = run_cumulative_successes(d)
     assert c.dtype.kind in "iu"
     assert list(c) == [1, 1, 1, 1, 2, 2]
 

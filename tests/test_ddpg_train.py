@@ -24,9 +24,9 @@ from pegexplore.ddpg.evaluation import (
     ActionScaler,
     Evaluator,
     SuccessSignal,
-    make_env,
+    eval_success_ratio,
+    make_checked_env,
     run_episode,
-    success_ratio,
 )
 from pegexplore.ddpg.networks import ActorSnapshot
 from pegexplore.ddpg.replay import ReplayMemory
@@ -138,9 +138,9 @@ def test_success_ratio_is_the_fraction_of_seeds():
     t = [pd.DataFrame({"episode": [0, 5, 10], "success": [0, 1, 1]}),
          pd.DataFrame({"episode": [0, 5, 10], "success": [0, 0, 1]}),
          pd.DataFrame({"episode": [0, 5], "success": [1, 0]})]
-    r = success_ratio(t)
+    r = eval_success_ratio(t)
     assert list(r.index) == [0, 5] and list(r) == pytest.approx([1 / 3, 1 / 3])
-    assert list(success_ratio(t[:2])) == pytest.approx([0, 0.5, 1])
+    assert list(eval_success_ratio(t[:2])) == pytest.approx([0, 0.5, 1])
 
 
 def test_ddpg_learns_a_synthetic_task_and_reports_success():
@@ -246,7 +246,7 @@ def test_bad_configs_fail_with_clear_errors(field, value, match):
 
 def test_bad_envs_fail_with_clear_errors(capsys):
     with pytest.raises(ConfigError, match="Box action space"):
-        make_env("CartPole-v1")
+        make_checked_env("CartPole-v1")
     assert main(["ddpg", "--set", "env=NoSuchEnv-v0", "--out", "/nonexistent"]) == 2
     assert "env='NoSuchEnv-v0' is invalid" in capsys.readouterr().err
     assert main(["ddpg", "--set", "noise=ou_-1", "--out", "/nonexistent"]) == 2

@@ -1,4 +1,4 @@
-"""tools/mutation.py (`make mutation`, issue 16): the score it reports, the equivalents it
+"""tools/mutation.py (`make mutation`): the score it reports, the equivalents it
 reads, its table (data/mutation.md) and the recheck's guards. No mutmut run here (minutes per
 module)."""
 
@@ -45,7 +45,7 @@ def test_scores_table_marks_scores_against_the_target(mutation) -> None:
                                   "score": 1.0, "unchecked": 25}}
     block = mutation.scores_table(results)
     rows = {line.split(" | ")[0].strip("| `"): line for line in block.splitlines()[2:]}
-    assert "81% ok" in rows["stats.py"]  # 79 / (100 - 2) = 80.6%
+    assert "81% ok" in rows["stats/"]  # 79 / (100 - 2) = 80.6%
     replay = rows["learner/replay.py"]
     assert "50 of 75 (partial)" in replay and "100% ok" in replay
     assert "not run yet" in rows["report/"]

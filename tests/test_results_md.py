@@ -13,7 +13,7 @@ import pytest
 from pegexplore import report
 from pegexplore.learner import presets
 from pegexplore.paths import ROOT
-from pegexplore.stats import verdict_table
+from pegexplore.stats.verdicts import verdict_table
 from pegexplore.workbook.session import Workbook
 
 TABLES = ("fig3_runs.csv", "fig3_design.csv", "fig4_runs.csv", "fig5_runs.csv",

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from pegexplore import stats as s
 from pegexplore.seeding import spawn
+from pegexplore.stats import estimates as s
+from pegexplore.stats import verdicts as sv
 
 X = np.array([3.0, 5.0, 4.0, 9.0, 7.0])
 Y = np.array([1.0, 2.0, 6.0, 2.0])
@@ -98,7 +99,7 @@ def test_bootstrap_defaults_seed_and_method() -> None:
     ref = st.bootstrap((Z, Z[:20] + 1), lambda a, b, axis=-1: a.mean(axis) - b.mean(axis),
                        n_resamples=9999, method="BCa", rng=spawn(0, "bootstrap"), paired=False)
     assert diff.method == "BCa" and diff.low == pytest.approx(ref.confidence_interval.low)
-    v = s.verdict("c", Z, Z[:20] + 1)
+    v = sv.verdict("c", Z, Z[:20] + 1)
     assert (v.ci_low, v.ci_high) == (diff.low, diff.high)
 
 
@@ -130,38 +131,38 @@ def test_contrast_ci_boundaries_and_messages() -> None:
 
 @pytest.mark.parametrize("direction,supported", [("greater", (0.5, 1.0)), ("less", (-1.0, -0.5))])
 def test_decide_at_the_threshold_is_inconclusive(direction, supported) -> None:
-    assert s.decide(0.0, 1.0, direction, 0.0) == "inconclusive"
-    assert s.decide(-1.0, 0.0, direction, 0.0) == "inconclusive"
-    assert s.decide(*supported, direction) == "supported"  # default threshold 0
-    assert s.decide(*supported, direction, threshold=float(np.mean(supported))) == \
+    assert sv.decide(0.0, 1.0, direction, 0.0) == "inconclusive"
+    assert sv.decide(-1.0, 0.0, direction, 0.0) == "inconclusive"
+    assert sv.decide(*supported, direction) == "supported"  # default threshold 0
+    assert sv.decide(*supported, direction, threshold=float(np.mean(supported))) == \
         "inconclusive"
 
 
 @pytest.mark.filterwarnings("ignore:Mean of empty slice", "ignore:invalid value encountered")
 def test_verdict_detail_and_defaults() -> None:
-    v = s.verdict("c", X, Y)
+    v = sv.verdict("c", X, Y)
     mw = s.mann_whitney(X, Y)
     assert v.detail == (f"effect > 0; CI BCa; P(superiority) {mw.auc:.2f}, "
                         f"Mann-Whitney p {mw.p:.3g}")
     assert v.effect == pytest.approx(X.mean() - Y.mean())
-    assert s.verdict("c", X, Y, direction="less", threshold=-1.5).detail.startswith(
+    assert sv.verdict("c", X, Y, direction="less", threshold=-1.5).detail.startswith(
         "effect < -1.5; CI BCa;")
-    one = s.verdict("c", X)
+    one = sv.verdict("c", X)
     assert one.effect == pytest.approx(X.mean()) and one.detail == "effect > 0; CI BCa"
-    few = s.verdict("c", [1.0], X)
+    few = sv.verdict("c", [1.0], X)
     assert few.detail.startswith("effect > 0; CI too few (a group has fewer than 2 seeds); "
                                  "P(superiority)")
-    assert s.verdict("c", [], X).n == (0, 5)  # no rank test on an empty group
+    assert sv.verdict("c", [], X).n == (0, 5)  # no rank test on an empty group
     with pytest.raises(ValueError, match=r"^verdict needs at least one sample$"):
-        s.verdict("c")
+        sv.verdict("c")
     with pytest.raises(ValueError, match=r"^more than two samples need weights$"):
-        s.verdict("c", X, Y, X)
-    assert s.verdict("c", X, Y, X, Y, weights=(1, -1, 0, 0)).effect == pytest.approx(v.effect)
+        sv.verdict("c", X, Y, X)
+    assert sv.verdict("c", X, Y, X, Y, weights=(1, -1, 0, 0)).effect == pytest.approx(v.effect)
 
 
 def test_verdict_table_is_exact_markdown() -> None:
-    v = s.Verdict("a | b", "supported", 1.0, 0.5, 1.5, (3, 4), "d")
-    assert s.verdict_table([v]) == (
+    v = sv.Verdict("a | b", "supported", 1.0, 0.5, 1.5, (3, 4), "d")
+    assert sv.verdict_table([v]) == (
         "| claim | verdict | effect | 95% CI | n | detail |\n"
         "|---|---|---|---|---|---|\n"
         "| a \\| b | supported | 1 | [0.5, 1.5] | 3/4 | d |\n")
@@ -180,7 +181,7 @@ def test_diff_ci_and_verdict_pass_method_and_rng_on() -> None:
     ci = s.diff_ci(Z, Y, method="percentile", n_resamples=999)
     assert ci == s.contrast_ci([Z, Y], [1.0, -1.0], n_resamples=999, method="percentile")
     assert ci.method == "percentile"
-    v = s.verdict("c", Z, rng=5, n_resamples=999)
+    v = sv.verdict("c", Z, rng=5, n_resamples=999)
     ref = s.contrast_ci([Z], [1.0], n_resamples=999, rng=5)
     assert (v.ci_low, v.ci_high) == (ref.low, ref.high)
     assert (v.ci_low, v.ci_high) != s.contrast_ci([Z], [1.0], n_resamples=999, rng=0)[1:3]

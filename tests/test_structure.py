@@ -1,5 +1,5 @@
 """The package's shape: no import circle (module-level and function-level imports alike), no
-module of ``experiments`` over 350 lines, one list of methods, a correct ``__all__``."""
+module over 350 lines, one list of methods, a correct ``__all__``."""
 
 from __future__ import annotations
 
@@ -88,10 +88,10 @@ def test_no_module_imports_one_that_imports_it_back() -> None:
     assert not cycle, "import circle: " + " -> ".join(cycle)
 
 
-def test_experiments_modules_are_small() -> None:
-    for path in sorted((PACKAGE / "experiments").glob("*.py")):
-        n = len(path.read_text().splitlines())
-        assert n <= 350, f"{path.name}: {n} lines (split it by figure)"
+def test_every_module_is_small() -> None:
+    big = {name: n for name, path in sorted(_modules().items())
+           if (n := len(path.read_text().splitlines())) > 350}
+    assert not big, f"modules over 350 lines (split them): {big}"
 
 
 def test_experiments_all_is_what_it_exports() -> None:

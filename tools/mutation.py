@@ -1,5 +1,5 @@
 """`make mutation`: the mutation score of the modules that carry the paper's equations and the
-verdicts (issue 16), one mutmut run per module against its own test files.
+verdicts, one mutmut run per module against its own test files.
 
 Each module is mutated in a scratch copy of the package (``build/mutation/<module>/``: mutmut
 imports the mutated code from ``mutants/src``, so the copy uses a ``src/`` layout), with one
@@ -37,7 +37,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = 0.80
-"""Score target per module (issue 16)."""
+"""Score target per module."""
 
 MODULES: dict[str, tuple[str, list[str]]] = {
     # name: (source file under lib/pegexplore, or a package folder ending in "/": every module
@@ -59,7 +59,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "ddpg.noise": ("ddpg/noise.py", ["test_ddpg_noise.py"]),
     "ddpg.agent": ("ddpg/agent.py", ["test_ddpg_noise.py", "test_ddpg_train.py"]),
     "ddpg.demos": ("ddpg/demos.py", ["test_ddpg_demos.py"]),
-    "stats": ("stats.py", ["test_stats.py", "test_stats_contracts.py"]),
+    "stats": ("stats/", ["test_stats.py", "test_stats_contracts.py"]),
     "report": ("report/", [*(f"report/test_{m}.py" for m in (
         "claims", "claims_fig3", "claims_later", "context", "formatting", "index_md", "results",
         "results_fig3", "results_fig5", "results_health", "results_later", "screening_md")),

@@ -27,7 +27,7 @@ from matplotlib.patches import Polygon
 
 from .io import atomic_write_bytes
 from .methods import CONTROLS, METHOD_ORDER
-from .stats import mean_sem
+from .stats.estimates import mean_sem
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType

@@ -8,7 +8,7 @@ import pandas as pd
 from test_claims import _fig3, _selected
 
 from pegexplore.report.claims_fig3 import fig3_claims
-from pegexplore.stats import Verdict
+from pegexplore.stats.verdicts import Verdict
 
 
 def _by_claim(verdicts: list[Verdict]) -> dict[str, Verdict]:

@@ -22,7 +22,7 @@ from pegexplore.report.claims_later import (
     robot_abort_claims,
     robot_claims,
 )
-from pegexplore.stats import Verdict
+from pegexplore.stats.verdicts import Verdict
 from test_later_figures_per_learner import _design, _sel_fig3, _sel_fig5
 
 TAIL = ("; steps counted over all episodes incl. aborted actions and the 2 random episodes; "

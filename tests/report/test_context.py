@@ -10,7 +10,7 @@ from typing import Any
 import pandas as pd
 
 from pegexplore.report.context import ResultsContext, verdict_on_tasks
-from pegexplore.stats import Verdict
+from pegexplore.stats.verdicts import Verdict
 from pegexplore.workbook.session import Workbook
 from test_selected_learner_figures import _fig3_runs
 

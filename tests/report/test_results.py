@@ -24,7 +24,7 @@ from pegexplore.report.results import (
     write_report,
 )
 from pegexplore.report.rule import VERDICT_RULE
-from pegexplore.stats import verdict_table
+from pegexplore.stats.verdicts import verdict_table
 from pegexplore.workbook.session import Workbook
 from test_selected_learner_figures import _fig3_runs
 

@@ -25,7 +25,7 @@ from pegexplore.report.results_fig3 import (
     literal_bullets,
     task_preset,
 )
-from pegexplore.stats import Verdict
+from pegexplore.stats.verdicts import Verdict
 from pegexplore.workbook.session import Workbook
 from test_later_figures_per_learner import _design, _sel_fig3
 from test_selected_learner_figures import _fig3_runs

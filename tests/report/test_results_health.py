@@ -43,7 +43,7 @@ def test_health_with_every_row_probed_and_no_check_rows(wb: Workbook) -> None:
     assert text == HEALTH_HEAD + ":\n\n" + TABLE_HEAD + (
         "| A | qnet (literal) | horizon=3, lr=1e-3 | 3 | 5.0 +- 0.0 | 0 | 5 | 1.5 | yes |\n"
         "| A | qnet (selected) | horizon=3, lr=1e-3 | 3 | 5.0 +- 0.0 | 0 | 5 | 1.5 | yes |\n\n"
-        "Issue 10's check, ours' selected learner on task A, seeds 0-4: not run yet.\n")
+        "Health check of ours' selected learner on task A, seeds 0-4: not run yet.\n")
 
 
 def test_health_names_every_unprobed_learner_and_the_check_without_a_rate(wb: Workbook) -> None:
@@ -55,7 +55,7 @@ def test_health_names_every_unprobed_learner_and_the_check_without_a_rate(wb: Wo
     assert text.startswith(HEALTH_HEAD + "; the literal, selected rows were run before the "
                            "probes existed:\n\n")
     assert text.endswith("| A | ours (selected) | - | 3 | 8.0 +- 0.0 | 0 | 5 | 1.5 | yes |\n\n"
-                         "Issue 10's check, ours' selected learner on task A, seeds 0-4: healthy "
+                         "Health check of ours' selected learner on task A, seeds 0-4: healthy "
                          "(dead heads 0, UCB range 5, novelty ratio 1.5).\n")
 
 

@@ -13,7 +13,7 @@ from pegexplore.experiments.fig4 import _with_condition
 from pegexplore.report.context import ResultsContext
 from pegexplore.report.results_fig5 import results_fig5
 from pegexplore.report.results_later import results_fig4, results_robot, robot_literal_bullet
-from pegexplore.stats import Verdict
+from pegexplore.stats.verdicts import Verdict
 from pegexplore.workbook.session import Workbook
 from test_later_figures_per_learner import _robot
 from test_selected_learner_figures import _fig3_runs, _fig4_runs

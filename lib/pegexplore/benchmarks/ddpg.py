@@ -11,7 +11,7 @@ actor/critic learning rates 1e-4/1e-3, no warm-up); SB3 keeps its DDPG's (one le
 :class:`~pegexplore.ddpg.evaluation.Evaluator` (deterministic policy, the same initial states
 per seed), outside the timed training time.
 
-Targets (issue 5): our final return within the seeds' spread (one std) of the reference's;
+Targets: our final return within the seeds' spread (one std) of the reference's;
 our training time per env step at most the reference's. A third line runs ours with
 critic_l2_reg = 0 (else the defaults): the baselines critic L2 is the default that decides
 whether a Pendulum seed swings up. Final return = mean of the last 3 evaluations (10 episodes

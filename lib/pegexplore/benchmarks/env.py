@@ -19,7 +19,7 @@ substeps those steps ran, measured in the same process:
   in a ``perf_counter`` pair (``timer_overhead_us`` per pair is included in the bare time, which
   slightly favours the ratio).
 
-Targets (issue 2): ratio <= 1.5, >= 2000 steps/s on task A and >= 1000 on task B. Each
+Targets: ratio <= 1.5, >= 2000 steps/s on task A and >= 1000 on task B. Each
 measurement is repeated and the fastest run kept (see :func:`run`).
 """
 

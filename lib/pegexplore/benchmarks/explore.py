@@ -1,12 +1,12 @@
 """``explore.*``: one exploration run of ``ours`` on task A, with its time breakdown.
 
-Target (issue 4): 100 episodes of 200 steps on one core in at most 120 s (aim 60 s), planning
+Target: 100 episodes of 200 steps on one core in at most 120 s (aim 60 s), planning
 at most 15% of the run. ``quick`` runs 15 episodes (10 of them random) and extrapolates.
 ``cpu_s`` is the process's CPU time: on a shared machine it stays close to what the run would
 take alone while the wall times grow with the load. The first run in a process also pays for
 imports torch makes lazily (``other_s``): a short warm-up run of each path comes first.
 
-Both paths (issue 12): the per-run autograd update (``ours_A_*``) and the fused one
+Both paths: the per-run autograd update (``ours_A_*``) and the fused one
 (``learner.update_impl="fused"``, ``fused_ours_A_*``), run one after the other in this
 process with the same seed; ``fused_speedup_*`` are the ratios (autograd / fused) of the
 totals, the CPU times and each part. Target: ``fused_speedup_cpu >= 3``.

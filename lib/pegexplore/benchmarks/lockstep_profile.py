@@ -1,4 +1,4 @@
-"""Profile of seeds in lockstep (issue 12): per-run cost of one gradient step and one action
+"""Profile of seeds in lockstep: per-run cost of one gradient step and one action
 selection for K stacked runs (:class:`pegexplore.learner.lockstep.StackedLearners`) against K
 separate fused learners, at the figures' settings (``ours``'s selected learner, Sec. IV:
 hidden 32, 10 heads, batch 2 per head, 100 sampled actions, fused update, neg_softplus,

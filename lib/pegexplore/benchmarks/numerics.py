@@ -46,7 +46,7 @@ print(json.dumps({"total_s": round(time.perf_counter() - t0, 2),
 """
 
 
-def _measure(mode: str, episodes: int, seed: int) -> dict[str, Any]:
+def _measure_mode(mode: str, episodes: int, seed: int) -> dict[str, Any]:
     env = {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
     env["PEGEXPLORE_NUMERICS"] = mode
     proc = subprocess.run([sys.executable, "-c", _CHILD, str(episodes), str(seed)], env=env,
@@ -61,7 +61,7 @@ def run(cfg: Any) -> dict[str, Any]:
     episodes = cfg.numerics_episodes
     out: dict[str, Any] = {"episodes": episodes}
     for mode in MODES:
-        res = _measure(mode, episodes, cfg.seed)
+        res = _measure_mode(mode, episodes, cfg.seed)
         print(f"[bench] numerics ({mode}): {res['total_s']:.1f} s (cpu {res['cpu_s']:.1f} s), "
               f"{res['successes']} successes, ATen {res['capability']}", file=sys.stderr,
               flush=True)

@@ -2,7 +2,7 @@
 
 The same set of short exploration runs (``ours``, task A) is run with one worker (in this
 process) and with two loky worker processes (started and warmed up before the clock starts,
-as in a long sweep); target (issue 4): at least 1.8x the throughput with 2 workers on the
+as in a long sweep); target: at least 1.8x the throughput with 2 workers on the
 2-core machine. Each measurement writes into its own temporary folder, so nothing is skipped.
 ``concurrency_2`` and ``run_slowdown_2v1`` tell a sweep that does not run two runs at once from
 one whose runs slow down because other processes share the cores (the load average is
@@ -33,14 +33,14 @@ def run(cfg: Any) -> dict[str, Any]:
     from joblib import Parallel, delayed
 
     Parallel(n_jobs=2, backend="loky")(delayed(_warm)() for _ in range(2))
-    out = _measure(cfg, "autograd")
-    out.update({f"fused_{k}": v for k, v in _measure(cfg, "fused").items()
+    out = _measure_sweep(cfg, "autograd")
+    out.update({f"fused_{k}": v for k, v in _measure_sweep(cfg, "fused").items()
                 if k not in ("runs", "episodes_per_run", "target_ratio")})
     out["fused_speedup_workers2"] = round(out["workers2_s"] / out["fused_workers2_s"], 3)
     return out
 
 
-def _measure(cfg: Any, impl: str) -> dict[str, Any]:
+def _measure_sweep(cfg: Any, impl: str) -> dict[str, Any]:
     """The sweep with 1 and with 2 workers, ``learner.update_impl=impl``."""
     # 14 episodes of 100 steps: the learner's 10 memories are all ready after episode 10, so
     # the last episodes include gradient steps, as the bulk of a real run does.

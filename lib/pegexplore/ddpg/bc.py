@@ -30,7 +30,7 @@ from ..seeding import spawn, torch_generator
 from ..workbook.rundir import is_complete, mark_complete, prepare, run_dir
 from .config import hash_without_data_location
 from .demos import load_demos
-from .evaluation import Evaluator, make_env
+from .evaluation import Evaluator, make_checked_env
 from .networks import Actor, ActorSnapshot
 from .normalization import RunningMeanStd
 
@@ -132,7 +132,7 @@ def train_bc(cfg: BCConfig, out: str | Path | None = None) -> BCResult:
         raise ConfigError("demos: no exploration episodes left after dropping the random ones")
     obs = np.concatenate([ep.obs for ep in episodes])
     act = np.concatenate([ep.action for ep in episodes])
-    env = make_env(cfg.env)
+    env = make_checked_env(cfg.env)
     obs_dim, act_dim = space_dims(env)
     if obs.shape[1] != obs_dim or act.shape[1] != act_dim:
         raise ConfigError(f"demos: exploration data has obs/action sizes {obs.shape[1]}/"

@@ -33,9 +33,9 @@ __all__ = [
     "average_distances",
     "closest_index",
     "closest_to_average",
-    "cumulative_successes",
     "load_demos",
     "load_exploration",
+    "run_cumulative_successes",
 ]
 
 REQUIRED = ("episode", "obs", "action", "reward", "next_obs", "terminated", "truncated",
@@ -160,7 +160,7 @@ class DemoFeeder:
         return len(batch)
 
 
-def cumulative_successes(run_dir: str | Path) -> np.ndarray:
+def run_cumulative_successes(run_dir: str | Path) -> np.ndarray:
     """Fig. 3's performance curve of an exploration run: after each of its episodes (random
     ones included), the number of episodes so far that ended in a terminal state."""
     data = _transitions(run_dir)
@@ -192,5 +192,5 @@ def closest_index(curves: Sequence[np.ndarray] | np.ndarray) -> int:
 
 def closest_to_average(run_dirs: Sequence[str | Path]) -> Path:
     """:func:`closest_index` over exploration run directories (their
-    :func:`cumulative_successes` curves)."""
-    return Path(run_dirs[closest_index([cumulative_successes(d) for d in run_dirs])])
+    :func:`run_cumulative_successes` curves)."""
+    return Path(run_dirs[closest_index([run_cumulative_successes(d) for d in run_dirs])])

@@ -8,7 +8,7 @@ reports ``is_success`` counts an episode ending with ``terminated=True`` as a su
 pegexplore tasks terminate only when both pegs are inserted, and report both). A seed's policy
 "succeeds" at an evaluation when its success rate is at least ``success_threshold``; Fig. 5's
 "ratio of successful policies" is the fraction of seeds whose policy succeeds
-(:func:`success_ratio`).
+(:func:`eval_success_ratio`).
 """
 
 from __future__ import annotations
@@ -30,17 +30,17 @@ __all__ = [
     "EvalResult",
     "Evaluator",
     "SuccessSignal",
+    "eval_success_ratio",
     "evaluate",
-    "make_env",
+    "make_checked_env",
     "run_episode",
-    "success_ratio",
 ]
 
 Policy = Callable[[np.ndarray], np.ndarray]
 """Maps one observation to an action in [-1, 1]."""
 
 
-def make_env(env_id: str) -> gym.Env:
+def make_checked_env(env_id: str) -> gym.Env:
     """``gymnasium.make(env_id)``, checked: flat Box observations, bounded Box actions. The
     tasks' v0 ids stay in use beside v1 on purpose: gymnasium's "out of date" warning is
     silenced."""
@@ -65,7 +65,7 @@ def make_env(env_id: str) -> gym.Env:
 
 
 def action_box(env: gym.Env) -> gym.spaces.Box:
-    """The action space of an env from :func:`make_env` (a bounded Box, checked there)."""
+    """The action space of an env from :func:`make_checked_env` (a bounded Box, checked there)."""
     space = env.action_space
     assert isinstance(space, gym.spaces.Box)
     return space
@@ -148,12 +148,12 @@ def evaluate(env: gym.Env, policy: Policy, scaler: ActionScaler, seeds: Iterable
                       np.array([o[2] for o in out], dtype=bool))
 
 
-def success_ratio(tables: Sequence[pd.DataFrame], on: str = "episode") -> pd.Series:
+def eval_success_ratio(tables: Sequence[pd.DataFrame], on: str = "episode") -> pd.Series:
     """Fig. 5: per value of ``on`` (training episode), the fraction of runs (seeds) whose
     evaluation succeeded (column ``success`` of each run's ``eval.csv``). Only values of
     ``on`` present in every run are kept."""
     if not tables:
-        raise ValueError("success_ratio needs at least one eval table")
+        raise ValueError("eval_success_ratio needs at least one eval table")
     series = [t.set_index(on)["success"].astype(bool) for t in tables]
     joined = pd.concat(series, axis=1, join="inner")
     return joined.mean(axis=1).rename("success_ratio")
@@ -165,7 +165,7 @@ class Evaluator:
     the time spent evaluating (left out of training-speed figures)."""
 
     def __init__(self, env_id: str, seed: int, episodes: int, threshold: float) -> None:
-        self.env = make_env(env_id)
+        self.env = make_checked_env(env_id)
         self.scaler = ActionScaler(action_box(self.env))
         self.rng = spawn(seed, "eval")
         self.episodes, self.threshold = episodes, threshold

@@ -31,7 +31,7 @@ from ..workbook.rundir import is_complete, mark_complete, prepare, run_dir
 from .agent import DDPGAgent
 from .config import DDPGConfig
 from .demos import DemoFeeder, load_demos
-from .evaluation import ActionScaler, Evaluator, SuccessSignal, action_box, make_env
+from .evaluation import ActionScaler, Evaluator, SuccessSignal, action_box, make_checked_env
 from .replay import ReplayMemory
 
 __all__ = ["EPISODE_COLUMNS", "EVAL_COLUMNS", "RUN_KIND", "TrainResult", "run_in", "train_ddpg"]
@@ -81,7 +81,7 @@ def train_ddpg(cfg: DDPGConfig, out: str | Path | None = None,
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)  # denormal floats make small-network steps 2-3x slower
     t_start = time.perf_counter()
-    env = make_env(cfg.env)
+    env = make_checked_env(cfg.env)
     obs_dim, act_dim = space_dims(env)
     scaler = ActionScaler(action_box(env))
     feeder = None

@@ -73,7 +73,7 @@ def env_id(task: str, version: str = "v0") -> str:
 
 def space_dims(env: gymnasium.Env) -> tuple[int, int]:
     """Observation and action sizes of ``env``, whose spaces are flat Boxes (every task's are;
-    :func:`pegexplore.ddpg.evaluation.make_env` checks other ids')."""
+    :func:`pegexplore.ddpg.evaluation.make_checked_env` checks other ids')."""
     obs, act = env.observation_space.shape, env.action_space.shape
     assert obs is not None and act is not None, "flat Box spaces have a shape"
     return obs[0], act[0]

@@ -90,8 +90,9 @@ def plot_fig3_v1(runs: pd.DataFrame) -> Any:
 def plot_fig3(runs: pd.DataFrame, version: str = "v0") -> Any:
     """Fig. 3: mean cumulative successful episodes vs episode, one standard error shaded,
     for the best configuration of each method, one panel per task. On a task with selected
-    configurations (issue 10) each method is drawn at its selection (solid) and, where that
-    differs, at the paper's literal learner (lighter, dashed). The learner-free controls
+    configurations (the screening's, :mod:`pegexplore.experiments.screening`) each method is
+    drawn at its selection (solid) and, where that differs, at the paper's literal learner
+    (lighter, dashed). The learner-free controls
     (:data:`~pegexplore.methods.CONTROLS`) are grey dashed lines, labelled as such.
     ``version`` names the tasks' simulator version in the panel titles."""
     import matplotlib.pyplot as plt

@@ -16,7 +16,7 @@ from ..ddpg.demos import closest_index
 from ..envs import ENV_IDS
 from ..exploration.config import ExplorationConfig
 from ..io import load_npz
-from ..stats import wilson_interval
+from ..stats.estimates import wilson_interval
 from ..workbook.rundir import read_config, run_hash
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec, expand
@@ -244,7 +244,7 @@ def success_ratio(runs: pd.DataFrame, grid: Any, view: str = "episodes",
     """Fig. 5's curve for one variant at ``grid`` (episodes or env steps): per point, the
     seeds whose run reaches it (``seeds``), the ratio of those whose policy succeeds
     (``ratio``) and its Wilson interval over seeds (``low``, ``high``;
-    :func:`pegexplore.stats.wilson_interval`)."""
+    :func:`pegexplore.stats.estimates.wilson_interval`)."""
     g = np.asarray(grid, dtype=np.float64)
     vals, covered = [], []
     for _, r in runs.iterrows():

@@ -209,10 +209,6 @@ def combinations(rows: Sequence[dict[str, Any]]) -> list[dict[str, float]]:
     return combos
 
 
-def _measure(changes: dict[str, float]) -> dict[str, Any]:
-    return measure_candidate(changes)
-
-
 def screen(candidates: Sequence[dict[str, float]], rows: list[dict[str, Any]],
            path: str | Path, workers: int = 1) -> list[dict[str, Any]]:
     """Measure the candidates not yet in ``rows`` (by knob values), writing the table after
@@ -233,7 +229,7 @@ def screen(candidates: Sequence[dict[str, float]], rows: list[dict[str, Any]],
         return rows
     with ProcessPoolExecutor(workers) as pool, tqdm(total=len(todo), unit="candidate",
                                                     desc="calibrate") as bar:
-        for future in as_completed([pool.submit(_measure, c) for c in todo]):
+        for future in as_completed([pool.submit(measure_candidate, c) for c in todo]):
             row = future.result()
             rows.append(row)
             write_rows(path, rows)

@@ -45,7 +45,7 @@ LITERAL, SELECTED = "literal", "selected"
 
 
 @functools.lru_cache(maxsize=8)
-def _read(path: str, mtime_ns: int) -> dict[str, Any]:
+def _read_selection(path: str, mtime_ns: int) -> dict[str, Any]:
     try:
         data = tomllib.loads(Path(path).read_text())
     except tomllib.TOMLDecodeError as e:
@@ -66,7 +66,7 @@ def load_selection(path: Path | None = None) -> dict[str, Any]:
     p = Path(path) if path is not None else Path(os.environ.get(SELECTION_ENV, SELECTION_FILE))
     if not p.is_file():
         return {}
-    return _read(str(p), p.stat().st_mtime_ns)
+    return _read_selection(str(p), p.stat().st_mtime_ns)
 
 
 def selected_overrides(method: str) -> dict[str, Any]:

@@ -2,9 +2,9 @@
 
 Each claim is turned into an effect over seeds with a direction and a threshold fixed before
 any result is looked at (:mod:`.rule`, :mod:`.claims_fig3`, :mod:`.claims_later`);
-:func:`pegexplore.stats.verdict` then applies one rule (its module docstring): supported if the
-whole 95% bootstrap CI is on the claimed side of the threshold, not supported if it is wholly on
-the other side, inconclusive otherwise.
+:func:`pegexplore.stats.verdicts.verdict` then applies one rule (its module docstring):
+supported if the whole 95% bootstrap CI is on the claimed side of the threshold, not supported
+if it is wholly on the other side, inconclusive otherwise.
 
 Margins of the "does not hurt" / "no improvement" claims: ``MARGIN`` (10%) of the reference
 condition's mean. Fig. 3's best configurations are chosen on the same seeds that the claims

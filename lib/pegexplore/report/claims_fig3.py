@@ -1,5 +1,5 @@
 """Fig. 3's claims (C1, C12) per task and learner preset, each an effect over seeds judged by
-:func:`pegexplore.stats.verdict` (REPLICATION_SPEC §6); Fig. 3's best configurations are
+:func:`pegexplore.stats.verdicts.verdict` (REPLICATION_SPEC §6); Fig. 3's best configurations are
 chosen on the same seeds the claims are judged on (as the paper does)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pandas as pd
 
 from .. import experiments as ex
 from ..experiments.screening import NO_HEALTHY
-from ..stats import Verdict, verdict
+from ..stats.verdicts import Verdict, verdict
 
 
 def success_counts(df: pd.DataFrame) -> np.ndarray:

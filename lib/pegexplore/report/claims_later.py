@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from .. import experiments as ex
-from ..stats import Verdict, decide, verdict
+from ..stats.verdicts import Verdict, decide, verdict
 from .claims_fig3 import label_detail, success_counts
 from .rule import MARGIN
 

@@ -8,7 +8,7 @@ import dataclasses
 import pandas as pd
 
 from .. import experiments as ex
-from ..stats import Verdict
+from ..stats.verdicts import Verdict
 from ..workbook.session import Workbook
 from .claims import evaluate_claims
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..stats import Verdict
+from ..stats.verdicts import Verdict
 
 
 def num(x: float, digits: int = 1) -> str:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..stats import verdict_table
+from ..stats.verdicts import verdict_table
 from ..workbook.session import Workbook
 from .claims import pending_claims
 from .context import CORES, ResultsContext

@@ -52,6 +52,6 @@ def results_health(ctx: ResultsContext) -> str:
             f"ratio > {screening.NOVELTY_RATIO_MIN:g}, the screening's thresholds)"
             + (f"; the {', '.join(unprobed)} rows were run before the probes existed" if
                unprobed else "") + ":\n\n" + "\n".join(lines) + "\n\n"
-            + f"Issue 10's check, ours' selected learner on task A, seeds "
+            + f"Health check of ours' selected learner on task A, seeds "
             f"{HEALTH_CHECK_SEEDS[0]}-{HEALTH_CHECK_SEEDS[-1]}: "
             + ("; ".join(verdicts) if verdicts else "not run yet") + ".\n")

@@ -149,7 +149,7 @@ def _values(msg: Any) -> Any:
     return (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
 
 
-def _read(path: Path, cfg: BagConfig) -> dict[str, tuple[list[int], list[Any]]]:
+def _read_topics(path: Path, cfg: BagConfig) -> dict[str, tuple[list[int], list[Any]]]:
     """Topic -> (stamps in ns, :func:`_values` of each message) of the three topics; checks
     the topics, their types and their stamps."""
     from rosbags.highlevel import AnyReader
@@ -198,7 +198,7 @@ def _read(path: Path, cfg: BagConfig) -> dict[str, tuple[list[int], list[Any]]]:
     return out
 
 
-def _record(text: str, ns: int) -> dict[str, Any]:
+def _parse_record(text: str, ns: int) -> dict[str, Any]:
     """The JSON action record of one String message, its fields checked."""
     try:
         rec = json.loads(text)
@@ -237,7 +237,7 @@ def _rows(streams: dict[str, tuple[list[int], list[Any]]], cfg: BagConfig) -> pd
     steps: dict[int, int] = {}
     prev = int(np.iinfo(np.int64).min)
     for ns, msg in zip(rt.tolist(), records, strict=True):
-        rec = _record(msg, ns)
+        rec = _parse_record(msg, ns)
         ip = int(np.searchsorted(pt, ns, side="right")) - 1
         lo, hi = (int(np.searchsorted(wt, v, side="right")) for v in (prev, ns))
         if hi <= lo:
@@ -290,7 +290,7 @@ def import_bag(path: str | Path, cfg: BagConfig | None = None) -> pd.DataFrame:
             raise RobotLogError("a folder without metadata.yaml is not a ROS 2 bag")
         if p.is_file() and p.suffix.lower() != ".bag":
             raise RobotLogError("expected a ROS 1 .bag file or a ROS 2 bag folder")
-        df = _rows(_read(p, cfg), cfg)
+        df = _rows(_read_topics(p, cfg), cfg)
         try:
             return validate_frame(df)
         except RobotLogError as e:
