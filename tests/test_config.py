@@ -1,4 +1,4 @@
-"""The config framework: type checks, range checks, nested configs, overrides, hashing, CLI."""
+"""The config framework: type checks, range checks, nested configs, overrides, hashing."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from typing import Literal
 
 import pytest
 
-from pegexplore.cli import main
 from pegexplore.config import (
     Config,
     ConfigError,
@@ -105,18 +104,3 @@ def test_replace_validates() -> None:
     with pytest.raises(ConfigError):
         Outer().replace(episodes=-0.5)
 
-
-def test_cli_bad_override_is_one_line_exit_2(capsys) -> None:
-    assert main(["bench", "--set", "quick=maybe"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "quick" in err
-    assert main(["bench", "--set", "nonsense=1"]) == 2
-    assert "unknown field(s) nonsense" in capsys.readouterr().err
-
-
-def test_cli_help_lists_fields(capsys) -> None:
-    with pytest.raises(SystemExit) as e:
-        main(["bench", "--help"])
-    assert e.value.code == 0
-    out = capsys.readouterr().out
-    assert "suite" in out and "Which suite to run" in out

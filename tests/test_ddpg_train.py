@@ -14,7 +14,7 @@ import pytest
 import torch
 from gymnasium import Env, register, registry, spaces
 
-from pegexplore.cli import main
+from pegexplore.cli.main import main
 from pegexplore.config import ConfigError
 from pegexplore.ddpg import DDPGConfig, run_in, train_ddpg
 from pegexplore.ddpg import train as train_module

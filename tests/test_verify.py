@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from pegexplore import paths
-from pegexplore.cli import main
+from pegexplore.cli.main import main
 from pegexplore.experiments import fig3_specs
 from pegexplore.experiments.common import summarise_runs
 from pegexplore.experiments.verify import sample

@@ -208,7 +208,7 @@ def test_rgb_array_render_draws_the_scene():
 def test_render_command_writes_a_gif(tmp_path):
     from PIL import Image
 
-    from pegexplore.cli import main
+    from pegexplore.cli.main import main
 
     out = tmp_path / "roll.gif"
     status = main(["render", "--set", "steps=2", "--set", "width=96", "--set", "height=72",

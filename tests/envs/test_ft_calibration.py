@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from pegexplore import cli
+import pegexplore.cli.main as cli
 from pegexplore.envs import calibration as cal
 from pegexplore.envs import geometry as G
 

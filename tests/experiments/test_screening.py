@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pegexplore.cli import main
+from pegexplore.cli.main import main
 from pegexplore.experiments.screening import (
     NO_HEALTHY,
     run_screening,

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from pegexplore.cli import main
+from pegexplore.cli.main import main
 from pegexplore.config import ConfigError, from_mapping, resolve
 from pegexplore.exploration import runner
 from pegexplore.exploration.config import ExplorationConfig

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pegexplore import cli
+import pegexplore.cli.main as cli
 from pegexplore.envs import geometry as geo
 from pegexplore.robot_log import bag_export as rbe
 from pegexplore.robot_log import bag_import as rb

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pegexplore import cli
+import pegexplore.cli.main as cli
 from pegexplore.io import atomic_savez
 from pegexplore.robot_log import analysis, emulation, schema
 from pegexplore.robot_log import io as rlio

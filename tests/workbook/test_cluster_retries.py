@@ -12,8 +12,8 @@ from typing import Any
 import pytest
 
 import pegexplore
-from pegexplore.cli import UserError
 from pegexplore.config import Config
+from pegexplore.errors import UserError
 from pegexplore.workbook import cluster, jobs, sweep, sweep_spec
 from pegexplore.workbook.rundir import is_complete, mark_complete, prepare, run_dir
 
@@ -135,7 +135,7 @@ def test_the_shipped_runtime_env_is_this_package_without_caches() -> None:
 
 def test_a_sweep_reports_its_retried_runs(tmp_path: Path,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(sweep_spec.RUN_KINDS, "tiny", (__name__, "TinyConfig", "run_in"))
+    monkeypatch.setitem(sweep_spec.RUN_KINDS, "tiny", (TinyConfig, run_in))
     def fake_ray_results(todo: Mapping[str, jobs.Job], address: str, workers: int,
                          torch_threads: int, retries: int,
                          patience: float) -> Iterator[dict[str, Any]]:

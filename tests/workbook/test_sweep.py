@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from pegexplore.cli import main
+from pegexplore.cli.main import main
 from pegexplore.config import Config, ConfigError, require
 from pegexplore.io import atomic_write_json
 from pegexplore.workbook import sweep, sweep_spec
@@ -71,7 +71,7 @@ def run_in(root: Path, cfg: FakeConfig) -> Path:
 
 @pytest.fixture
 def fake_kind(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(sweep_spec.RUN_KINDS, "fake", (__name__, "FakeConfig", "run_in"))
+    monkeypatch.setitem(sweep_spec.RUN_KINDS, "fake", (FakeConfig, run_in))
 
 
 def write(path: Path, text: str) -> Path:

@@ -11,8 +11,9 @@ import pandas as pd
 import pytest
 
 from pegexplore import experiments as ex
-from pegexplore.cli import UserError, main
+from pegexplore.cli.main import main
 from pegexplore.config import ConfigError
+from pegexplore.errors import UserError
 from pegexplore.workbook.notebook import NotebookConfig, execute, strip_outputs
 from pegexplore.workbook.profiles import PROFILE_NAMES, load_profile
 from pegexplore.workbook.redraw import redraw

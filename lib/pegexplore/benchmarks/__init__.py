@@ -7,17 +7,13 @@ process wherever a target is a ratio, so they do not depend on the machine's spe
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import importlib
-import json
 import sys
 import time
 from typing import Literal
 
-from ..cli import Command
 from ..config import Config, require
-from ..io import atomic_write_json
 
 SUITES = ("env", "nets", "explore", "sweep", "numerics", "ddpg")
 """Benchmark suites; ``all`` runs every one except ``ddpg`` (minutes, see ``make bench-ddpg``)."""
@@ -63,30 +59,3 @@ def run_bench(cfg: BenchConfig) -> dict:
     out["meta.commit"] = git_commit()
     out["meta.quick"] = cfg.quick
     return out
-
-
-def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--json-out", metavar="FILE", help="also write the JSON object to FILE")
-
-
-def _run(cfg: BenchConfig, args: argparse.Namespace) -> int:
-    res = run_bench(cfg)
-    if args.json_out:
-        atomic_write_json(args.json_out, res)
-    if args.json:
-        print(json.dumps(res, sort_keys=True))
-    else:
-        width = max(map(len, res), default=0)
-        for k in sorted(res):
-            print(f"{k:<{width}}  {res[k]}")
-    return 0
-
-
-COMMAND = Command(
-    name="bench",
-    help="benchmarks of the simulator, the networks and the exploration (JSON with --json)",
-    config_cls=BenchConfig,
-    run=_run,
-    add_arguments=_add_arguments,
-)

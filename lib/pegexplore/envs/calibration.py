@@ -10,18 +10,16 @@ rounded to 3 significant digits. ``pegexplore ft-calibrate`` prints (and writes)
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 from typing import Any
 
 import numpy as np
 
-from ..cli import Command
 from ..config import Config
 from . import geometry as G
 
-__all__ = ["COMMAND", "calibrate_ft_guard", "insertion_peaks", "round_sig"]
+__all__ = ["calibrate_ft_guard", "insertion_peaks", "round_sig"]
 
 EPISODE_STEPS = 200
 """Steps per calibration episode (the tasks' time limit)."""
@@ -112,36 +110,3 @@ def check_geometry(cal: dict[str, Any]) -> None:
 @dataclasses.dataclass(frozen=True)
 class FtCalibrationConfig(Config):
     """``pegexplore ft-calibrate``: the rule's constants live in geometry.py, not here."""
-
-
-def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json-out", metavar="FILE", help="also write the calibration as JSON")
-
-
-def _run(cfg: FtCalibrationConfig, args: argparse.Namespace) -> int:
-    from ..io import atomic_write_json
-
-    cal = calibrate_ft_guard()
-    if args.json_out:
-        atomic_write_json(args.json_out, cal)
-    print(f"{cal['successes']}/{cal['episodes']} scripted insertions (seeds "
-          f"{cal['seeds'][0]}-{cal['seeds'][-1]}, guard off); per-episode peak reading: "
-          f"force q{cal['quantile']:g} {cal['force_peak_quantile_n']:.4g} N "
-          f"(max {cal['force_peak_max_n']:.4g}), torque q{cal['quantile']:g} "
-          f"{cal['torque_peak_quantile_nm']:.4g} N m (max {cal['torque_peak_max_nm']:.4g}); "
-          f"x{cal['multiple']:g}: thresholds {cal['force_threshold_n']:g} N, "
-          f"{cal['torque_threshold_nm']:g} N m (geometry.py: {G.FT_FORCE_THRESHOLD:g} N, "
-          f"{G.FT_TORQUE_THRESHOLD:g} N m)")
-    return 0
-
-
-COMMAND = Command(
-    name="ft-calibrate",
-    help="recompute the emulated robot's force-torque abort thresholds (calibration rule)",
-    config_cls=FtCalibrationConfig,
-    run=_run,
-    add_arguments=_add_arguments,
-    description="Run the scripted contact strategy in robot mode with the guard off on the "
-    "fixed calibration starts and print the thresholds the calibration rule of "
-    "pegexplore.envs.geometry gives (--json-out FILE also writes them as JSON).",
-)

@@ -7,19 +7,17 @@ when something is drawn. Each frame clears the axes and redraws the shapes from 
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import io
 from typing import Any, Literal
 
 import numpy as np
 
-from ..cli import Command, UserError
 from ..config import Config, require
 from ..io import atomic_write_bytes
 from . import geometry as G
 
-__all__ = ["COMMAND", "RenderConfig", "SceneRenderer", "blue_outlines", "render_rollout"]
+__all__ = ["RenderConfig", "SceneRenderer", "blue_outlines", "render_rollout"]
 
 GREEN, BLUE, GREY, WAYPOINT = "#3a9b4a", "#2f63c4", "#9a9a9a", "#d9661f"
 
@@ -215,21 +213,3 @@ def write_gif(path: str, frames: list[np.ndarray], fps: int) -> None:
     images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
                    duration=round(1000 / fps), loop=0)
     atomic_write_bytes(path, buf.getvalue())
-
-
-def _run(cfg: RenderConfig, args: argparse.Namespace) -> int:
-    try:
-        frames = render_rollout(cfg)
-        write_gif(cfg.out, frames, cfg.fps)
-    except OSError as e:
-        raise UserError(f"cannot write {cfg.out}: {e}") from None
-    print(f"wrote {cfg.out} ({len(frames)} frames)")
-    return 0
-
-
-COMMAND = Command(
-    name="render",
-    help="draw a rollout of a double peg-in-hole task as a GIF",
-    config_cls=RenderConfig,
-    run=_run,
-)

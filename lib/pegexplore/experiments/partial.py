@@ -8,7 +8,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..cli import Command
 from ..config import Config, require
 from ..workbook.profiles import PROFILE_NAMES
 from ..workbook.session import Workbook
@@ -71,23 +70,3 @@ class PartialConfig(Config):
     def check(self) -> None:
         require(self.profile in PROFILE_NAMES, "profile", "one of " + ", ".join(PROFILE_NAMES),
                 self.profile)
-
-
-def _save_partial(cfg: PartialConfig, args: Any) -> int:
-    wb = Workbook.open(cfg.profile)
-    saved = save_partial_tables(wb)
-    for name, path in saved.items():
-        rows = sum(1 for _ in path.open()) - 1
-        print(f"{name}: {rows} finished run(s) saved in {path}")
-    if not saved:
-        print("nothing to save: every table is complete or no run has finished")
-    return 0
-
-
-COMMAND = Command(
-    name="partial",
-    help="save the finished runs of Figs. 3-5 whose tables are unfinished into "
-    "data/<table>.partial.csv, so that another machine runs only the rest",
-    config_cls=PartialConfig,
-    run=_save_partial,
-)

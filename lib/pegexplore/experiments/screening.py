@@ -26,15 +26,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..cli import Command, UserError
 from ..config import Config, ConfigError, require
+from ..errors import UserError
 from ..workbook.profiles import PROFILE_NAMES, load_profile
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec, expand, flatten_table
 from .common import exploration_spec, summarise_runs
 
 __all__ = [
-    "COMMAND",
     "DEAD_HEADS_MAX",
     "NOVELTY_RATIO_MIN",
     "UCB_RANGE_MIN",
@@ -220,31 +219,3 @@ class ScreenConfig(Config):
         require(self.workers >= 1, "workers", "an integer >= 1", self.workers)
         if not load_profile(self.profile).screening:
             raise ConfigError(f"profile {self.profile!r} has no [screening] section")
-
-
-def _screen(cfg: ScreenConfig, args: Any) -> int:
-    wb = Workbook.open(cfg.profile, workers=cfg.workers)
-    runs = run_screening(wb)
-    selection = select_configs(runs)
-    wb.write_table("screening_selection", selection)
-    written = write_selection(wb, runs)
-    cols = ["method", "point", "seeds", "mean_successes", "sem", "dead_heads", "ucb_range",
-            "novelty_ratio", "healthy"]
-    with pd.option_context("display.width", 200, "display.max_colwidth", 90):
-        print(screening_table(runs)[cols].to_string(index=False))
-        print()
-        print(selection[[*cols[:-1], "selection"]].to_string(index=False))
-    print(f"{len(runs)} runs, {runs['wall_s'].sum():.0f} s of run time; tables in "
-          f"{wb.paths.data}/screening_runs.csv and screening_selection.csv; selected presets "
-          f"in {written}")
-    return 0
-
-
-COMMAND = Command(
-    name="screen",
-    help="the pre-registered screening study (docs/learner-health.md): learner remedies x "
-    "tau, health probes, selection -> data/screening_runs.csv",
-    config_cls=ScreenConfig,
-    run=_screen,
-)
-"""The ``screen`` subcommand."""

@@ -18,7 +18,6 @@ knob values) are reused, so an interrupted screening resumes where it stopped.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
 import json
@@ -27,7 +26,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Literal
 
-from ..cli import Command
 from ..config import Config, require
 from ..envs import geometry as G
 from ..exploration.difficulty import aligned_episode, control_episode
@@ -38,7 +36,6 @@ __all__ = [
     "ALIGNED_RESETS",
     "AMENDMENT_1",
     "CANDIDATES",
-    "COMMAND",
     "RANDOM_RESETS",
     "RANGES",
     "combinations",
@@ -257,39 +254,3 @@ class CalibrateConfig(Config):
 
     def check(self) -> None:
         require(self.workers >= 1, "workers", "an integer >= 1", self.workers)
-
-
-def _run(cfg: CalibrateConfig, args: argparse.Namespace) -> int:
-    from .sim_calibration_io import plot_calibration, read_rows
-
-    rows = read_rows(cfg.table)
-    rows = screen(single_candidates(), rows, cfg.table, cfg.workers)
-    if cfg.stage == "all":
-        if not any(r["pass_all"] and r["n_changed"] == 1 for r in rows):
-            # a single knob meeting everything beats every combination (fewest changes)
-            rows = screen(combinations(rows), rows, cfg.table, cfg.workers)
-        rows = screen(AMENDMENT_1, rows, cfg.table, cfg.workers)
-        try:
-            chosen, fallback = select(rows)
-        except RuntimeError as e:  # the rule selects nothing: the table says why
-            plot_calibration(rows, cfg.figure)
-            print(f"no selection: {e}")
-            return 1
-        for r in rows:
-            r["selected"] = r["candidate"] == chosen["candidate"]
-        write_rows(cfg.table, rows)
-        print(f"selected: {chosen['candidate']} (goal-steer A {chosen['a2_a']}/300, "
-              f"B {chosen['a2_b']}/300{'; fallback: A2 not met' if fallback else ''})")
-    plot_calibration(rows, cfg.figure)
-    return 0
-
-
-COMMAND = Command(
-    name="calibrate",
-    help="screen the simulator's candidate parameters on the learner-free controls (v1)",
-    config_cls=CalibrateConfig,
-    run=_run,
-    description="Measure the calibration criteria of docs/calibration.md (A1, A2, B1, R) on "
-    "each candidate parameter set, write data/sim_calibration.csv (resumable) and "
-    "docs/sim_calibration.png/.pdf, and apply the pre-registered selection rule.",
-)

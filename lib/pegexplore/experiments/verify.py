@@ -22,7 +22,6 @@ any run, one line per run, and exits 1 when a rerun falls outside its configurat
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import io
 import shutil
@@ -33,8 +32,8 @@ from typing import Any
 
 import pandas as pd
 
-from ..cli import Command, UserError
 from ..config import Config, require
+from ..errors import UserError
 from ..workbook.profiles import PROFILE_NAMES
 from ..workbook.session import Workbook
 from ..workbook.sweep import run_sweeps
@@ -44,7 +43,7 @@ from .fig3 import design_specs, fig3_specs
 from .fig4 import fig4_specs
 from .robot import _summarise_robot_abort, robot_abort_specs
 
-__all__ = ["COMMAND", "TIME_COLUMNS", "Sampled", "VerifyConfig", "compare", "sample",
+__all__ = ["TIME_COLUMNS", "Sampled", "VerifyConfig", "compare", "sample",
            "seed_range", "verify"]
 
 FIGURES = {"fig3_runs": "Fig. 3", "fig4_runs": "Fig. 4", "fig3_design": "C9/C10",
@@ -207,27 +206,3 @@ class VerifyConfig(Config):
         require(self.profile in PROFILE_NAMES, "profile", "one of " + ", ".join(PROFILE_NAMES),
                 self.profile)
         require(self.workers >= 1, "workers", "an integer >= 1", self.workers)
-
-
-def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--runs", metavar="N", type=int, default=None,
-                   help="rerun only the first N runs of the sample (default: all of it)")
-
-
-def _run(cfg: VerifyConfig, args: argparse.Namespace) -> int:
-    if args.runs is not None and args.runs < 1:
-        raise UserError(f"--runs {args.runs} is invalid: must be an integer >= 1")
-    wb = Workbook.open(cfg.profile, workers=cfg.workers)
-    wb.progress = False
-    return verify(wb, args.runs)
-
-
-COMMAND = Command(
-    name="verify",
-    help="rerun a sample of the committed runs here: identical numbers, or consistent with "
-    "the committed seeds (exit 1 if not)",
-    config_cls=VerifyConfig,
-    run=_run,
-    add_arguments=_add_arguments,
-)
-"""The ``verify`` subcommand."""

@@ -33,7 +33,6 @@ count; sweeps parallelise over processes instead.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import time
@@ -43,7 +42,6 @@ from typing import Any, Literal
 import numpy as np
 
 from .. import numerics
-from ..cli import Command
 from ..config import from_mapping
 from ..io import atomic_savez, atomic_write_csv, load_npz
 from ..learner.update_start import first_update_step, resolve_update_start
@@ -53,7 +51,7 @@ from .config import ExplorationConfig
 from .explorer import STEP_KEYS, TIMERS, EpisodeLog, Explorer
 from .health import HEALTH_COLUMNS
 
-__all__ = ["COMMAND", "ExplorationConfig", "ExplorationResult", "load_exploration_run",
+__all__ = ["ExplorationConfig", "ExplorationResult", "load_exploration_run",
            "run_exploration", "run_first_update_step", "run_in"]
 # ExplorationConfig is defined in :mod:`pegexplore.exploration.config` and kept here for the
 # sweep's run kind and the callers that read a run's config with its directory.
@@ -223,32 +221,3 @@ def run_first_update_step(path: str | Path) -> int | None:
     rule = resolve_update_start(cfg.learner.update_start, cfg.env_version)
     lengths = pd.read_csv(p / "episodes.csv")["length"].astype(int).tolist()
     return first_update_step(cfg.learner, cfg.seed, lengths, rule)
-
-
-def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", metavar="DIR",
-                   help="root folder of run directories (default: data/runs of the workbook)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def _run(cfg: ExplorationConfig, args: argparse.Namespace) -> int:
-    from ..paths import for_profile
-
-    out = Path(args.out) if args.out else for_profile("default").runs
-    t0 = time.perf_counter()
-    result = run_exploration(cfg, out, progress=not args.quiet)
-    totals = {k: sum(float(t.get(k, 0.0)) for t in result.timings) for k in TIMERS}
-    print(f"{result.path}: {result.successes}/{len(result.episodes)} successful episodes, "
-          f"{time.perf_counter() - t0:.1f} s (" +
-          ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in totals.items()) + ")")
-    return 0
-
-
-COMMAND = Command(
-    name="explore",
-    help="one exploration run (task, method, seed...) into a run directory",
-    config_cls=ExplorationConfig,
-    run=_run,
-    add_arguments=_add_arguments,
-)
-"""The ``explore`` subcommand."""

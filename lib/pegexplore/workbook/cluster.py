@@ -32,7 +32,7 @@ from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
-from ..cli import UserError
+from ..errors import UserError
 from .jobs import Job, run_one
 from .rundir import git_commit
 from .transfer import RUN_INPUTS, land_run, pack_inputs, pack_run, restore_inputs, unpack_inputs

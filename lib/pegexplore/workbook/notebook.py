@@ -13,7 +13,6 @@ results can be browsed without starting Jupyter.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
@@ -22,8 +21,8 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from ..cli import Command, UserError
 from ..config import Config, require
+from ..errors import UserError
 from .profiles import PROFILE_NAMES, load_profile
 
 KERNEL = "pegexplore"
@@ -218,21 +217,3 @@ def strip_outputs(path: str | Path) -> bool:
     if new != text:
         atomic_write_text(p, new)
     return new != text
-
-
-def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("notebook", help="the .ipynb to run (its parameters cell gets the profile)")
-
-
-def _run(cfg: NotebookConfig, args: argparse.Namespace) -> int:
-    execute(args.notebook, cfg)
-    return 0
-
-
-COMMAND = Command(
-    name="notebook",
-    help="run one workbook notebook headless with papermill (what `make figures` calls)",
-    config_cls=NotebookConfig,
-    run=_run,
-    add_arguments=_add_arguments,
-)

@@ -26,23 +26,20 @@ its config, the sweep goes on, and the command exits 1 at the end with the failu
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
-import os
 import sys
 from collections.abc import Callable, Collection, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
-from ..cli import Command
 from ..config import Config, require
 from ..io import atomic_write_json
 from .jobs import Job, run_one
 from .rundir import is_complete, read_config, run_dir, run_hash
-from .sweep_spec import RUN_KINDS, SweepSpec, expand, flatten_table, load_sweep
+from .sweep_spec import SweepSpec, expand, flatten_table, job_target
 
-__all__ = ["COMMAND", "SweepConfig", "SweepResult", "load_runs", "run_sweep", "run_sweeps"]
+__all__ = ["SweepConfig", "SweepResult", "load_runs", "run_sweep", "run_sweeps"]
 
 @dataclasses.dataclass(frozen=True)
 class SweepConfig(Config):
@@ -143,7 +140,7 @@ def run_sweeps(specs: Sequence[SweepSpec], root: str | Path, options: SweepConfi
         reused = f", {sum(known)} known from tables" if any(known) else ""
         say(f"sweep {spec.name}: {len(configs)} runs, {sum(done)} already complete{reused}, "
             f"{len(todo)} to run ({opts.backend}, {opts.workers} worker(s))")
-        target = RUN_KINDS[spec.kind]
+        target = job_target(spec.kind)
         for c, p in todo:
             jobs.setdefault(str(p), (spec.kind, target, c.to_dict(), str(root),
                                      opts.torch_threads))
@@ -220,34 +217,3 @@ def load_runs(root: str | Path, kind: str = "explore", complete_only: bool = Tru
         row.update(path=str(d), hash=run_hash(d), complete=is_complete(d))
         rows.append(row)
     return pd.DataFrame(rows)
-
-
-def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep_file", metavar="FILE.toml", help="the sweep: kind, [base], [grid], seeds")
-    p.add_argument("--out", required=True, metavar="DIR", help="root folder of the run dirs")
-    p.add_argument("--backend", choices=["joblib", "ray"], help="same as --set backend=...")
-    p.add_argument("--address", metavar="ADDR", help="Ray address (same as --set address=...)")
-    p.add_argument("--workers", type=int, metavar="N", help="same as --set workers=N")
-
-
-def _run(cfg: SweepConfig, args: argparse.Namespace) -> int:
-    given = {k: getattr(args, k) for k in ("backend", "address", "workers")
-             if getattr(args, k) is not None}
-    if args.address is not None and "backend" not in given:
-        given["backend"] = "ray"
-    cfg = cfg.replace(**given)
-    os.environ.setdefault("OMP_NUM_THREADS", str(cfg.torch_threads))
-    result = run_sweep(load_sweep(args.sweep_file), args.out, cfg)
-    return 1 if result.failures else 0
-
-
-COMMAND = Command(
-    name="sweep",
-    help="run a grid of experiments (resumable; joblib processes or Ray)",
-    config_cls=SweepConfig,
-    run=_run,
-    add_arguments=_add_arguments,
-    description="Run a grid of experiments from FILE.toml (kind, [base], [grid], seeds) into "
-                "DIR/<kind>-<hash>/, skipping complete runs; joblib processes or Ray.",
-)
-"""The ``sweep`` subcommand."""

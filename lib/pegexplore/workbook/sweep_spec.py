@@ -4,27 +4,35 @@ grid times its seeds, validated (the file's format: :mod:`pegexplore.workbook.sw
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import itertools
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ..cli import UserError
 from ..config import Config, ConfigError, from_mapping, load_toml, merge, require, set_dotted
+from ..ddpg.bc import BCConfig, run_bc_in
+from ..ddpg.train import DDPGConfig
+from ..ddpg.train import run_in as run_ddpg_in
+from ..exploration.runner import ExplorationConfig
+from ..exploration.runner import run_in as run_exploration_in
 
-__all__ = ["RUN_KINDS", "SweepSpec", "config_class", "expand", "flatten_table", "import_kind",
+__all__ = ["RUN_KINDS", "SweepSpec", "config_class", "expand", "flatten_table", "job_target",
            "load_sweep", "parse_sweep"]
 
-RUN_KINDS: dict[str, tuple[str, str, str]] = {
-    "explore": ("pegexplore.exploration.runner", "ExplorationConfig", "run_in"),
-    "ddpg": ("pegexplore.ddpg.train", "DDPGConfig", "run_in"),
-    "bc": ("pegexplore.ddpg.bc", "BCConfig", "run_bc_in"),
+RunIn = Callable[[str | Path, Any], Path]
+"""``run_in(root, cfg) -> Path``: run ``cfg`` into ``root/<kind>-<config hash>/``."""
+
+RUN_KINDS: dict[str, tuple[type[Config], RunIn]] = {
+    "explore": (ExplorationConfig, run_exploration_in),
+    "ddpg": (DDPGConfig, run_ddpg_in),
+    "bc": (BCConfig, run_bc_in),
 }
-"""Run kind -> (module, config class, ``run_in(root, cfg) -> Path``), imported lazily.
+"""Run kind -> (config class, ``run_in(root, cfg) -> Path``).
 
 A kind's ``run_in`` writes ``root/<kind>-<config hash>/`` with :mod:`pegexplore.workbook.rundir` and
-returns at once when that run is already complete."""
+returns at once when that run is already complete. A sweep's jobs carry a kind by name
+(:func:`job_target`), so that its joblib or Ray worker imports it there; the config class must
+be reachable by its name in ``run_in``'s module."""
 
 _SWEEP_KEYS = {"kind", "base", "grid", "seeds"}
 
@@ -88,20 +96,15 @@ def parse_sweep(data: Mapping[str, Any], name: str = "sweep") -> SweepSpec:
 
 
 def config_class(kind: str) -> type[Config]:
-    """The config class of a run kind (imports its module)."""
-    module, cls, _ = RUN_KINDS[kind]
-    return getattr(import_kind(kind, module), cls)
+    """The config class of a run kind."""
+    return RUN_KINDS[kind][0]
 
 
-def import_kind(kind: str, module: str) -> Any:
-    """The module of a run kind; a UserError when this build lacks it."""
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as e:
-        if e.name and module.startswith(e.name):
-            raise UserError(f"run kind {kind!r} needs module {module}, which is not "
-                            "part of this build") from None
-        raise
+def job_target(kind: str) -> tuple[str, str, str]:
+    """``(module, config class, run function)`` of a run kind, by name, for a sweep's job
+    (:data:`pegexplore.workbook.jobs.Job`)."""
+    cls, run_in = RUN_KINDS[kind]
+    return run_in.__module__, cls.__name__, run_in.__name__
 
 
 def expand(spec: SweepSpec) -> list[Config]:

@@ -10,17 +10,19 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
-from ..cli import Command, UserError
+from ..ddpg.bc import BCConfig, train_bc
+from ..ddpg.config import DDPGConfig
+from ..ddpg.train import RUN_KIND, train_ddpg
+from ..errors import UserError
 from ..workbook.rundir import is_complete, run_dir
-from .bc import BCConfig, train_bc
-from .config import DDPGConfig
-from .train import RUN_KIND, train_ddpg
+from .command import command
 
-__all__ = ["BC_COMMAND", "COMMAND"]
+__all__ = ["bc", "ddpg"]
 
 
-def _add_arguments(p: argparse.ArgumentParser) -> None:
+def _run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR",
                    help="root folder; the run goes to DIR/<kind>-<config hash>/")
     p.add_argument("--demos", nargs="+", default=[], metavar="RUN_DIR",
@@ -29,19 +31,27 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="per-episode progress bar (default: when stderr is a terminal)")
 
 
-def _with_demos(cfg, args: argparse.Namespace):
+def _start(cfg: Any, args: argparse.Namespace, kind: str) -> tuple[Any, Path | None]:
+    """``cfg`` with ``--demos`` added (each an existing directory) and its run directory, or
+    ``None`` for the directory when that run is complete already (said on stdout)."""
     cfg = cfg.replace(demos=[*cfg.demos, *args.demos]) if args.demos else cfg
     for d in cfg.demos:
         if not Path(d).is_dir():
             raise UserError(f"exploration run directory {d} does not exist")
-    return cfg
-
-
-def _run_ddpg(cfg: DDPGConfig, args: argparse.Namespace) -> int:
-    cfg = _with_demos(cfg, args)
-    directory = run_dir(args.out, RUN_KIND, cfg)
+    directory = run_dir(args.out, kind, cfg)
     if is_complete(directory):
         print(f"{directory} is complete; nothing to do")
+        return cfg, None
+    return cfg, directory
+
+
+@command("ddpg", DDPGConfig, add_arguments=_run_arguments,
+         help="train DDPG (openai-baselines defaults), optionally from exploration data",
+         description="Train DDPG with the openai-baselines defaults into OUT/ddpg-<hash>/ "
+         "(from scratch, or fed with exploration data via --demos); a complete run is left alone.")
+def ddpg(cfg: DDPGConfig, args: argparse.Namespace) -> int:
+    cfg, directory = _start(cfg, args, RUN_KIND)
+    if directory is None:
         return 0
     res = train_ddpg(cfg, out=args.out, progress=args.progress)
     last = res.eval_rows[-1] if res.eval_rows else {}
@@ -51,11 +61,13 @@ def _run_ddpg(cfg: DDPGConfig, args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_bc(cfg: BCConfig, args: argparse.Namespace) -> int:
-    cfg = _with_demos(cfg, args)
-    directory = run_dir(args.out, "bc", cfg)
-    if is_complete(directory):
-        print(f"{directory} is complete; nothing to do")
+@command("bc", BCConfig, add_arguments=_run_arguments,
+         help="behaviour cloning on exploration data (claim C8)",
+         description="Fit the DDPG actor to exploration actions (no env interaction) into "
+                     "OUT/bc-<hash>/, evaluated like DDPG.")
+def bc(cfg: BCConfig, args: argparse.Namespace) -> int:
+    cfg, directory = _start(cfg, args, "bc")
+    if directory is None:
         return 0
     res = train_bc(cfg, out=args.out)
     last = res.eval_rows[-1]
@@ -63,23 +75,3 @@ def _run_bc(cfg: BCConfig, args: argparse.Namespace) -> int:
           f"success rate {last['success_rate']:.2f}")
     return 0
 
-
-COMMAND = Command(
-    name="ddpg",
-    help="train DDPG (openai-baselines defaults), optionally from exploration data",
-    config_cls=DDPGConfig,
-    run=_run_ddpg,
-    add_arguments=_add_arguments,
-    description="Train DDPG with the openai-baselines defaults into OUT/ddpg-<hash>/ (from "
-    "scratch, or fed with exploration data via --demos); a complete run is left alone.",
-)
-
-BC_COMMAND = Command(
-    name="bc",
-    help="behaviour cloning on exploration data (claim C8)",
-    config_cls=BCConfig,
-    run=_run_bc,
-    add_arguments=_add_arguments,
-    description="Fit the DDPG actor to exploration actions (no env interaction) into "
-    "OUT/bc-<hash>/, evaluated like DDPG.",
-)

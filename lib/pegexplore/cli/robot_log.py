@@ -8,18 +8,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .cli import Command, UserError
-from .robot_log.analysis import summary_line
-from .robot_log.bag_export import export_bag
-from .robot_log.bag_import import BagConfig, import_bag
-from .robot_log.emulation import from_exploration
-from .robot_log.io import load_robot_log, write_robot_log
-from .robot_log.schema import EXTENSIONS, RobotLogError
+from ..errors import UserError
+from ..robot_log.analysis import summary_line
+from ..robot_log.bag_export import export_bag
+from ..robot_log.bag_import import BagConfig, import_bag
+from ..robot_log.emulation import from_exploration
+from ..robot_log.io import load_robot_log, write_robot_log
+from ..robot_log.schema import EXTENSIONS, RobotLogError
+from .command import command
 
-__all__ = ["COMMAND"]
+__all__ = ["robot_log"]
 
 
-def _add_arguments(p: argparse.ArgumentParser) -> None:
+def _robot_log_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", choices=("validate", "convert", "import", "export-bag"),
                    help="validate FILE (a log); convert FILE (an exploration run) to --out; "
                    "import FILE (a ROS bag) to --out; export-bag FILE (an emulated robot "
@@ -45,7 +46,16 @@ def _validate_or_convert(cfg: BagConfig, args: argparse.Namespace) -> int:
     return 0
 
 
-def _run(cfg: BagConfig, args: argparse.Namespace) -> int | None:
+@command("robot-log", BagConfig, add_arguments=_robot_log_arguments,
+         help="validate a robot log, convert an exploration run or import a ROS bag into one",
+         description="pegexplore robot-log validate FILE: check a robot log against the schema of "
+                     "pegexplore.robot_log.schema and print a one-line summary. pegexplore "
+                     "robot-log convert RUN --out LOG.csv: write an exploration run as a log "
+                     "labelled 'emulated'. pegexplore robot-log import BAG --out LOG.csv: a ROS 1 "
+                     ".bag or ROS 2 bag as a log labelled 'robot' (docs/robot-bags.md). "
+                     "pegexplore robot-log export-bag RUN --out BAG: an emulated robot run as a "
+                     "bag.")
+def robot_log(cfg: BagConfig, args: argparse.Namespace) -> int | None:
     try:
         if args.action in ("validate", "convert"):
             return _validate_or_convert(cfg, args)
@@ -64,17 +74,3 @@ def _run(cfg: BagConfig, args: argparse.Namespace) -> int | None:
     except RobotLogError as e:
         raise UserError(str(e)) from None
 
-
-COMMAND = Command(
-    name="robot-log",
-    help="validate a robot log, convert an exploration run or import a ROS bag into one",
-    config_cls=BagConfig,
-    run=_run,
-    add_arguments=_add_arguments,
-    description="pegexplore robot-log validate FILE: check a robot log against the schema of "
-    "pegexplore.robot_log.schema and print a one-line summary. pegexplore robot-log convert RUN "
-    "--out LOG.csv: write an exploration run as a log labelled 'emulated'. pegexplore "
-    "robot-log import BAG --out LOG.csv: a ROS 1 .bag or ROS 2 bag as a log labelled 'robot' "
-    "(docs/robot-bags.md). pegexplore robot-log export-bag RUN --out BAG: an emulated robot "
-    "run as a bag.",
-)
