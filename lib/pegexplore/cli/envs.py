@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import argparse
 
+from ..envs import calibration
 from ..envs import geometry as G
-from ..envs.calibration import FtCalibrationConfig, calibrate_ft_guard
+from ..envs.calibration import FtCalibrationConfig
 from ..envs.render import RenderConfig, render_rollout, write_gif
 from ..errors import UserError
 from .command import command
@@ -37,7 +38,7 @@ def _ft_calibrate_arguments(p: argparse.ArgumentParser) -> None:
 def ft_calibrate(cfg: FtCalibrationConfig, args: argparse.Namespace) -> int:
     from ..io import atomic_write_json
 
-    cal = calibrate_ft_guard()
+    cal = calibration.calibrate_ft_guard()  # looked up at run time (tests stub it)
     if args.json_out:
         atomic_write_json(args.json_out, cal)
     print(f"{cal['successes']}/{cal['episodes']} scripted insertions (seeds "
