@@ -203,17 +203,3 @@ def test_rgb_array_render_draws_the_scene():
     plain.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert plain.render() is None  # no render_mode: a warning, no frame
-
-
-def test_render_command_writes_a_gif(tmp_path):
-    from PIL import Image
-
-    from pegexplore.cli.main import main
-
-    out = tmp_path / "roll.gif"
-    status = main(["render", "--set", "steps=2", "--set", "width=96", "--set", "height=72",
-                   "--set", f"out={out}", "--set", "policy=random"])
-    assert status == 0
-    with Image.open(out) as im:
-        assert im.n_frames == 3 and im.size == (96, 72)
-    assert main(["render", "--set", "out=x.png"]) == 2

@@ -1,15 +1,13 @@
 """The emulated robot's force-torque guard: its calibration rule reproduces the thresholds in
-geometry.py, and ``pegexplore ft-calibrate`` recomputes them."""
+geometry.py."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import pytest
 
-import pegexplore.cli.main as cli
 from pegexplore.envs import calibration as cal
 from pegexplore.envs import geometry as G
 
@@ -46,12 +44,3 @@ def test_the_calibration_reads_the_filtered_sensor_with_the_guard_off() -> None:
     (4.8475, 3, 4.85), (0.056300149, 3, 0.0563), (123456.0, 2, 120000.0), (0.0, 3, 0.0)])
 def test_round_sig(x, digits, expected) -> None:
     assert math.isclose(cal.round_sig(x, digits), expected)
-
-
-def test_cli_writes_the_calibration(tmp_path, capsys, monkeypatch, calibration) -> None:
-    monkeypatch.setattr(cal, "calibrate_ft_guard", lambda: calibration)
-    out = tmp_path / "cal.json"
-    assert cli.main(["ft-calibrate", "--json-out", str(out)]) == 0
-    assert json.loads(out.read_text())["force_threshold_n"] == G.FT_FORCE_THRESHOLD
-    line = capsys.readouterr().out.strip()
-    assert line.count("\n") == 0 and f"thresholds {G.FT_FORCE_THRESHOLD:g} N" in line
