@@ -1,7 +1,7 @@
 """DDPG from exploration data: loading exploration runs, injection of 10 episodes per training
 episode into the permanent region of the replay memory, prioritised replay, choosing the seed
 closest to the average. Exploration runs are synthetic ones written here with pegexplore.io and
-pegexplore.workbook.rundir in the exploration runner's format (DESIGN.md "Exploration")."""
+pegexplore.rundir in the exploration runner's format (DESIGN.md "Exploration")."""
 
 from __future__ import annotations
 
@@ -27,8 +27,8 @@ from pegexplore.ddpg.demos import (
 from pegexplore.ddpg.normalization import RunningMeanStd
 from pegexplore.ddpg.replay import ReplayMemory, SumTree
 from pegexplore.io import atomic_savez, atomic_write_csv
+from pegexplore.rundir import mark_complete, prepare, run_dir
 from pegexplore.seeding import spawn
-from pegexplore.workbook.rundir import mark_complete, prepare, run_dir
 
 
 @dataclasses.dataclass(frozen=True)

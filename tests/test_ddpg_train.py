@@ -30,7 +30,7 @@ from pegexplore.ddpg.evaluation import (
 )
 from pegexplore.ddpg.networks import ActorSnapshot
 from pegexplore.ddpg.replay import ReplayMemory
-from pegexplore.workbook.rundir import is_complete, read_config
+from pegexplore.rundir import is_complete, read_config
 from test_ddpg_demos import write_exploration_run
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pegexplore import rundir
 from pegexplore.config import Config
 from pegexplore.io import atomic_open, atomic_savez, atomic_write_csv, atomic_write_json, load_npz
-from pegexplore.workbook import rundir
 
 
 def test_failed_write_leaves_old_file_and_no_temp(tmp_path) -> None:

@@ -15,7 +15,7 @@ import pytest
 
 from pegexplore import numerics
 from pegexplore.exploration.config import ExplorationConfig
-from pegexplore.workbook.rundir import prepare, read_config, run_hash
+from pegexplore.rundir import prepare, read_config, run_hash
 
 LIB = Path(numerics.__file__).resolve().parents[1]
 

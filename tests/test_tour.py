@@ -35,7 +35,7 @@ def _forbid(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_the_redraw_runs_no_learner_no_simulator_step_and_no_network(monkeypatch) -> None:
-    from pegexplore.workbook.redraw import redraw
+    from pegexplore.experiments.redraw import redraw
 
     _forbid(monkeypatch)
     wb = Workbook.open("default")

@@ -18,7 +18,7 @@ imports numpy or torch: they are read when those libraries load (numpy, OpenBLAS
 dispatch (ATen, MKL, oneDNN). A process that imported numpy or torch before ``pegexplore``
 cannot be pinned any more: a warning says so, and each run's provenance records what was in
 effect (:func:`provenance`, written into ``config.json`` by
-:mod:`pegexplore.workbook.rundir`, outside the config hash). Measurements, the cost and what
+:mod:`pegexplore.rundir`, outside the config hash). Measurements, the cost and what
 "identical" means: ``docs/reproducibility.md``.
 """
 

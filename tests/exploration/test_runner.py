@@ -17,7 +17,7 @@ from pegexplore.exploration.explorer import STEP_KEYS
 from pegexplore.exploration.follower import PHASES
 from pegexplore.exploration.runner import load_exploration_run, run_exploration, run_in
 from pegexplore.io import load_npz
-from pegexplore.workbook.rundir import is_complete
+from pegexplore.rundir import is_complete
 
 TINY: dict[str, Any] = {
     "task": "A", "method": "ours", "seed": 3, "episodes": 5, "random_episodes": 2,

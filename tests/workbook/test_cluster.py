@@ -32,8 +32,8 @@ from pathlib import Path
 
 import pytest
 
+from pegexplore.rundir import is_complete
 from pegexplore.workbook import sweep, sweep_spec
-from pegexplore.workbook.rundir import is_complete
 
 pytestmark = [pytest.mark.slow, pytest.mark.ray]
 

@@ -14,8 +14,8 @@ import pytest
 import pegexplore
 from pegexplore.config import Config
 from pegexplore.errors import UserError
+from pegexplore.rundir import is_complete, mark_complete, prepare, run_dir
 from pegexplore.workbook import cluster, jobs, sweep, sweep_spec
-from pegexplore.workbook.rundir import is_complete, mark_complete, prepare, run_dir
 
 
 @dataclasses.dataclass(frozen=True)

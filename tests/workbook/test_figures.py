@@ -43,7 +43,7 @@ def test_registry_declares_every_figure_once() -> None:
 
 def test_redrawn_figures_are_declared_with_their_tables(tmp_path) -> None:
     """Every figure ``redraw`` draws is in the registry, which names a table."""
-    from pegexplore.workbook.redraw import redraw
+    from pegexplore.experiments.redraw import redraw
 
     wb = Workbook.open("smoke", root=tmp_path)
     for name in ("fig3_runs", "fig5_runs", "fig5_demos"):
@@ -158,8 +158,8 @@ def test_registry_matches_the_makefile_targets() -> None:
 
 
 def test_every_plot_function_resolves() -> None:
+    from pegexplore.experiments.redraw import TOUR, plot_arguments
     from pegexplore.workbook.figures import plot_function
-    from pegexplore.workbook.redraw import TOUR, plot_arguments
 
     wb = Workbook.open("smoke")
     for fig in FIGURES:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pegexplore.workbook.rundir import git_commit
+from pegexplore.rundir import git_commit
 
 
 def _git(root: Path, *args: str) -> str:

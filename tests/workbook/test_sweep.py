@@ -22,8 +22,8 @@ import pytest
 from pegexplore.cli.main import main
 from pegexplore.config import Config, ConfigError, require
 from pegexplore.io import atomic_write_json
+from pegexplore.rundir import is_complete, mark_complete, prepare, run_dir
 from pegexplore.workbook import sweep, sweep_spec
-from pegexplore.workbook.rundir import is_complete, mark_complete, prepare, run_dir
 
 # -- a tiny run kind ------------------------------------------------------------------------
 

@@ -12,8 +12,8 @@ import pytest
 
 from pegexplore.config import Config, config_hash
 from pegexplore.io import atomic_write_json
+from pegexplore.rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 from pegexplore.workbook import cluster, jobs, transfer
-from pegexplore.workbook.rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 
 
 def make_run(root: Path, name: str = "fake-0123456789ab") -> Path:

@@ -14,10 +14,10 @@ from pegexplore import experiments as ex
 from pegexplore.cli.main import main
 from pegexplore.config import ConfigError
 from pegexplore.errors import UserError
+from pegexplore.experiments.redraw import redraw
+from pegexplore.rundir import run_hash
 from pegexplore.workbook.notebook import NotebookConfig, execute, strip_outputs
 from pegexplore.workbook.profiles import PROFILE_NAMES, load_profile
-from pegexplore.workbook.redraw import redraw
-from pegexplore.workbook.rundir import run_hash
 from pegexplore.workbook.session import Workbook
 from pegexplore.workbook.sweep_spec import expand
 
@@ -461,7 +461,7 @@ def test_fig5_summary_records_env_steps_per_evaluation(tmp_path) -> None:
     """The summary of a DDPGfD run keeps each evaluation's env steps and what its
     exploration data cost in env steps (the first demo_episodes episodes, random included)."""
     from pegexplore.io import atomic_savez, atomic_write_csv
-    from pegexplore.workbook.rundir import mark_complete, prepare, run_dir
+    from pegexplore.rundir import mark_complete, prepare, run_dir
     from pegexplore.workbook.sweep_spec import SweepSpec
 
     explore = tmp_path / "explore-x"

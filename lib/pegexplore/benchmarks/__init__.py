@@ -54,7 +54,7 @@ def run_bench(cfg: BenchConfig) -> dict:
         res = mod.run(cfg)
         out.update({f"{suite}.{k}": v for k, v in res.items()})
         out[f"{suite}.wall_s"] = round(time.perf_counter() - t0, 2)
-    from ..workbook.rundir import git_commit
+    from ..rundir import git_commit
 
     out["meta.commit"] = git_commit()
     out["meta.quick"] = cfg.quick

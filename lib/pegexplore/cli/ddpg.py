@@ -16,7 +16,7 @@ from ..ddpg.bc import BCConfig, train_bc
 from ..ddpg.config import DDPGConfig
 from ..ddpg.train import RUN_KIND, train_ddpg
 from ..errors import UserError
-from ..workbook.rundir import is_complete, run_dir
+from ..rundir import is_complete, run_dir
 from .command import command
 
 __all__ = ["bc", "ddpg"]

@@ -26,8 +26,8 @@ from ..config import Config, ConfigError, require
 from ..envs import space_dims
 from ..io import atomic_write_csv
 from ..optim import FlatAdam, flatten
+from ..rundir import is_complete, mark_complete, prepare, run_dir
 from ..seeding import spawn, torch_generator
-from ..workbook.rundir import is_complete, mark_complete, prepare, run_dir
 from .config import hash_without_data_location
 from .demos import load_demos
 from .evaluation import Evaluator, make_checked_env

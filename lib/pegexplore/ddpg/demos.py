@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..io import load_npz
-from ..workbook.rundir import is_complete
+from ..rundir import is_complete
 from .normalization import RunningMeanStd
 from .replay import ReplayMemory
 

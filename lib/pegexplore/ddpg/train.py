@@ -26,8 +26,8 @@ from tqdm import tqdm
 from ..config import ConfigError
 from ..envs import space_dims
 from ..io import atomic_write_csv
+from ..rundir import is_complete, mark_complete, prepare, run_dir
 from ..seeding import spawn
-from ..workbook.rundir import is_complete, mark_complete, prepare, run_dir
 from .agent import DDPGAgent
 from .config import DDPGConfig
 from .demos import DemoFeeder, load_demos

@@ -12,7 +12,7 @@ One module per figure: :mod:`.fig3` (with the design ablations C9/C10), :mod:`.f
 (sweep specs, table rows and labels, the best configuration) is :mod:`.common`;
 :mod:`.partial` is ``pegexplore partial``. This package only re-exports them (and
 :class:`~pegexplore.workbook.session.Workbook`, the notebooks' ``ex.Workbook``); the figures'
-redraw from their tables is :mod:`pegexplore.workbook.redraw`.
+redraw from their tables is :mod:`pegexplore.experiments.redraw`.
 """
 
 from __future__ import annotations

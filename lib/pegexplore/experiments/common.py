@@ -19,7 +19,7 @@ from ..exploration.health import health_summary
 from ..exploration.visits import hole_focus
 from ..io import load_npz
 from ..methods import MethodName
-from ..workbook.rundir import is_complete, read_config, run_hash
+from ..rundir import is_complete, read_config, run_hash
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec, expand, flatten_table
 

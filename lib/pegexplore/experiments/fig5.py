@@ -16,8 +16,8 @@ from ..ddpg.demos import closest_index
 from ..envs import ENV_IDS
 from ..exploration.config import ExplorationConfig
 from ..io import load_npz
+from ..rundir import read_config, run_hash
 from ..stats.estimates import wilson_interval
-from ..workbook.rundir import read_config, run_hash
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec, expand
 from .common import (

@@ -24,7 +24,7 @@ from ..robot_log.bag_import import load_log
 from ..robot_log.emulation import from_exploration
 from ..robot_log.io import load_robot_log, write_robot_log
 from ..robot_log.schema import RobotLogError
-from ..workbook.rundir import run_hash
+from ..rundir import run_hash
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec, expand
 from .common import (

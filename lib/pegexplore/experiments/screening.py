@@ -180,7 +180,7 @@ def write_selection(wb: Workbook, runs: pd.DataFrame, path: Path | None = None) 
 
     from ..learner.presets import SELECTION_FILE, write_selection_file
     from ..paths import ROOT
-    from ..workbook.rundir import git_commit
+    from ..rundir import git_commit
 
     sc = wb.profile.screening
     base = {k: v for k, v in sc.get("base", {}).items() if k.startswith("learner.")}

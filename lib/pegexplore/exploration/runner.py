@@ -3,7 +3,7 @@
 
 ``run_exploration(cfg, out)`` runs ``cfg.episodes`` episodes of :class:`~pegexplore.
 exploration.explorer.Explorer` and, with ``out``, writes the run directory ``out/explore-<hash>/``
-(:mod:`pegexplore.workbook.rundir`), every file atomically:
+(:mod:`pegexplore.rundir`), every file atomically:
 
 - ``config.json``: the resolved config (first);
 - ``episodes.csv``: one row per episode: index, random_episode, success, return, length,
@@ -46,7 +46,7 @@ from ..config import from_mapping
 from ..io import atomic_savez, atomic_write_csv, load_npz
 from ..learner.update_start import first_update_step, resolve_update_start
 from ..methods import METHODS
-from ..workbook.rundir import MARKER, is_complete, mark_complete, prepare, run_dir
+from ..rundir import MARKER, is_complete, mark_complete, prepare, run_dir
 from .config import ExplorationConfig
 from .explorer import STEP_KEYS, TIMERS, EpisodeLog, Explorer
 from .health import HEALTH_COLUMNS

@@ -67,7 +67,7 @@ def record_run(run: str | Path, pause_s: float = 0.05) -> Recording:
     from ..envs import geometry as geo
     from ..envs import make_env
     from ..io import load_npz
-    from ..workbook.rundir import read_config
+    from ..rundir import read_config
 
     p = Path(run)
     if not (p / "config.json").is_file() or not (p / "transitions.npz").is_file():

@@ -108,7 +108,7 @@ def from_exploration(
 def _run_thresholds(run: Path) -> tuple[float, float] | None:
     """The abort thresholds a robot run directory's config gave its environment."""
     from ..envs import geometry as geo
-    from ..workbook.rundir import read_config
+    from ..rundir import read_config
 
     cfg = read_config(run)
     if cfg.get("task") != "robot":

@@ -33,8 +33,8 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ..errors import UserError
+from ..rundir import git_commit
 from .jobs import Job, run_one
-from .rundir import git_commit
 from .transfer import RUN_INPUTS, land_run, pack_inputs, pack_run, restore_inputs, unpack_inputs
 
 __all__ = ["PINNED", "Backend", "Lost", "connect_ray", "drive", "installed_versions",

@@ -3,7 +3,7 @@
 One :class:`Figure` per figure (showyourwork's rule: a figure names the script that makes it and
 the data it depends on). :data:`FIGURES` is the single list; the figure index
 (:func:`pegexplore.report.write_figure_index`, ``figures/README.md``) is written from it, and it
-is what the redraw check (:mod:`pegexplore.workbook.redraw`), the report and the provenance
+is what the redraw check (:mod:`pegexplore.experiments.redraw`), the report and the provenance
 (:meth:`pegexplore.workbook.session.Workbook.record`) read as well, so that adding a figure
 is one entry here and one rule in the Makefile (``tests/workbook/test_figures.py`` holds the
 two together).

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import from_mapping
-from .rundir import run_dir
+from ..rundir import run_dir
 
 __all__ = ["Job", "run_one"]
 

@@ -11,7 +11,7 @@ import pandas as pd
 
 from ..io import atomic_write_json, atomic_write_text, exclusive
 from ..paths import Paths
-from .rundir import git_commit
+from ..rundir import git_commit
 
 __all__ = ["PROVENANCE", "record_figure"]
 

@@ -31,9 +31,9 @@ import pandas as pd
 from ..config import ConfigError
 from ..io import atomic_write_bytes, atomic_write_text
 from ..paths import Paths, for_profile
+from ..rundir import is_complete, run_dir
 from .manifest import record_figure
 from .profiles import Profile, load_profile
-from .rundir import is_complete, run_dir
 from .sweep import SweepConfig, run_sweeps
 from .sweep_spec import SweepSpec, expand
 from .tables import TableError, read_csv_table, where

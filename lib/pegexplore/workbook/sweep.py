@@ -13,7 +13,7 @@ A sweep file names a run kind, the fields shared by every run, a grid and the se
 
 It expands into ``len(product(grid)) * len(seeds)`` configs, all validated before anything
 runs. Each run goes to its own directory ``DIR/<kind>-<hash>/``
-(:mod:`pegexplore.workbook.rundir`); runs already complete are skipped, so a killed sweep
+(:mod:`pegexplore.rundir`); runs already complete are skipped, so a killed sweep
 restarted with the same command finishes with the same results (an unfinished run is redone
 from scratch). The remaining runs go to joblib's loky processes (default 2 workers, one torch
 thread each) or to Ray (``--backend ray --address ADDR``; ``local`` starts a private local
@@ -35,8 +35,8 @@ from typing import Any, Literal
 
 from ..config import Config, require
 from ..io import atomic_write_json
+from ..rundir import is_complete, read_config, run_dir, run_hash
 from .jobs import Job, run_one
-from .rundir import is_complete, read_config, run_dir, run_hash
 from .sweep_spec import SweepSpec, expand, flatten_table, job_target
 
 __all__ = ["SweepConfig", "SweepResult", "load_runs", "run_sweep", "run_sweeps"]

@@ -29,7 +29,7 @@ RUN_KINDS: dict[str, tuple[type[Config], RunIn]] = {
 }
 """Run kind -> (config class, ``run_in(root, cfg) -> Path``).
 
-A kind's ``run_in`` writes ``root/<kind>-<config hash>/`` with :mod:`pegexplore.workbook.rundir` and
+A kind's ``run_in`` writes ``root/<kind>-<config hash>/`` with :mod:`pegexplore.rundir` and
 returns at once when that run is already complete. A sweep's jobs carry a kind by name
 (:func:`job_target`), so that its joblib or Ray worker imports it there; the config class must
 be reachable by its name in ``run_in``'s module."""

@@ -1,7 +1,7 @@
 """Run directories as bytes: packed where a run ran, landed atomically where the sweep is.
 
 A sweep on a cluster runs each config in a scratch folder of its worker node; the finished
-run directory (:mod:`pegexplore.workbook.rundir`: a few files, tens of KB for a smoke run, a few MB
+run directory (:mod:`pegexplore.rundir`: a few files, tens of KB for a smoke run, a few MB
 for a full one) comes back to the driver as ``{relative path: bytes}`` and is written into
 the driver's root by :func:`land_run`: every file into a hidden temporary folder beside the
 target, the completion marker last, then one rename. The driver's folder is so the one
@@ -27,7 +27,7 @@ from pathlib import Path, PurePosixPath
 from typing import Any
 
 from ..io import atomic_write_bytes
-from .rundir import MARKER, is_complete
+from ..rundir import MARKER, is_complete
 
 __all__ = ["RUN_INPUTS", "clear_landing", "land_run", "pack_inputs", "pack_run",
            "restore_inputs", "unpack_inputs"]

@@ -10,12 +10,12 @@ from collections.abc import Callable
 from typing import Any
 
 from .. import experiments as ex
-from ..experiments import screening
 from ..exploration import landscape
 from ..robot_log.io import load_robot_log
-from .figures import FIGURES, plot_function
-from .session import Workbook, gif_bytes
-from .tables import read_csv_table
+from ..workbook.figures import FIGURES, plot_function
+from ..workbook.session import Workbook, gif_bytes
+from ..workbook.tables import read_csv_table
+from . import screening
 
 __all__ = ["TOUR", "plot_arguments", "redraw"]
 

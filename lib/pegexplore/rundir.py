@@ -16,9 +16,9 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-from .. import numerics
-from ..config import Config
-from ..io import atomic_write_json
+from . import numerics
+from .config import Config
+from .io import atomic_write_json
 
 __all__ = ["MARKER", "git_commit", "is_complete", "mark_complete", "prepare", "read_config",
            "run_dir", "run_hash"]
