@@ -10,7 +10,12 @@ import pytest
 
 from pegexplore.envs import geometry as G
 from pegexplore.envs import make_env
-from pegexplore.envs.demo_policies import ContactInsertion, straight_line_action
+from pegexplore.envs.demo_policies import (
+    CONTACT_SHIFT,
+    ContactInsertion,
+    contact_shift,
+    straight_line_action,
+)
 from pegexplore.seeding import spawn
 
 N_STARTS = 20  # starts of the initial distribution per statistical test
@@ -100,6 +105,23 @@ def test_task_b_scripted_contact_strategy_succeeds(task):
                 break
         successes += terminated and touched_while_turning
     assert successes == (N_STARTS if task == "B" else N_STARTS // 4)
+
+
+def test_robot_v1_scripted_contact_strategy_inserts_with_its_own_shift():
+    # v1's 0.2 mm clearance: the v0 shift lands the tips on the top face (docs/calibration.md)
+    assert contact_shift("robot", "v0") == contact_shift("B", "v1") == CONTACT_SHIFT
+    env = make_env("robot", "v1", ft_force_threshold=math.inf, ft_torque_threshold=math.inf)
+    policy = ContactInsertion(env)
+    successes = 0
+    for seed in range(N_STARTS // 4):
+        env.reset(seed=seed)
+        policy.reset()
+        for _ in range(200):
+            *_, terminated, truncated, _ = env.step(policy())
+            if terminated or truncated:
+                break
+        successes += terminated
+    assert successes >= N_STARTS // 4 - 1
 
 
 def _trace_substeps(env):

@@ -7,6 +7,8 @@
   hover level above the holes, shifted right by :data:`CONTACT_SHIFT` so that the tips of the
   tilted pegs are inside the hole mouths next to their left walls, descend (the walls push the
   tips and rotate the pegs upright while the bar slides left), then steer to the goal.
+  On ``DoublePegRobot-v1`` (0.2 mm clearance) it shifts by :data:`ROBOT_V1_CONTACT_SHIFT`
+  instead (docs/calibration.md, "The robot task on v1").
 """
 
 from __future__ import annotations
@@ -17,10 +19,20 @@ import numpy as np
 
 from . import geometry as G
 
-__all__ = ["CONTACT_SHIFT", "ContactInsertion", "straight_line_action"]
+__all__ = ["CONTACT_SHIFT", "ROBOT_V1_CONTACT_SHIFT", "ContactInsertion", "contact_shift",
+           "straight_line_action"]
 
 CONTACT_SHIFT = 0.0026  # m, x offset from the goal that puts the hanging peg tips into the holes
+ROBOT_V1_CONTACT_SHIFT = 0.0028  # m, the same on the robot task in v1 (0.2 mm clearance)
 HOVER_HEIGHT = 0.0225  # m, height of the bar centre above the object before the descent
+
+
+def contact_shift(task: str, version: str) -> float:
+    """The hover's x offset for ``task`` in simulator ``version``: :data:`CONTACT_SHIFT`
+    (made for v0's 0.5 mm clearance) except on the robot task in v1, where the tips land on the
+    top face at the mouth from it; :data:`ROBOT_V1_CONTACT_SHIFT` was chosen by a rule fixed
+    before measuring (the middle of the inserting run of a 0.1 mm grid, docs/calibration.md)."""
+    return ROBOT_V1_CONTACT_SHIFT if (task, version) == ("robot", "v1") else CONTACT_SHIFT
 
 
 def straight_line_action(env: Any, target: Any, hold_theta: bool = False) -> np.ndarray:
@@ -43,7 +55,8 @@ class ContactInsertion:
     def __init__(self, env: Any, tol: float = 1e-3, patience: int = 2) -> None:
         u = env.unwrapped
         goal = u.goal
-        shifted = u.scale((G.goal_raw()[0] + CONTACT_SHIFT, HOVER_HEIGHT, 0.0))
+        shift = contact_shift(u.task, u.version)
+        shifted = u.scale((G.goal_raw()[0] + shift, HOVER_HEIGHT, 0.0))
         self.waypoints = [shifted, np.array([shifted[0], goal[1], goal[2]]), goal]
         self.env, self.tol, self.patience = env, tol, patience
         self.reset()
