@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from float32 import bound32, close32
 from pegexplore.config import ConfigError
 from pegexplore.ddpg.agent import DDPGAgent
 from pegexplore.ddpg.config import DDPGConfig
@@ -182,8 +183,10 @@ def test_snapshot_matches_the_torch_actor():
         x = np.random.default_rng(0).normal(size=(10, 3))
         with torch.no_grad():
             ref = actor(torch.tensor(x, dtype=torch.float32)).numpy()
-        np.testing.assert_allclose(snap(x), ref, atol=1e-5)
-        np.testing.assert_allclose(snap(x[0]), ref[0], atol=1e-5)
+        # float64 against torch's float32: 3 layers of at most 16 inputs (and LayerNorm's 16)
+        assert close32(snap(x), ref, terms=16 * 3)
+        assert close32(snap(x[0]), ref[0], terms=16 * 3)
+        assert not close32(snap(x[::-1]), ref, terms=16 * 3)  # other inputs' actions
 
 
 def test_flat_parameters_receive_gradients():
@@ -265,8 +268,16 @@ def test_gradient_step_uses_the_ddpg_gradients_and_soft_updates(layer_norm):
     reference = torch.cat([t.reshape(-1) for t in (*ga, *gc)])
     target_before = agent._target.clone()
     agent._gradient_step(o0, a, r, o1, disc, None)
-    torch.testing.assert_close(agent.optimizer.grad, reference)
-    torch.testing.assert_close(agent._target, 0.99 * target_before + 0.01 * agent._online)
+    # per parameter, at its own scale: 32 samples x 64 inputs x 3 layers, forward and backward
+    terms = 32 * (64 + 2) * 3 * 2
+    at = 0
+    for p in (*actor_params, *critic_params):
+        got, want = agent.optimizer.grad[at:at + p.numel()], reference[at:at + p.numel()]
+        assert close32(got, want, terms), p.shape
+        at += p.numel()
+    assert not close32(agent.optimizer.grad, reference.roll(1), terms)  # shifted by one
+    assert close32(agent._target, 0.99 * target_before + 0.01 * agent._online, terms=2)
+    assert not close32(agent._target, target_before, terms=2)  # the targets moved
 
 
 def test_make_action_noise_builds_each_kind_from_its_spec():
@@ -386,16 +397,21 @@ def test_gradient_step_weights_the_squared_td_errors():
     with torch.no_grad():
         y = r + disc * agent.critic_target(o1, agent.actor_target(o1))
     critic_params = list(agent.critic.parameters())
-    td_ref = (agent.critic(o0, a) - y).detach()
+    q = agent.critic(o0, a).detach()
+    td_ref = q - y
     loss_ref = (w * (agent.critic(o0, a) - y) ** 2).mean()
     gc = torch.autograd.grad(loss_ref, critic_params)
     n_actor = sum(p.numel() for p in agent.actor.parameters())
     td, critic_loss, _ = agent._gradient_step(o0, a, r, o1, disc, w)
-    torch.testing.assert_close(td, td_ref)
+    tol = bound32(float(q.abs().max() + y.abs().max()), (8 + 2) * 3 * 2)  # at Q's and y's
+    assert float((td - td_ref).abs().max()) <= tol
     assert critic_loss == pytest.approx(loss_ref.item(), rel=1e-6)
     assert critic_loss != pytest.approx((td_ref**2).mean().item(), rel=1e-3)
-    torch.testing.assert_close(agent.optimizer.grad[n_actor:],
-                               torch.cat([t.reshape(-1) for t in gc]))
+    at = n_actor  # per parameter: 16 samples x 10 inputs x 3 layers, forward and backward
+    for p, want in zip(critic_params, gc, strict=True):
+        got = agent.optimizer.grad[at:at + p.numel()]
+        assert close32(got, want.reshape(-1), 16 * (8 + 2) * 3 * 2), p.shape
+        at += p.numel()
 
 
 def test_act_adds_the_action_noise_and_clips_to_the_unit_box():

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from float32 import bound32, close32
 from pegexplore.config import from_mapping
 from pegexplore.envs import make_env
 from pegexplore.exploration.config import ExplorationConfig
@@ -220,7 +221,7 @@ def test_instrumented_run_follows_the_papers_order() -> None:
     assert len(steps) == len(phases) == rec.updates  # learning after every env step
     for (source, _, chosen, executed), phase in zip(steps, phases, strict=True):
         assert source == SOURCE[Phase(phase)]
-        assert np.allclose(executed, np.clip(chosen, -1, 1), atol=1e-6)
+        assert close32(executed, np.clip(chosen, -1, 1), terms=1)  # one float32 rounding
     # one plan per planned episode, made before the episode's first step
     plan_at = [i for i, (t, _) in enumerate(rec.events) if t == "plan"]
     first_step = np.cumsum([0] + [len(log.steps["step"]) for log in logs])
@@ -245,7 +246,7 @@ def test_instrumented_run_follows_the_papers_order() -> None:
             if ph[t] == Phase.STEER:
                 assert d > cfg.waypoint_tolerance
                 expected = steer(obs[t], plan.waypoints[wp[t]], ex.max_offset)
-                assert np.allclose(st["action"][t], expected, atol=1e-6)
+                assert close32(st["action"][t], expected, terms=1)  # logged as float32
             if ph[t] == Phase.ARGMAX:
                 reached += 1
                 assert d <= cfg.waypoint_tolerance
@@ -272,12 +273,12 @@ def test_perturbation_touches_only_the_steering_action() -> None:
     n_steer = 0
     for t, ((source, args, chosen, executed), phase) in enumerate(zip(steps, phases,
                                                                       strict=True)):
-        assert np.allclose(executed, np.clip(chosen, -1, 1), atol=1e-6)
+        assert close32(executed, np.clip(chosen, -1, 1), terms=1)  # one float32 rounding
         if phase == Phase.STEER:
             n_steer += 1
             clean = steer(obs[t], waypoints[wp[t]], ex.max_offset)
             assert source == "steer" and np.allclose(args[0], clean)
-            assert np.allclose(executed, bound_action(rotation @ clean), atol=1e-6)
+            assert close32(executed, bound_action(rotation @ clean), terms=3)
         else:
             assert source != "steer"
     assert n_steer > 0
@@ -583,7 +584,7 @@ def test_steering_noise_comes_from_its_stream() -> None:
         clean = steer(st["obs"][t].astype(np.float64), plan.waypoints[st["waypoint"][t]],
                       ex.max_offset)
         expected = bound_action(clean + rng.normal(0.0, 0.2, 3))
-        assert np.allclose(st["action"][t], expected, atol=1e-6)
+        assert close32(st["action"][t], expected, terms=1)  # logged as float32
     assert n_steer > 0
 
 
@@ -612,7 +613,11 @@ def test_episode_steps_and_env_kwargs_reach_the_env() -> None:
     st = logs[0].steps
     assert len(st["step"]) == 7 and st["truncated"][-1] and not st["truncated"][:-1].any()
     dist = np.linalg.norm(st["next_obs"].astype(np.float64) - ex.goal, axis=1)
-    assert np.allclose(st["reward"], np.exp(-dist / 0.1) - 1.0, atol=1e-5)
+    want = np.exp(-dist / 0.1) - 1.0
+    # float32 states (eps32 / 2 of |s|) and rewards: |dr/ds| <= 1 / sigma, 3 coordinates
+    tol = bound32(np.abs(st["next_obs"]).max() / 0.1 + np.abs(want).max(), 3)
+    assert np.abs(st["reward"] - want).max() <= tol
+    assert not np.abs(st["reward"] - (np.exp(-dist / 0.2) - 1.0)).max() <= tol  # sigma 0.2
 
 
 def test_the_logged_actions_replay_the_run() -> None:

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from float32 import EPS32
 from pegexplore.config import from_mapping
 from pegexplore.exploration.config import ExplorationConfig
 from pegexplore.exploration.explorer import Explorer
@@ -107,13 +108,23 @@ def true_objective(waypoints: np.ndarray, actions: np.ndarray) -> float:
     return float(np.sum(LandscapeLearner().max_ucb(waypoints, actions)))
 
 
+def float32_inputs_bound(n_waypoints: int) -> float:
+    """How far J moves when ``ucb_objective`` rounds waypoints and actions (in ``[-1, 1]``) to
+    float32 (at most ``eps32 / 2`` each): a squared difference ``d^2`` (``|d| <= 2``) moves by
+    ``2 |d| delta_d``, so per waypoint ``3 x 4 x eps32 / 2`` for ``||s - PEAK||^2`` and
+    ``0.1 x 3 x 4 x eps32`` for ``0.1 ||a - s||^2``: under 8 eps32 (the max over actions is
+    1-Lipschitz, the float64 sums exact to far less)."""
+    return 8 * EPS32 * n_waypoints
+
+
 @given(seed=st.integers(0, 2**16), h=st.integers(1, 6), n_actions=st.integers(1, 50))
 def test_ucb_objective_is_the_sum_of_max_ucb_over_waypoints(seed, h, n_actions) -> None:
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (n_actions, 3))
     waypoints = rng.uniform(-1, 1, (h, 3))
     objective = ucb_objective(LandscapeLearner(), actions)
-    assert objective(waypoints) == pytest.approx(true_objective(waypoints, actions), abs=1e-5)
+    want, tol = true_objective(waypoints, actions), float32_inputs_bound(h)
+    assert objective(waypoints) == pytest.approx(want, rel=0, abs=tol)
 
 
 def random_sets_best(actions: np.ndarray, seed: int, n: int = 200) -> float:
@@ -127,7 +138,7 @@ def test_the_plan_beats_random_waypoint_sets_on_a_known_landscape(seed: int) -> 
     plan = plan_waypoints(ucb_objective(LandscapeLearner(), actions), 5, 3,
                           np.random.default_rng(seed), max_evals=150)
     score = true_objective(plan.waypoints, actions)
-    assert plan.objective == pytest.approx(score, abs=1e-5)
+    assert plan.objective == pytest.approx(score, rel=0, abs=float32_inputs_bound(5))
     assert score >= random_sets_best(actions, seed)
     assert np.allclose(plan.waypoints, PEAK, atol=0.1)
 

@@ -135,8 +135,8 @@ def test_fused_acting_equals_the_networks_best_action(change: dict[str, Any]) ->
     for _ in range(3):
         states = rng.uniform(-1, 1, (5, S))
         for s in states:
-            assert np.allclose(fused.act(s), ref.act(s), atol=1e-6)
-            assert np.allclose(fused.act(s, "mean"), ref.act(s, "mean"), atol=1e-6)
+            assert np.array_equal(fused.act(s), ref.act(s))  # the same candidate, bit for bit
+            assert np.array_equal(fused.act(s, "mean"), ref.act(s, "mean"))
         for actions in (fixed, fixed, None):
             assert close32(fused.max_ucb(states, actions), ref.max_ucb(states, actions),
                            terms=HIDDEN_TERMS)

@@ -12,19 +12,25 @@ import torch
 import torch.nn.functional as F
 from hypothesis import given
 from hypothesis import strategies as st
+from test_networks import ucb_bound
 
+from float32 import bound32, close32
 from pegexplore.benchmarks.nets import looped_gradient_step
 from pegexplore.config import ConfigError, field_docs
 from pegexplore.learner.agent import Learner, make_network
 from pegexplore.learner.config import LearnerConfig
 from pegexplore.learner.fused import FusedStep
 from pegexplore.learner.layers import sample_actions
+from pegexplore.learner.networks import q_head_width
 from pegexplore.learner.replay import EnsembleReplay
 from pegexplore.learner.targets import compute_targets, draw_bhat
 from pegexplore.seeding import spawn, torch_generator
 
 S = A = 3
 SMALL = dict(n_heads=4, hidden=16, batch_size=8, n_samples=20, act_samples=20)
+TERMS = max(16, q_head_width(S, A, 4, 16)) * 8
+"""Products summed into one of SMALL's network outputs (tests/float32.py): the widest layer
+input (the Q-net's widened last MLP) times the 8 layers a value passes."""
 
 
 @pytest.fixture(autouse=True)
@@ -143,10 +149,13 @@ def test_targets_follow_the_papers_equations(network, value_target):
                     want_h = r + (1 - t) * cfg.gamma * (v2 + nxt) - v  # Q_b - V(s)
                     greedy = est.mean(0)[star] if value_target == "greedy" else 0.0
                     want_v = r + (1 - t) * cfg.gamma * (v2 + greedy)
-                    assert torch.isclose(y.value[b, n], want_v, atol=1e-5)
+                    # the grid against pairs, at the magnitude of the summed terms
+                    tol = bound32(abs(r) + abs(v2) + est.abs().max() + abs(v), TERMS)
+                    assert (y.value[b, n] - want_v).abs() <= tol
                 else:
                     want_h = r + (1 - t) * cfg.gamma * nxt
-                assert torch.isclose(y.heads[b, n], want_h, atol=1e-5)
+                    tol = bound32(abs(r) + est.abs().max(), TERMS)
+                assert (y.heads[b, n] - want_h).abs() <= tol
     if network == "q":
         assert y.value is None
 
@@ -170,11 +179,11 @@ def test_batched_update_equals_a_python_loop_over_heads(network):
     drawn = a.draw()
     a.gradient_step(*drawn)
     looped_gradient_step(b, *drawn)
-    for k, v in params(a).items():
-        assert torch.allclose(v, params(b)[k], atol=1e-6), k
+    for k, v in params(a).items():  # the gradients' forward and backward passes
+        assert close32(v, params(b)[k], 2 * TERMS), k
         assert not torch.equal(v, before[k]), k  # every parameter is trained
     for p, q in zip(a.target.parameters(), b.target.parameters(), strict=True):
-        assert torch.allclose(p, q, atol=1e-6)
+        assert close32(p, q, 2 * TERMS)
 
 
 # -- memories -------------------------------------------------------------------------------
@@ -298,14 +307,19 @@ def test_act_and_max_ucb(network):
                                                                            dtype=torch.float32)
     for i in range(5):
         direct = learner.net.ucb(st[i].expand(50, S), ct, cfg.kappa, cfg.spread).max()
-        assert np.isclose(v[i], float(direct.detach()), atol=1e-5)
+        tol = ucb_bound(learner.net.advantage(st[i].expand(50, S), ct), cfg.kappa,
+                        cfg.spread, TERMS)  # the grid against pairs
+        assert abs(v[i] - float(direct.detach())) <= tol
     assert learner.max_ucb(states).shape == (5,)
     learner.update()  # new weights: nothing cached may survive
     v2 = learner.max_ucb(states, cands)
     assert not np.array_equal(v, v2)
     for i in range(5):
         direct = learner.net.ucb(st[i].expand(50, S), ct, cfg.kappa, cfg.spread).max()
-        assert np.isclose(v2[i], float(direct.detach()), atol=1e-5)
+        tol = ucb_bound(learner.net.advantage(st[i].expand(50, S), ct), cfg.kappa,
+                        cfg.spread, TERMS)
+        assert abs(v2[i] - float(direct.detach())) <= tol
+        assert not abs(v[i] - float(direct.detach())) <= tol  # the old weights' value
 
 
 # -- convergence on a problem solved in closed form -------------------------------------------
@@ -577,7 +591,7 @@ def test_update_impl_fused_runs_the_fused_step(network):
                                                                 ref.target_flat)
     auto_stats = auto.gradient_step(*drawn)
     assert auto_stats == pytest.approx(got, rel=1e-5)
-    assert torch.allclose(auto.flat, fused.flat, atol=2e-5)
+    assert close32(auto.flat, fused.flat, 2 * TERMS)  # forward and backward
 
 
 @pytest.mark.parametrize("update_impl", ["autograd", "fused"])
@@ -615,11 +629,14 @@ def test_each_random_draw_comes_from_its_own_named_stream(update_impl):
         assert np.array_equal(learner.act(s.numpy()), want_a[0].numpy())
     _, want_v = learner.net.best_action(st_, cfg.act_samples, "ucb", cfg.kappa, cfg.spread,
                                         generator=torch_generator(seed, "learner/plan"))
-    assert np.allclose(learner.max_ucb(states), want_v.numpy(), rtol=0, atol=1e-6)
+    plan = sample_actions(cfg.act_samples, A, torch_generator(seed, "learner/plan"))
+    tol = max(ucb_bound(learner.net.advantage(s.expand(len(plan), S), plan), cfg.kappa,
+                        cfg.spread, TERMS) for s in st_)  # the fused path's own kernels
+    assert np.abs(learner.max_ucb(states) - want_v.numpy()).max() <= tol
     cands = np.random.default_rng(2).uniform(-1, 1, (30, A))  # a fixed set: no draw at all
     _, want_v = learner.net.best_action(st_, 0, "ucb", cfg.kappa, cfg.spread,
                                         actions=torch.as_tensor(cands, dtype=torch.float32))
-    assert np.allclose(learner.max_ucb(states, cands), want_v.numpy(), rtol=0, atol=1e-6)
+    assert np.abs(learner.max_ucb(states, cands) - want_v.numpy()).max() <= tol
 
 
 @pytest.mark.parametrize("choice", ["cycle", "uniform"])
@@ -653,7 +670,8 @@ def test_advantage_output_reaches_the_network():
     live = out["neg_relu"] < 0  # x = -A there (bias 1.0: most of them)
     assert live.float().mean() > 0.5
     want = -F.softplus(-out["neg_relu"][live])
-    assert torch.allclose(out["neg_softplus"][live], want, atol=1e-5)
+    assert close32(out["neg_softplus"][live], want, TERMS)
+    assert not close32(out["neg_softplus"][live], out["neg_relu"][live], TERMS)
 
 
 def test_the_polyak_target_is_a_frozen_copy():

@@ -10,11 +10,27 @@ import torch
 from hypothesis import given
 from hypothesis import strategies as st
 
+from float32 import bound32, close32
 from pegexplore.learner.ensemble import BootstrappedEnsemble
 from pegexplore.learner.layers import HeadLinear, HeadMLP, count_parameters, sample_actions
 from pegexplore.learner.networks import AdvantageEnsemble, QEnsemble, q_head_width
 
 S, A, H, HID = 3, 3, 5, 16
+NET_TERMS = max(HID, q_head_width(S, A, H, HID)) * 8
+"""Products summed into one head's output across code paths (tests/float32.py), counted
+generously: the widest layer input (the Q-net's widened last MLP) times the 8 layers a value
+passes (the state- or action-MLP, then the head MLP)."""
+
+
+def ucb_bound(heads: torch.Tensor, kappa: float, spread: str = "var",
+              terms: int = NET_TERMS) -> float:
+    """Float32 bound on a mean + ``kappa`` x spread of ``heads`` computed by two code paths:
+    each head is off by ``dh = bound32(max|h|, terms)``; the mean by ``dh``, the variance
+    (``mean(dev^2)``) by ``2 max|dev| dh <= 4 max|h| dh`` and the std by
+    ``max|dev| / std * dh <= sqrt(H) dh`` (``var >= max dev^2 / H``, ``H`` = ``len(heads)``)."""
+    h = float(heads.detach().abs().max())
+    dh = bound32(h, terms)
+    return dh * (1.0 + kappa * (4.0 * h if spread == "var" else len(heads) ** 0.5))
 
 
 def gen(seed: int = 0) -> torch.Generator:
@@ -91,14 +107,16 @@ def test_ucb_is_mean_plus_kappa_times_spread(net, spread):
     bonus = var if spread == "var" else var.sqrt()
     for kappa in (0.0, 1.96, 5.0):
         expected = mean + kappa * bonus
-        assert torch.allclose(net.ucb(s, a, kappa, spread), expected, atol=1e-6)
+        tol = ucb_bound(heads, kappa, spread, terms=H)  # the same heads, mean/var over H
+        assert (net.ucb(s, a, kappa, spread) - expected).abs().max() <= tol
+        assert not (net.ucb(s, a, kappa + 0.1, spread) - expected).abs().max() <= tol
 
 
 def test_ucb_default_is_the_papers_variance(net):
     s, a = states(10), sample_actions(10, A, gen(5))
     heads = net.advantage(s, a)
     expected = heads.mean(0) + 1.96 * heads.var(0, correction=0)
-    assert torch.allclose(net.ucb(s, a), expected, atol=1e-6)
+    assert (net.ucb(s, a) - expected).abs().max() <= ucb_bound(heads, 1.96, terms=H)
 
 
 @pytest.mark.parametrize("criterion", ["mean", "ucb"])
@@ -112,9 +130,10 @@ def test_best_action_is_the_best_sampled_one(net, criterion):
         rep = s[i].expand(64, S)
         heads = net.advantage(rep, cands)
         values = heads.mean(0) if criterion == "mean" else net.ucb(rep, cands)
-        assert torch.allclose(score[i], values.max(), atol=1e-5)
+        tol = ucb_bound(heads, 0.0 if criterion == "mean" else 1.96)  # grid against pairs
+        assert (score[i] - values.max()).abs() <= tol
         chosen = int(torch.nonzero((cands == acts[i]).all(1))[0, 0])  # which candidate it is
-        assert values[chosen] >= values.max() - 1e-5  # ... and it is a best one
+        assert values[chosen] >= values.max() - tol  # ... and it is a best one
 
 
 def test_best_action_with_a_fixed_candidate_set_is_deterministic(net):
@@ -128,7 +147,8 @@ def test_best_action_with_a_fixed_candidate_set_is_deterministic(net):
         net.action_mlp.layers[0].weight.mul_(3.0)
     _, v3 = net.best_action(s, criterion="ucb", actions=cands)
     direct = torch.stack([net.ucb(s[i].expand(30, S), cands).max() for i in range(5)])
-    assert torch.allclose(v3, direct, atol=1e-5)
+    tol = max(ucb_bound(net.advantage(s[i].expand(30, S), cands), 1.96) for i in range(5))
+    assert (v3 - direct).abs().max() <= tol
     assert not torch.allclose(v3, v1)
 
 
@@ -140,8 +160,8 @@ def test_grid_equals_pairwise_evaluation_with_and_without_autograd(net):
     slow = net.grid(s, a)  # autograd path
     assert slow.requires_grad and fast.shape == (H, 23, 37)
     pairs = net.advantage(s.repeat_interleave(37, 0), a.repeat(23, 1)).view(H, 23, 37)
-    assert torch.allclose(fast, pairs, atol=1e-5)
-    assert torch.allclose(slow, pairs, atol=1e-5)
+    assert close32(fast, pairs, NET_TERMS) and close32(slow, pairs, NET_TERMS)
+    assert not close32(fast, pairs.roll(1, 2), NET_TERMS)  # another action's values
 
 
 def test_per_head_batches():
@@ -150,7 +170,7 @@ def test_per_head_batches():
     s, a = states(H * 4).view(H, 4, S), sample_actions(H * 4, A, gen(2)).view(H, 4, A)
     out = net.advantage(s, a)
     for b in range(H):
-        assert torch.allclose(out[b], net.advantage(s[b], a[b])[b], atol=1e-6)
+        assert close32(out[b], net.advantage(s[b], a[b])[b], NET_TERMS)
     assert net.value(s).shape == (H, 4)
 
 
@@ -159,7 +179,11 @@ def test_head_linear_is_one_linear_layer_per_head():
     x = torch.randn(4, 5, 3, generator=gen(1))
     y = layer(x)
     for b in range(4):
-        assert torch.allclose(y[b], x[b] @ layer.weight[b] + layer.bias[b], atol=1e-6)
+        w, c = layer.weight[b].detach(), layer.bias[b].detach()
+        scale = float((x[b].abs() @ w.abs() + c.abs()).max())
+        tol = bound32(scale, 3 + 1)  # 3 inputs and the bias, at the magnitude of the products
+        assert (y[b] - (x[b] @ layer.weight[b] + layer.bias[b])).abs().max() <= tol
+        assert not (y[b] - (x[b] @ layer.weight[b])).abs().max() <= tol  # without the bias
 
 
 def test_q_ensemble_value_is_the_greedy_mean_q():
@@ -170,7 +194,8 @@ def test_q_ensemble_value_is_the_greedy_mean_q():
     cands = sample_actions(50, A, gen(3))  # the same draw as value's
     for i in range(4):
         scores = brute_force_scores(net, s[i], cands, "mean")
-        assert float(v[i]) == pytest.approx(scores.max(), abs=1e-5)
+        assert float(v[i]) == pytest.approx(scores.max(),
+                                            abs=bound32(np.abs(scores).max(), NET_TERMS))
     assert (net.advantage(s, sample_actions(4, A, gen(1))) > 0).any()  # no sign constraint
 
 
@@ -222,8 +247,10 @@ def test_best_action_is_the_brute_force_argmax(seed, n_states, n_cands, network,
         matches = torch.nonzero((cands == acts[i]).all(1))
         assert len(matches), "best_action returned an action that is not a candidate"
         chosen = int(matches[0, 0])
-        assert scores[chosen] >= scores.max() - 1e-5
-        assert float(score[i]) == pytest.approx(scores.max(), abs=1e-5)
+        heads = net.advantage(s[i].expand(n_cands, S), cands)
+        tol = ucb_bound(heads, kappa if criterion == "ucb" else 0.0, spread)
+        assert scores[chosen] >= scores.max() - tol
+        assert float(score[i]) == pytest.approx(scores.max(), abs=tol)
 
 
 # -- plain reference computations, output maps, caches and argument checks ------------------
@@ -288,14 +315,16 @@ def test_every_path_matches_the_plain_per_head_reference(kind, slope, output):
     pairs_s, pairs_a = s.repeat_interleave(9, 0), a.repeat(6, 1)
     with torch.no_grad():
         expected = heads_reference(net, pairs_s, pairs_a, ref_slope)
-        assert torch.allclose(net.advantage(pairs_s, pairs_a), expected, atol=1e-5)
+        assert close32(net.advantage(pairs_s, pairs_a), expected, NET_TERMS)
+        wrong = heads_reference(net, pairs_s, pairs_a, ref_slope + 0.05)  # another slope
+        assert not close32(net.advantage(pairs_s, pairs_a), wrong, NET_TERMS)
         fast = net.grid(s, a, cache=False)
         if isinstance(net, AdvantageEnsemble):
             fs = mlp_reference(net.state_mlp, 0, s, ref_slope)
             v = mlp_reference(net.value_mlp, 0, fs, ref_slope)[:, 0]
-            assert torch.allclose(net.value(s), v, atol=1e-5)
-    assert torch.allclose(fast, expected.view(H, 6, 9), atol=1e-5)
-    assert torch.allclose(net.grid(s, a).detach(), expected.view(H, 6, 9), atol=1e-5)
+            assert close32(net.value(s), v, NET_TERMS)
+    assert close32(fast, expected.view(H, 6, 9), NET_TERMS)
+    assert close32(net.grid(s, a), expected.view(H, 6, 9), NET_TERMS)
     if output == "neg_leaky_relu" and ref_slope > 0:
         assert (expected > 0).any()  # the leaky output lets A be slightly positive
     elif output is not None:
@@ -403,7 +432,7 @@ def test_default_sample_counts_and_criterion():
         assert torch.equal(torch.rand(4, generator=g_used), torch.rand(4, generator=g_ref))
         with torch.no_grad():
             expected = net.grid(s, cands, cache=False).mean(0).max(1).values
-        assert torch.allclose(got, expected, atol=1e-6)
+        assert close32(got, expected, NET_TERMS)
     cands = sample_actions(20, A, gen(5))
     assert torch.equal(net.best_action(s, actions=cands)[1],
                        net.best_action(s, criterion="mean", actions=cands)[1])
@@ -468,7 +497,7 @@ def test_grid_is_differentiable_in_the_actions_of_a_frozen_network(net):
     a2 = a1.detach().clone().requires_grad_(True)
     net.advantage(s.expand(6, S), a2).sum().backward()
     assert a1.grad is not None and a2.grad is not None
-    assert torch.allclose(a1.grad, a2.grad, atol=1e-5)
+    assert close32(a1.grad, a2.grad, 2 * NET_TERMS)  # forward and backward
 
 
 def fresh_grid(net: BootstrappedEnsemble, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
@@ -488,19 +517,18 @@ def test_weights_changed_and_load_state_dict_invalidate_the_cached_terms(net):
         for layer in layers:
             layer.weight.data.mul_(1.5)
         with torch.no_grad():
-            assert torch.allclose(net.grid(s, cands, cache=False), fresh_grid(net, s, cands),
-                                  atol=1e-5)
+            assert close32(net.grid(s, cands, cache=False), fresh_grid(net, s, cands), NET_TERMS)
             net.weights_changed()
-            assert torch.allclose(net.grid(s, cands), fresh_grid(net, s, cands), atol=1e-5)
+            assert close32(net.grid(s, cands), fresh_grid(net, s, cands), NET_TERMS)
     with torch.no_grad():
         net.grid(s, cands)
         net.head_mlp.layers[2].weight.mul_(2.0)  # in place: the version counter moves
-        assert torch.allclose(net.grid(s, cands), fresh_grid(net, s, cands), atol=1e-5)
+        assert close32(net.grid(s, cands), fresh_grid(net, s, cands), NET_TERMS)
     other = type(net)(S, A, H, HID, generator=gen(42))
     with torch.no_grad():
         other.grid(s, cands)
         other.load_state_dict(net.state_dict())
-        assert torch.allclose(other.grid(s, cands), fresh_grid(net, s, cands), atol=1e-5)
+        assert close32(other.grid(s, cands), fresh_grid(net, s, cands), NET_TERMS)
     partial = {k: v for k, v in net.state_dict().items() if not k.startswith("head_mlp")}
     result = other.load_state_dict(partial, strict=False)
     assert result.missing_keys and all(k.startswith("head_mlp") for k in result.missing_keys)
@@ -511,10 +539,9 @@ def test_grid_from_features_equals_grid(net):
     s, cands = states(4), sample_actions(7, A, gen(6))
     with torch.no_grad():
         g = net.grid_from_features(net.state_features(s), net.action_features(cands))
-        assert torch.allclose(g, net.grid(s, cands, cache=False), atol=1e-6)
-    assert torch.allclose(net.grid_from_features(net.state_features(s),
-                                                 net.action_features(cands)).detach(),
-                          g, atol=1e-6)
+        assert close32(g, net.grid(s, cands, cache=False), NET_TERMS)
+    assert close32(net.grid_from_features(net.state_features(s), net.action_features(cands)),
+                   g, NET_TERMS)
 
 
 def test_chunk_rows_fill_but_do_not_exceed_chunk_bytes(net):
