@@ -237,3 +237,15 @@ def test_work_buffers_made_in_inference_mode_are_not_reused_outside_it() -> None
     outside[0].add_(1.0)  # writable outside inference mode
     with torch.inference_mode():
         assert work_buffers(2, 3, 17)[0] is inside[0]  # reused within the mode
+
+
+def test_work_buffers_keep_the_newest_shapes() -> None:
+    """A full cache drops its oldest shape, so a pair made a moment ago is still there
+    (clearing the whole cache made the test above depend on what ran before it)."""
+    from pegexplore.learner.fused_ops import MAX_WORK_BUFFERS, work_buffers
+
+    first = [work_buffers(1, 2, rows) for rows in range(1000, 1000 + MAX_WORK_BUFFERS)]
+    newest = work_buffers(1, 2, 999)
+    assert work_buffers(1, 2, 999)[0] is newest[0]
+    assert work_buffers(1, 2, 1000 + MAX_WORK_BUFFERS - 1)[0] is first[-1][0]
+    assert work_buffers(1, 2, 1000)[0] is not first[0][0]  # the oldest went

@@ -96,6 +96,8 @@ def augmented_transposed(layers: Layers) -> list[Tensor]:
     return [torch.cat([w.transpose(1, 2), b.transpose(1, 2)], 2) for w, b in layers]
 
 
+MAX_WORK_BUFFERS = 9
+"""How many shapes' work buffers are kept (the oldest goes first)."""
 _buffers: dict[tuple[int, int, int, bool], tuple[Tensor, Tensor]] = {}
 
 
@@ -105,8 +107,8 @@ def work_buffers(heads: int, h: int, rows: int) -> tuple[Tensor, Tensor]:
     ``best_action``, cannot be written outside it, by ``step``), as the networks' own."""
     key = (heads, h, rows, torch.is_inference_mode_enabled())
     if key not in _buffers:
-        if len(_buffers) > 8:
-            _buffers.clear()
+        if len(_buffers) >= MAX_WORK_BUFFERS:  # drop the oldest, never the pair just made
+            del _buffers[next(iter(_buffers))]
         _buffers[key] = (torch.empty(heads, h, rows), torch.ones(heads, h + 1, rows))
     return _buffers[key]
 
