@@ -13,7 +13,7 @@ import pytest
 
 from pegexplore import experiments as ex
 from pegexplore.experiments import screening, screening_plot
-from pegexplore.experiments.fig4 import _with_condition
+from pegexplore.experiments.fig4 import with_condition
 from pegexplore.paths import ROOT
 from pegexplore.report.claims_later import fig4_claims
 from pegexplore.workbook.tables import TEXT_COLUMNS
@@ -79,7 +79,7 @@ def _fig4_runs(fig3: pd.DataFrame) -> pd.DataFrame:
                 rows.append({**r.to_dict(), "hash": f"{r.hash}{cond}",
                              "sweep": f"fig4-{cond}{suffix}", "successes": s,
                              "success": "1" * s + "0" * (20 - s)})
-    return _with_condition(pd.DataFrame(rows))
+    return with_condition(pd.DataFrame(rows))
 
 
 def test_the_health_plots_draw_from_a_hand_made_table() -> None:
@@ -155,10 +155,10 @@ def test_fig4_without_selected_rows_keeps_its_labels() -> None:
     fig3 = _fig3_runs(selected=True)
     fig4 = _fig4_runs(fig3)
     literal = fig4[fig4.learner_preset == "literal"].drop(columns="learner_preset")
-    fig = ex.plot_fig4(_with_condition(literal), fig3)
+    fig = ex.plot_fig4(with_condition(literal), fig3)
     assert len(fig.axes) == 1
-    assert list(ex.fig4_summary(_with_condition(literal)).index) == \
+    assert list(ex.fig4_summary(with_condition(literal)).index) == \
         ["undisturbed", "normal-0.3", "30 deg 1D"]
-    claims = [v.claim for v in fig4_claims(_with_condition(literal), fig3)]
+    claims = [v.claim for v in fig4_claims(with_condition(literal), fig3)]
     assert "C2 normal-0.3 does not hurt (vs undisturbed)" in claims
     assert not any("literal equations" in c for c in claims)

@@ -9,7 +9,7 @@ import pandas as pd
 from test_claims import _abort_rows
 from test_context import _ctx, _v
 
-from pegexplore.experiments.fig4 import _with_condition
+from pegexplore.experiments.fig4 import with_condition
 from pegexplore.report.context import ResultsContext
 from pegexplore.report.results_fig5 import results_fig5
 from pegexplore.report.results_later import results_fig4, results_robot, robot_literal_bullet
@@ -56,7 +56,7 @@ def _fig4_literal(fig3: pd.DataFrame) -> pd.DataFrame:
     """Fig. 4 of the literal learner alone (no preset column), 20 episodes a run."""
     fig4 = _fig4_runs(fig3)
     literal = fig4[fig4.learner_preset == "literal"].drop(columns="learner_preset")
-    return _with_condition(literal).assign(episodes=20)
+    return with_condition(literal).assign(episodes=20)
 
 
 def test_blocks_of_missing_tables_are_empty(wb: Workbook) -> None:

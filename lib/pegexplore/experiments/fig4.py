@@ -63,16 +63,18 @@ def run_fig4(wb: Workbook) -> pd.DataFrame:
     Fig. 4's table are kept (adding the selected sweeps runs only those)."""
     fig3 = wb.fig3_runs()
     specs = fig4_specs(wb, fig3)
-    return _with_condition(wb.table("fig4_runs", specs, summarise_runs(specs),
+    return with_condition(wb.table("fig4_runs", specs, summarise_runs(specs),
                                     reuse=["fig4_runs", "fig3_runs"], relabel=_relabel(specs)))
 
 
 def read_fig4(wb: Workbook) -> pd.DataFrame:
     """Fig. 4's table (written by 02_steering_robustness) with its ``condition`` column."""
-    return _with_condition(wb.read_table("fig4_runs"))
+    return with_condition(wb.read_table("fig4_runs"))
 
 
-def _with_condition(df: pd.DataFrame) -> pd.DataFrame:
+def with_condition(df: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 4's table with its learner preset and ``condition`` (the sweep's steering
+    condition, read from its name)."""
     cond = df["sweep"].str.removeprefix("fig4-").str.removesuffix("-selected")
     return with_preset(df).assign(condition=cond)
 

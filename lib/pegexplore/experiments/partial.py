@@ -16,7 +16,7 @@ from .common import summarise_runs
 from .fig3 import design_specs, fig3_specs
 from .fig4 import fig4_specs
 from .fig5 import _summarise_ddpg, fig5_specs
-from .robot import _summarise_robot_abort, robot_abort_specs
+from .robot import robot_abort_specs, summarise_robot_abort
 
 
 # ---- carrying finished runs to another machine ----------------------------------------------
@@ -38,7 +38,7 @@ def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..
             specs = design_specs(wb, fig3)
             out["fig3_design"] = (specs, summarise_runs(specs))
         specs = robot_abort_specs(wb)
-        out["robot_abort_runs"] = (specs, _summarise_robot_abort(specs))
+        out["robot_abort_runs"] = (specs, summarise_robot_abort(specs))
     if (data / "fig5_demos.csv").is_file():
         demos = wb.read_table("fig5_demos")
         specs = fig5_specs(wb, demos)

@@ -114,7 +114,10 @@ def robot_abort_specs(wb: Workbook) -> list[SweepSpec]:
     return specs
 
 
-def _summarise_robot_abort(specs: Sequence[SweepSpec]):
+def summarise_robot_abort(specs: Sequence[SweepSpec]):
+    """The abort-sensitivity table's summariser: the exploration rows of ``specs``' runs plus
+    each run's first success step, aborted actions, closest approach per episode, abort scale
+    and the thresholds it scaled."""
     base = summarise_runs(specs)
 
     def summarise(paths: list[Path]) -> pd.DataFrame:
@@ -144,7 +147,7 @@ def run_robot_abort(wb: Workbook) -> pd.DataFrame:
     ``aborted_actions``)."""
     specs = robot_abort_specs(wb)
     # the committed rows of the other preset are reused when their run directories are gone
-    return wb.table("robot_abort_runs", specs, _summarise_robot_abort(specs),
+    return wb.table("robot_abort_runs", specs, summarise_robot_abort(specs),
                     reuse=["robot_abort_runs"], relabel=_relabel(specs))
 
 

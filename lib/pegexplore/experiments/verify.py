@@ -41,7 +41,7 @@ from ..workbook.sweep_spec import SweepSpec, expand
 from .common import summarise_runs
 from .fig3 import design_specs, fig3_specs
 from .fig4 import fig4_specs
-from .robot import _summarise_robot_abort, robot_abort_specs
+from .robot import robot_abort_specs, summarise_robot_abort
 
 __all__ = ["TIME_COLUMNS", "Sampled", "VerifyConfig", "compare", "sample",
            "seed_range", "verify"]
@@ -96,7 +96,7 @@ def _tables(wb: Workbook) -> Iterator[tuple[str, list[SweepSpec], Summarise]]:
         "fig3_runs": (lambda: fig3_specs(wb), summarise_runs),
         "fig4_runs": (lambda: fig4_specs(wb, fig3), summarise_runs),
         "fig3_design": (lambda: design_specs(wb, fig3), summarise_runs),
-        "robot_abort_runs": (lambda: robot_abort_specs(wb), _summarise_robot_abort),
+        "robot_abort_runs": (lambda: robot_abort_specs(wb), summarise_robot_abort),
     }
     for name, (specs_of, summary_of) in build.items():
         if (data / f"{name}.csv").is_file():
