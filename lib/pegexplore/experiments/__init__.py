@@ -36,25 +36,31 @@ from .common import (
     with_preset,
 )
 from .fig3 import (
+    DESIGN_TABLES,
     FIG3_TABLES,
     design_ablation_table,
     design_specs,
+    design_variant,
     fig3_specs,
     plot_fig3,
     plot_fig3_v1,
     run_design_ablations,
     run_fig3,
     show_fig3_v1,
+    v1_fields,
 )
 from .fig4 import (
+    FIG4_TABLES,
     best_baseline,
     fig4_conditions,
     fig4_presets,
     fig4_specs,
     fig4_summary,
     plot_fig4,
+    plot_fig4_v1,
     read_fig4,
     run_fig4,
+    show_fig4_v1,
 )
 from .fig5 import (
     ENV_IDS,
@@ -118,9 +124,11 @@ from .ucb_landscape import (
 )
 
 __all__ = [
+    "DESIGN_TABLES",
     "ENV_IDS",
     "EPISODE_STEPS",
     "FIG3_TABLES",
+    "FIG4_TABLES",
     "FIG5_VIEWS",
     "HOLE_RADIUS",
     "LANDSCAPE_GRIDS",
@@ -143,6 +151,7 @@ __all__ = [
     "demo_row",
     "design_ablation_table",
     "design_specs",
+    "design_variant",
     "exploration_spec",
     "exploration_steps",
     "exploration_summary",
@@ -173,6 +182,7 @@ __all__ = [
     "plot_fig3",
     "plot_fig3_v1",
     "plot_fig4",
+    "plot_fig4_v1",
     "plot_fig5",
     "plot_robot_abort",
     "plot_robot_log",
@@ -194,6 +204,7 @@ __all__ = [
     "run_robot_abort",
     "save_partial_tables",
     "show_fig3_v1",
+    "show_fig4_v1",
     "snapshot_episodes",
     "split_preset",
     "success_auc",
@@ -207,5 +218,6 @@ __all__ = [
     "tour_run",
     "tour_tables",
     "uses_demos",
+    "v1_fields",
     "with_preset",
 ]

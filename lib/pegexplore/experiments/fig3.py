@@ -11,7 +11,7 @@ import pandas as pd
 
 from ..methods import CONTROLS, METHOD_ORDER
 from ..plotting import plot_mean_sem, rc_context
-from ..workbook.profiles import v1_episodes
+from ..workbook.profiles import Profile, v1_episodes
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec
 from .common import (
@@ -46,8 +46,7 @@ def fig3_specs(wb: Workbook, version: str = "v0") -> list[SweepSpec]:
     p = wb.profile
     if version == "v1" and "fig3" not in p.v1_figures:
         return []
-    prefix, extra = ("fig3", {}) if version == "v0" else (
-        "fig3v1", {"env_version": "v1", **p.v1_base})
+    prefix, extra = ("fig3", {}) if version == "v0" else ("fig3v1", v1_fields(p))
 
     def episodes(task: str) -> int:
         return p.episodes[task] if version == "v0" else v1_episodes(p, task)
@@ -79,6 +78,19 @@ def run_fig3(wb: Workbook, version: str = "v0") -> pd.DataFrame:
 
 FIG3_TABLES = {"v0": "fig3_runs", "v1": "fig3_v1_runs"}
 """Fig. 3's table per task version."""
+
+
+def runs_on_v1(wb: Workbook, fig3: pd.DataFrame, figure: str) -> bool:
+    """Whether the profile runs the later ``figure`` (``fig4``, ``design``) on v1 and
+    ``fig3``, the v1 Fig. 3 table, has ours' task-A rows to take its configuration from."""
+    return (figure in wb.profile.v1_figures and "method" in fig3
+            and bool(((fig3.method == "ours") & (fig3.task == "A")).any()))
+
+
+def v1_fields(profile: Profile) -> dict[str, Any]:
+    """The fields every v1 exploration run sets: ``env_version="v1"`` and the profile's
+    ``v1_base``."""
+    return {"env_version": "v1", **profile.v1_base}
 
 
 def plot_fig3_v1(runs: pd.DataFrame) -> Any:
@@ -152,32 +164,54 @@ def _method_order(methods: Sequence[str]) -> list[str]:
 
 
 # ---- design ablations (C9, C10) -------------------------------------------------------------
-def design_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
+def design_specs(wb: Workbook, fig3: pd.DataFrame, version: str = "v0") -> list[SweepSpec]:
     """C9 (bhat = b) and C10 (more sampled actions) on task A with ours' best point, per
     learner preset (:func:`~.common.figure_presets`; the selected sweeps end in
-    ``-selected``)."""
+    ``-selected``). ``version="v1"``: at ours' best point of ``fig3``, the v1 Fig. 3 table,
+    on the v1 tasks (sweep names prefixed :data:`DESIGN_V1_PREFIX`); empty when the profile's
+    ``v1_figures`` does not list ``design`` or ``fig3`` has no ours rows on task A."""
     p = wb.profile
+    if version == "v1" and not runs_on_v1(wb, fig3, "design"):
+        return []
+    prefix, extra, episodes = ("", {}, p.episodes["A"]) if version == "v0" else (
+        DESIGN_V1_PREFIX, v1_fields(p), v1_episodes(p, "A"))
     specs = []
     for preset in figure_presets(wb, fig3, "design", "A"):
-        fields = {"task": "A", "method": "ours", "episodes": p.episodes["A"],
+        fields = {**extra, "task": "A", "method": "ours", "episodes": episodes,
                   **best_point(fig3, "A", "ours", preset), "learner_preset": preset}
         sfx = preset_suffix(preset)
-        specs.append(exploration_spec(wb, f"c9-bhat-same{sfx}",
+        specs.append(exploration_spec(wb, f"{prefix}c9-bhat-same{sfx}",
                                       {**fields, "learner.bhat": "same"}))
-        specs += [exploration_spec(wb, f"c10-samples-{n}{sfx}",
+        specs += [exploration_spec(wb, f"{prefix}c10-samples-{n}{sfx}",
                                    {**fields, "learner.n_samples": n})
                   for n in p.n_samples_ablation]
     return specs
 
 
-def run_design_ablations(wb: Workbook, fig3: pd.DataFrame) -> pd.DataFrame:
-    """C9/C10 runs summarised into ``data/fig3_design.csv`` (empty if the profile skips them)."""
+DESIGN_TABLES = {"v0": "fig3_design", "v1": "fig3_design_v1"}
+"""The design ablations' table per task version."""
+DESIGN_V1_PREFIX = "designv1-"
+"""The sweep-name prefix of the design ablations on the v1 tasks."""
+
+
+def design_variant(sweep: str) -> tuple[str, str]:
+    """``(variant, preset)`` of a design ablation's sweep name (``c9-bhat-same``,
+    ``c10-samples-N``; without the v1 prefix and the preset suffix)."""
+    return split_preset(sweep.removeprefix(DESIGN_V1_PREFIX))
+
+
+def run_design_ablations(wb: Workbook, fig3: pd.DataFrame,
+                         version: str = "v0") -> pd.DataFrame:
+    """C9/C10 runs summarised into ``data/fig3_design.csv`` (empty if the profile skips them;
+    ``version="v1"``: ``fig3`` is the v1 Fig. 3 table, into ``data/fig3_design_v1.csv``)."""
     if not wb.profile.design_ablations or "A" not in wb.profile.tasks:
         return pd.DataFrame()
-    specs = design_specs(wb, fig3)
+    specs = design_specs(wb, fig3, version)
+    if not specs:
+        return pd.DataFrame()
+    name = DESIGN_TABLES[version]
     # the committed rows of the other preset are reused when their run directories are gone
-    return wb.table("fig3_design", specs, summarise_runs(specs), reuse=["fig3_design"],
-                    relabel=_relabel(specs))
+    return wb.table(name, specs, summarise_runs(specs), reuse=[name], relabel=_relabel(specs))
 
 
 def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame,
@@ -194,7 +228,7 @@ def design_ablation_table(fig3: pd.DataFrame, design: pd.DataFrame,
                          names=["learner_preset", "variant"])
     ref = best_runs(fig3, "A", "ours", preset).assign(variant="ours (bhat != b, 100 actions)")
     if len(design):
-        names = design["sweep"].map(split_preset)
+        names = design["sweep"].map(design_variant)
         mine = design[[pr == preset for _, pr in names]]
         design = mine.assign(variant=[n for n, pr in names if pr == preset])
     parts = [ref] + ([design] if len(design) else [])

@@ -1,4 +1,5 @@
-"""Fig. 4 (Sec. V-B): ours' best task-A configuration under corrupted steering."""
+"""Fig. 4 (Sec. V-B): ours' best task-A configuration under corrupted steering, on the v0
+tasks and (``v1_figures`` lists ``fig4``) on the calibrated v1 tasks."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..workbook.profiles import v1_episodes
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec
 from .common import (
@@ -23,6 +25,7 @@ from .common import (
     table_presets,
     with_preset,
 )
+from .fig3 import FIG3_TABLES, VERSION_LABELS, runs_on_v1, v1_fields
 
 
 # ---- Fig. 4 ---------------------------------------------------------------------------------
@@ -38,44 +41,68 @@ def fig4_conditions(wb: Workbook) -> dict[str, dict[str, Any]]:
     return out
 
 
-def fig4_specs(wb: Workbook, fig3: pd.DataFrame) -> list[SweepSpec]:
+def fig4_specs(wb: Workbook, fig3: pd.DataFrame, version: str = "v0") -> list[SweepSpec]:
     """Ours' best task-A configuration under each steering perturbation (the undisturbed
     condition is the very same runs as Fig. 3's, shared through the cache), with the paper's
     literal learner; when the profile lists ``fig4`` in ``selected_figures`` and Fig. 3's
     table has ours' selected task-A rows, also one sweep ``fig4-<condition>-selected`` per
-    condition at ours' best selected configuration."""
+    condition at ours' best selected configuration.
+
+    ``version="v1"``: the same at ours' best configuration of ``fig3``, the v1 Fig. 3 table,
+    on the v1 tasks (sweeps ``fig4v1-...``; :func:`~.fig3.v1_fields`); empty when the profile's
+    ``v1_figures`` does not list ``fig4`` or ``fig3`` has no ours rows on task A."""
+    if version == "v1" and not runs_on_v1(wb, fig3, "fig4"):
+        return []
     return [s for preset in figure_presets(wb, fig3, "fig4", "A")
-            for s in _fig4_preset_specs(wb, fig3, preset)]
+            for s in _fig4_preset_specs(wb, fig3, preset, version)]
 
 
-def _fig4_preset_specs(wb: Workbook, fig3: pd.DataFrame, preset: str) -> list[SweepSpec]:
+def _fig4_preset_specs(wb: Workbook, fig3: pd.DataFrame, preset: str,
+                       version: str) -> list[SweepSpec]:
     point = json.loads(best_runs(fig3, "A", "ours", preset).iloc[0]["point"])
-    fields = {"task": "A", "method": "ours", "episodes": wb.profile.episodes["A"], **point,
+    p = wb.profile
+    prefix, extra, episodes = ("fig4", {}, p.episodes["A"]) if version == "v0" else (
+        "fig4v1", v1_fields(p), v1_episodes(p, "A"))
+    fields = {**extra, "task": "A", "method": "ours", "episodes": episodes, **point,
               "learner_preset": preset}
-    return [exploration_spec(wb, f"fig4-{label}{preset_suffix(preset)}", {**fields, **extra})
-            for label, extra in fig4_conditions(wb).items()]
+    return [exploration_spec(wb, f"{prefix}-{label}{preset_suffix(preset)}",
+                             {**fields, **steer})
+            for label, steer in fig4_conditions(wb).items()]
 
 
-def run_fig4(wb: Workbook) -> pd.DataFrame:
+FIG4_TABLES = {"v0": "fig4_runs", "v1": "fig4_v1_runs"}
+"""Fig. 4's table per task version."""
+
+
+def run_fig4(wb: Workbook, version: str = "v0") -> pd.DataFrame:
     """Fig. 4's runs summarised into ``data/fig4_runs.csv`` (columns ``condition`` and
     ``learner_preset``); the undisturbed condition's rows come from Fig. 3's table when its
     run directories are not here (the same config hashes: the same runs), and rows already in
-    Fig. 4's table are kept (adding the selected sweeps runs only those)."""
-    fig3 = wb.fig3_runs()
-    specs = fig4_specs(wb, fig3)
-    return with_condition(wb.table("fig4_runs", specs, summarise_runs(specs),
-                                    reuse=["fig4_runs", "fig3_runs"], relabel=_relabel(specs)))
+    Fig. 4's table are kept (adding the selected sweeps runs only those).
+
+    ``version="v1"``: at the v1 Fig. 3 table's best configuration into
+    ``data/fig4_v1_runs.csv``; empty (nothing run) when the profile runs none or the v1 Fig. 3
+    table is not written yet."""
+    fig3_name, name = FIG3_TABLES[version], FIG4_TABLES[version]
+    if version == "v1" and not (wb.paths.data / f"{fig3_name}.csv").is_file():
+        return pd.DataFrame()
+    fig3 = wb.fig3_runs() if version == "v0" else wb.read_table(fig3_name)
+    specs = fig4_specs(wb, fig3, version)
+    if not specs:
+        return pd.DataFrame()
+    return with_condition(wb.table(name, specs, summarise_runs(specs),
+                                    reuse=[name, fig3_name], relabel=_relabel(specs)))
 
 
-def read_fig4(wb: Workbook) -> pd.DataFrame:
+def read_fig4(wb: Workbook, version: str = "v0") -> pd.DataFrame:
     """Fig. 4's table (written by 02_steering_robustness) with its ``condition`` column."""
-    return with_condition(wb.read_table("fig4_runs"))
+    return with_condition(wb.read_table(FIG4_TABLES[version]))
 
 
 def with_condition(df: pd.DataFrame) -> pd.DataFrame:
     """Fig. 4's table with its learner preset and ``condition`` (the sweep's steering
     condition, read from its name)."""
-    cond = df["sweep"].str.removeprefix("fig4-").str.removesuffix("-selected")
+    cond = df["sweep"].str.replace(r"^fig4(v1)?-", "", regex=True).str.removesuffix("-selected")
     return with_preset(df).assign(condition=cond)
 
 
@@ -100,28 +127,51 @@ def best_baseline(fig3: pd.DataFrame, task: str = "A") -> str:
     return str(b.sort_values("mean_successes", ascending=False).iloc[0].method)
 
 
-def plot_fig4(runs: pd.DataFrame, fig3: pd.DataFrame) -> Any:
+def plot_fig4_v1(runs: pd.DataFrame, fig3: pd.DataFrame) -> Any:
+    """Fig. 4 on the calibrated v1 tasks (docs/calibration.md): :func:`plot_fig4` of the v1
+    tables (Fig. 4's and Fig. 3's), titled as such."""
+    return plot_fig4(runs, fig3, version="v1")
+
+
+def plot_fig4(runs: pd.DataFrame, fig3: pd.DataFrame, version: str = "v0") -> Any:
     """Fig. 4: cumulative successes per steering condition; grey = undisturbed s.e.;
     dotted = the best Fig. 3 baseline's mean. One panel per learner preset of the table
-    (selected left, literal right) on one y-scale."""
+    (selected left, literal right) on one y-scale. ``version="v1"`` names the v1 tasks in
+    the panel titles."""
     import matplotlib.pyplot as plt
 
     from ..plotting import rc_context
 
     runs = with_preset(runs)
     presets = fig4_presets(runs)
+    where = "" if version == "v0" else f" ({VERSION_LABELS[version]})"
     with rc_context():
         fig, axes = plt.subplots(1, len(presets), figsize=(6.4 * len(presets), 4.2),
                                  sharey=True, squeeze=False)
         for ax, preset in zip(axes[0], presets, strict=True):
-            _fig4_panel(ax, runs[runs.learner_preset == preset], fig3)
+            _fig4_panel(ax, runs[runs.learner_preset == preset], fig3, where)
             if len(presets) > 1:
-                ax.set_title(f"Task A: corrupted steering function ({preset} learner)")
+                ax.set_title(f"Task A{where}: corrupted steering function ({preset} learner)")
         fig.tight_layout()
     return fig
 
 
-def _fig4_panel(ax: Any, runs: pd.DataFrame, fig3: pd.DataFrame) -> None:
+def show_fig4_v1(wb: Workbook, runs_v1: pd.DataFrame) -> Any:
+    """Fig. 4 on v1 drawn from ``runs_v1`` and the v1 Fig. 3 table, saved as
+    ``fig4_steering_v1`` and returned for display; a profile without v1 runs of Fig. 4 gets a
+    sentence saying so, and nothing is saved."""
+    if runs_v1.empty:
+        from IPython.display import Markdown
+
+        return Markdown(f"The {wb.profile.name} profile runs no Fig. 4 on v1 yet "
+                        "(its `v1_figures` does not list `fig4`, or Fig. 3 on v1 is not "
+                        "complete).")
+    fig = plot_fig4_v1(runs_v1, wb.read_table(FIG3_TABLES["v1"]))
+    return wb.save_figure(fig, "fig4_steering_v1", notebook="02_steering_robustness",
+                          runs=runs_v1)
+
+
+def _fig4_panel(ax: Any, runs: pd.DataFrame, fig3: pd.DataFrame, where: str = "") -> None:
     from ..plotting import plot_reference_band, sequential_colors
 
     conds = [c for c in runs["condition"].unique() if c != "undisturbed"]
@@ -140,5 +190,5 @@ def _fig4_panel(ax: Any, runs: pd.DataFrame, fig3: pd.DataFrame) -> None:
     ax.plot(x, ref.mean(axis=0), color="0.35", label="undisturbed")
     ax.set_xlabel("episode")
     ax.set_ylabel("cumulative successful episodes")
-    ax.set_title("Task A: corrupted steering function")
+    ax.set_title(f"Task A{where}: corrupted steering function")
     ax.legend(fontsize=7, ncol=2, loc="upper left")

@@ -13,7 +13,7 @@ from ..workbook.profiles import PROFILE_NAMES
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec
 from .common import summarise_runs
-from .fig3 import design_specs, fig3_specs
+from .fig3 import DESIGN_TABLES, design_specs, fig3_specs
 from .fig4 import fig4_specs
 from .fig5 import _summarise_ddpg, fig5_specs
 from .robot import robot_abort_specs, summarise_robot_abort
@@ -30,6 +30,12 @@ def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..
     if specs:
         out["fig3_v1_runs"] = (specs, summarise_runs(specs))
     data = wb.paths.data
+    if (data / "fig3_v1_runs.csv").is_file():  # Fig. 4 and C9/C10 at its best configuration
+        fig3_v1 = wb.read_table("fig3_v1_runs")
+        v1 = {"fig4_v1_runs": fig4_specs(wb, fig3_v1, "v1")}
+        if wb.profile.design_ablations and "A" in wb.profile.tasks:
+            v1[DESIGN_TABLES["v1"]] = design_specs(wb, fig3_v1, "v1")
+        out.update({name: (s, summarise_runs(s)) for name, s in v1.items() if s})
     if (data / "fig3_runs.csv").is_file():
         fig3 = wb.fig3_runs()
         specs = fig4_specs(wb, fig3)

@@ -38,6 +38,7 @@ def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:
         "fig3_ablation_v1": lambda: (wb.read_table("fig3_v1_runs"),),
         "ucb_landscape": lambda: (landscape.load_grids(wb.paths.data / ex.LANDSCAPE_GRIDS),),
         "fig4_steering": lambda: (ex.read_fig4(wb), wb.fig3_runs()),
+        "fig4_steering_v1": lambda: (ex.read_fig4(wb, "v1"), wb.read_table("fig3_v1_runs")),
         "fig5_policy_learning": lambda: (wb.read_table("fig5_runs"), wb.read_table("fig5_demos")),
         "robot_log": lambda: (wb, load_robot_log(wb.paths.data / "robot_log_emulated.csv"),
                               "emulated"),

@@ -21,16 +21,42 @@ _SOURCES = (  # claims, table, notebook that writes it
     ("C11 (one emulated run)", "robot_log_summary.json", "04_robot_log"),
     ("C11 over seeds per abort threshold", "robot_abort_runs.csv", "04_robot_log"),
 )
+_V1_SOURCES = (  # v1_figures entry, claims, table, notebook
+    ("design", "C9, C10 on v1 (design ablations)", "fig3_design_v1.csv", "01_ablation"),
+    ("fig4", "C2-C4 on v1 (Fig. 4)", "fig4_v1_runs.csv", "02_steering_robustness"),
+)
 
 
 def pending_claims(wb: Workbook) -> list[str]:
     """The claims that cannot be judged yet because the table they need is not written (a
     profile whose later notebooks have not run), one line each."""
     skip = set() if wb.profile.design_ablations and "A" in wb.profile.tasks else \
-        {"fig3_design.csv"}
+        {"fig3_design.csv", "fig3_design_v1.csv"}
+    v1 = [(claims, name, nb) for figure, claims, name, nb in _V1_SOURCES
+          if figure in wb.profile.v1_figures]
     return [f"{claims}: `{name}` not written yet (notebook `{nb}`)"
-            for claims, name, nb in _SOURCES
+            for claims, name, nb in _SOURCES + tuple(v1)
             if name not in skip and not (wb.paths.data / name).is_file()]
+
+
+V1_TAG = " (v1 tasks)"
+"""The tag of a claim judged on the calibrated v1 tasks (after its task or condition)."""
+
+
+def _versions(wb: Workbook, fig3: pd.DataFrame,
+              tables: dict[str, str]) -> list[tuple[pd.DataFrame, str, str]]:
+    """(Fig. 3 table, version, tag) of a later figure's claims, one per version whose table
+    is written (``tables``: version -> table name): v1 first (at Fig. 3 v1's configuration,
+    :data:`V1_TAG`), then v0, tagged with what steering to the goal solves of task A there
+    (:func:`~.claims_fig3.v0_tag`) when v1 is beside it, else untagged (the labels of a
+    profile without v1 tables)."""
+    data = wb.paths.data
+    out = []
+    if (data / f"{tables['v1']}.csv").is_file() and (data / "fig3_v1_runs.csv").is_file():
+        out.append((wb.read_table("fig3_v1_runs"), "v1", V1_TAG))
+    if (data / f"{tables['v0']}.csv").is_file():
+        out.append((fig3, "v0", v0_tag(fig3, "A") if out else ""))
+    return out
 
 
 def evaluate_claims(wb: Workbook) -> pd.DataFrame:
@@ -41,15 +67,14 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     fig3 = wb.fig3_runs()
     labels = {m: selection_label(m) for m in ex.PAPER_METHODS}
     if (data / "fig3_v1_runs.csv").is_file():  # v1 first (the headline), v0 beside it
-        verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels, " (v1 tasks)")
+        verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels, V1_TAG)
                     + fig3_claims(fig3, labels, lambda task: v0_tag(fig3, task)))
     else:
         verdicts = fig3_claims(fig3, labels)
-    if (data / "fig3_design.csv").is_file():
-        verdicts += design_claims(fig3, wb.read_table("fig3_design"))
-    if (data / "fig4_runs.csv").is_file():
-        verdicts += fig4_claims(ex.read_fig4(wb), fig3,
-                                 {m: selection_label(m) for m in ex.PAPER_METHODS})
+    for table3, version, tag in _versions(wb, fig3, ex.DESIGN_TABLES):
+        verdicts += design_claims(table3, wb.read_table(ex.DESIGN_TABLES[version]), tag)
+    for table3, version, tag in _versions(wb, fig3, ex.FIG4_TABLES):
+        verdicts += fig4_claims(ex.read_fig4(wb, version), table3, labels, tag)
     if (data / "fig5_runs.csv").is_file():
         verdicts += fig5_claims(wb.read_table("fig5_runs"))
     if (data / "robot_log_summary.json").is_file():

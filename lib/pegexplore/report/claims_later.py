@@ -19,10 +19,12 @@ from .rule import MARGIN
 
 
 def fig4_claims(fig4: pd.DataFrame, fig3: pd.DataFrame,
-                 labels: dict[str, str] | None = None) -> list[Verdict]:
+                 labels: dict[str, str] | None = None, version: str = "") -> list[Verdict]:
     """C2-C4 on Fig. 4's table: on the selected learner's rows where the table has them
     (labelled as before) and on the literal ones, tagged "(literal equations)" then;
-    ``labels`` as for :func:`fig3_claims`."""
+    ``labels`` as for :func:`fig3_claims`; ``version``: a tag naming the tasks' simulator
+    version after the condition (empty: the table is the only Fig. 4 table), ``fig3`` the
+    Fig. 3 table of that version."""
     presets = ex.fig4_presets(fig4)
     tag = {ex.SELECTED: "", ex.LITERAL: " (literal equations)" if len(presets) > 1 else ""}
     out, base = [], ex.best_baseline(fig3)
@@ -30,12 +32,12 @@ def fig4_claims(fig4: pd.DataFrame, fig3: pd.DataFrame,
         rows = fig4[ex.with_preset(fig4).learner_preset == preset]
         out += [label_detail(v, preset, ("ours", base), labels or {})
                 if v.claim.startswith("C4") else v
-                for v in _fig4_preset_claims(rows, fig3, preset, tag[preset])]
+                for v in _fig4_preset_claims(rows, fig3, preset, tag[preset], version)]
     return out
 
 
 def _fig4_preset_claims(fig4: pd.DataFrame, fig3: pd.DataFrame, preset: str,
-                        tag: str) -> list[Verdict]:
+                        tag: str, version: str = "") -> list[Verdict]:
     ref = success_counts(fig4[fig4.condition == "undisturbed"])
     margin = MARGIN * float(ref.mean())
     base = ex.best_baseline(fig3)
@@ -45,22 +47,22 @@ def _fig4_preset_claims(fig4: pd.DataFrame, fig3: pd.DataFrame, preset: str,
     for c in conds:
         x = success_counts(fig4[fig4.condition == c])
         if c.startswith("normal"):
-            out.append(verdict(f"C2 {c}{tag} does not hurt (vs undisturbed)", x, ref,
+            out.append(verdict(f"C2 {c}{version}{tag} does not hurt (vs undisturbed)", x, ref,
                                direction="greater", threshold=-margin))
     for c in conds:
         x = success_counts(fig4[fig4.condition == c])
         deg = re.match(r"([\d.]+) deg (\dD)", c)
         if deg and deg.group(2) == "1D" and float(deg.group(1)) <= 10:
-            out.append(verdict(f"C3 {c}{tag} is tolerated (vs undisturbed)", x, ref,
+            out.append(verdict(f"C3 {c}{version}{tag} is tolerated (vs undisturbed)", x, ref,
                                direction="greater", threshold=-margin))
         elif deg:
-            out.append(verdict(f"C3 {c}{tag} lowers performance (vs undisturbed)", x, ref,
+            out.append(verdict(f"C3 {c}{version}{tag} lowers performance (vs undisturbed)", x, ref,
                                direction="less", threshold=0.0))
     for c in conds:
         if c == "30 deg 3D":
             continue
         x = success_counts(fig4[fig4.condition == c])
-        v = verdict(f"C4 {c}{tag} beats the best baseline ({base})", x, base_succ,
+        v = verdict(f"C4 {c}{version}{tag} beats the best baseline ({base})", x, base_succ,
                     direction="greater", threshold=0.0)
         if preset == ex.LITERAL and ex.has_selected(fig3, "A") and not tag:
             v = dataclasses.replace(v, detail=v.detail + "; literal learner (ours' and the "
@@ -77,27 +79,32 @@ def _preset_tags(presets: Sequence[str]) -> dict[str, str]:
     return {ex.SELECTED: "", ex.LITERAL: "literal equations" if len(presets) > 1 else ""}
 
 
-def design_views(design: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame, pd.Series]]:
+def design_views(design: pd.DataFrame,
+                 version: str = "") -> list[tuple[str, str, pd.DataFrame, pd.Series]]:
     """Per learner preset of the design table: (preset, the claims' "(task A...)" label,
-    its rows, their sweep names without the preset suffix)."""
+    its rows, their variant names: sweep names without the v1 prefix and the preset suffix).
+    ``version``: the simulator version's tag (" (v1 tasks)"), put inside the label."""
     design = ex.with_preset(design)
     presets = ex.table_presets(design)
+    sim = version.strip().removeprefix("(").removesuffix(")")
     out = []
     for preset in presets:
-        tag = _preset_tags(presets)[preset]
+        tags = [t for t in (sim, _preset_tags(presets)[preset]) if t]
         rows = design[design.learner_preset == preset]
-        out.append((preset, f"(task A{', ' + tag if tag else ''})", rows,
-                    rows.sweep.map(lambda n: ex.split_preset(n)[0])))
+        out.append((preset, f"(task A{''.join(', ' + t for t in tags)})", rows,
+                    rows.sweep.map(lambda n: ex.design_variant(n)[0])))
     return out
 
 
-def design_claims(fig3: pd.DataFrame, design: pd.DataFrame) -> list[Verdict]:
+def design_claims(fig3: pd.DataFrame, design: pd.DataFrame,
+                  version: str = "") -> list[Verdict]:
     """C9 and C10 per learner preset of the design table (selected first, labelled as
-    before; the literal rows tagged "literal equations" beside them)."""
+    before; the literal rows tagged "literal equations" beside them); ``version`` and
+    ``fig3`` as for :func:`fig4_claims`."""
     if design is None or design.empty:
         return []
     out = []
-    for preset, where, rows, names in design_views(design):
+    for preset, where, rows, names in design_views(design, version):
         ref = success_counts(ex.best_runs(fig3, "A", "ours", preset))
         same = rows[names == "c9-bhat-same"]
         if len(same):

@@ -51,6 +51,9 @@ class Figure:
     """For a figure outside the notebooks: the command that draws it."""
     profiles: tuple[str, ...] = ()
     """The profiles that draw it; empty = every profile."""
+    v1_figure: str = ""
+    """For a later figure on the v1 tasks: its entry of the profile's ``v1_figures``; the
+    index names it as not drawn yet only for a profile that lists that entry."""
 
     def files(self) -> tuple[str, ...]:
         """The figure's file names (``stem.format``), thumbnail first."""
@@ -118,6 +121,16 @@ FIGURES: tuple[Figure, ...] = (
         "perturbation, against the undisturbed band and the best Fig. 3 baseline.",
         claims=("C2", "C3", "C4"),
         judges="each condition against the undisturbed run and the best baseline.",
+    ),
+    Figure(
+        stem="fig4_steering_v1", title="Fig. 4 on the calibrated v1 tasks",
+        notebook="02_steering_robustness", plot="experiments.plot_fig4_v1",
+        tables=("fig4_v1_runs.csv", "fig3_v1_runs.csv"), v1_figure="fig4",
+        caption="Fig. 4 on the v1 simulator (docs/calibration.md): ours at its best task-A "
+        "configuration of Fig. 3 on v1 under each steering perturbation, against the "
+        "undisturbed band and the best v1 Fig. 3 baseline.",
+        claims=("C2", "C3", "C4"),
+        judges="each condition against the undisturbed run and the best baseline, on v1.",
     ),
     Figure(
         stem="fig5_policy_learning", title="Fig. 5: DDPG from scratch vs from exploration data",

@@ -22,9 +22,11 @@ from ...methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
 SELECTED_FIGURES = ("fig3", "fig4", "design", "fig5", "robot")
-V1_FIGURES = ("fig3",)
-"""Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
 """Figures that can run the selected learner configurations (``selected_figures``)."""
+V1_FIGURES = ("fig3", "fig4", "design")
+"""Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
+V1_AFTER_FIG3 = ("fig4", "design")
+"""v1 figures run at ours' best v1 Fig. 3 configuration: they need ``fig3`` in ``v1_figures``."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
 """The profiles that exist (one TOML file each)."""
 
@@ -95,8 +97,10 @@ class Profile(Config):
     v1_figures: list[str] = dataclasses.field(default_factory=list)
     """Figures also run on the calibrated v1 tasks (``ExplorationConfig.env_version="v1"``;
     docs/calibration.md) beside their v0 rows: ``fig3`` (every method of ``methods`` on every
-    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``). Empty: v0
-    only."""
+    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``); at ours' best
+    v1 Fig. 3 configuration on task A (so with ``fig3`` listed too) ``fig4`` (every steering
+    condition, ``data/fig4_v1_runs.csv``) and ``design`` (C9/C10,
+    ``data/fig3_design_v1.csv``). Empty: v0 only."""
     v1_episodes: dict[str, int] = dataclasses.field(default_factory=dict)
     """Exploration episodes per task on v1 (missing tasks: ``episodes``); fixed by the
     episode-count rule of docs/calibration.md from the quick profile's v1 runs."""
@@ -145,6 +149,9 @@ class Profile(Config):
                 self.selected_tasks)
         require(set(self.v1_figures) <= set(V1_FIGURES), "v1_figures",
                 "a subset of " + ", ".join(V1_FIGURES), self.v1_figures)
+        require("fig3" in self.v1_figures or not set(V1_AFTER_FIG3) & set(self.v1_figures),
+                "v1_figures", "a list with fig3 when it lists " + " or ".join(V1_AFTER_FIG3)
+                + " (they run at Fig. 3 v1's best configuration)", self.v1_figures)
         require(isinstance(self.v1_episodes, dict)
                 and all(t in ("A", "B") and isinstance(n, int) and not isinstance(n, bool)
                         and n > 0 for t, n in self.v1_episodes.items()),
