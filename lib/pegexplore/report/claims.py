@@ -29,11 +29,12 @@ _V1_SOURCES = (  # v1_figures entry, claims, table, notebook
 
 def pending_claims(wb: Workbook) -> list[str]:
     """The claims that cannot be judged yet because the table they need is not written (a
-    profile whose later notebooks have not run), one line each."""
+    profile whose later notebooks have not run), one line each; the later figures on v1 once
+    Fig. 3 on v1 is written, where the profile's ``v1_figures`` lists them."""
     skip = set() if wb.profile.design_ablations and "A" in wb.profile.tasks else \
         {"fig3_design.csv", "fig3_design_v1.csv"}
     v1 = [(claims, name, nb) for figure, claims, name, nb in _V1_SOURCES
-          if figure in wb.profile.v1_figures]
+          if figure in wb.profile.v1_figures and (wb.paths.data / "fig3_v1_runs.csv").is_file()]
     return [f"{claims}: `{name}` not written yet (notebook `{nb}`)"
             for claims, name, nb in _SOURCES + tuple(v1)
             if name not in skip and not (wb.paths.data / name).is_file()]
