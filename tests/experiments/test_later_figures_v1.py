@@ -60,7 +60,7 @@ def _hashes(specs) -> set[str]:
 
 def test_a_later_v1_figure_needs_fig3_on_v1_too() -> None:
     for figures in (["fig4"], ["design"], ["fig4", "design"]):
-        with pytest.raises(ConfigError, match="v1_figures=.*fig3"):
+        with pytest.raises(ConfigError, match=r"v1_figures=.*fig3"):
             from_mapping(Profile, {"v1_figures": figures})
     assert from_mapping(Profile, {"v1_figures": ["fig3", "fig4", "design"]}).v1_figures
 
@@ -148,11 +148,11 @@ def test_the_claims_are_judged_on_v1_first_with_the_v0_rows_beside(tmp_path) -> 
     assert c2 == ["C2 normal-0.3 (v1 tasks) does not hurt (vs undisturbed)",
                   f"C2 normal-0.3{v0} does not hurt (vs undisturbed)"]
     c9 = claims[claims.claim.str.startswith("C9")].set_index("claim")["effect"]
-    assert list(c9.index) == ["C9 bhat = b lowers performance (task A, v1 tasks)",
-                              "C9 bhat = b lowers performance (task A, v0 tasks: steering to the goal "
-                              "solves 25% of A)"]
+    assert list(c9.index) == [
+        "C9 bhat = b lowers performance (task A, v1 tasks)",
+        "C9 bhat = b lowers performance (task A, v0 tasks: steering to the goal solves 25% of A)"]
     assert [float(e) for e in c9] == [-5.0, -6.0]
-    assert [c for c in names if c.startswith("C10")][0] == \
+    assert next(c for c in names if c.startswith("C10")) == \
         "C10 200 sampled actions do not improve on 100 (task A, v1 tasks)"
     # C4 against each version's best Fig. 3 baseline (ucb-greedy, 4 episodes): 6 - 4 on v1
     c4 = claims[claims.claim.str.startswith("C4")].set_index("claim")["effect"]
