@@ -110,6 +110,7 @@ def test_nothing_runs_on_v1_without_the_v1_fig3_table(tmp_path, monkeypatch) -> 
     v1 = _fig3("fig3v1", 3e-4, 0)
     # a v1 Fig. 3 table without ours on task A, or a profile without the figures: none
     assert ex.fig4_specs(wb, v1[v1.method != "ours"], "v1") == []
+    assert ex.design_specs(wb, _fig3("fig3", 1e-3, 3), "v1") == []  # the v0 table
     only3 = _wb(tmp_path, **{**V1, "v1_figures": ["fig3"]})
     assert ex.fig4_specs(only3, v1, "v1") == [] and ex.design_specs(only3, v1, "v1") == []
     wb.write_table("fig3_v1_runs", v1)

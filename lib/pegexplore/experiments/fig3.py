@@ -82,9 +82,11 @@ FIG3_TABLES = {"v0": "fig3_runs", "v1": "fig3_v1_runs"}
 
 def runs_on_v1(wb: Workbook, fig3: pd.DataFrame, figure: str) -> bool:
     """Whether the profile runs the later ``figure`` (``fig4``, ``design``) on v1 and
-    ``fig3``, the v1 Fig. 3 table, has ours' task-A rows to take its configuration from."""
+    ``fig3``, the v1 Fig. 3 table, has ours' task-A rows (of the ``fig3v1-`` sweeps) to take
+    its configuration from."""
     return (figure in wb.profile.v1_figures and "method" in fig3
-            and bool(((fig3.method == "ours") & (fig3.task == "A")).any()))
+            and bool(((fig3.method == "ours") & (fig3.task == "A")
+                      & fig3.sweep.str.startswith("fig3v1-")).any()))
 
 
 def v1_fields(profile: Profile) -> dict[str, Any]:
