@@ -118,6 +118,12 @@ else
 FIG := figures/$(PROFILE)
 DAT := data/$(PROFILE)
 endif
+# The figures the profile also runs on the calibrated v1 tasks (its `v1_figures` line): a
+# v1 output is a target only where the profile lists its figure, so a profile without v1
+# runs does not rerun a notebook for outputs it never writes.
+V1_FIGURES := $(shell sed -n 's/^v1_figures *= *//p' lib/pegexplore/workbook/profiles/$(PROFILE).toml)
+# $(call v1,FIGURE,OUTPUTS): OUTPUTS when the profile's v1_figures lists FIGURE
+v1 = $(if $(findstring "$(1)",$(V1_FIGURES)),$(2))
 RAY_ADDRESS ?=
 WORKERS ?= 2
 LIB_SRC := $(shell find lib -name '*.py' -o -name '*.toml' 2>/dev/null)
@@ -145,11 +151,11 @@ $(HEALTH) &: notebooks/06_learner_health.ipynb $(DAT)/screening_runs.csv $(DAT)/
 TOUR := $(FIG)/tour_tasks.png $(FIG)/tour_rollout.gif $(DAT)/tour_rollout.csv \
 	$(DAT)/tour_episodes.csv
 FIG3 := $(FIG)/fig3_ablation.png $(FIG)/fig3_ablation.pdf $(DAT)/fig3_runs.csv \
-	$(FIG)/fig3_ablation_v1.png $(FIG)/fig3_ablation_v1.pdf $(DAT)/fig3_v1_runs.csv \
+	$(call v1,fig3,$(FIG)/fig3_ablation_v1.png $(FIG)/fig3_ablation_v1.pdf $(DAT)/fig3_v1_runs.csv) \
 	$(FIG)/ucb_landscape.png $(FIG)/ucb_landscape.pdf $(DAT)/landscape_ours.npz \
 	$(DAT)/landscape_qnet.npz $(DAT)/landscape_grids.npz
 FIG4 := $(FIG)/fig4_steering.png $(FIG)/fig4_steering.pdf $(DAT)/fig4_runs.csv \
-	$(FIG)/fig4_steering_v1.png $(FIG)/fig4_steering_v1.pdf $(DAT)/fig4_v1_runs.csv
+	$(call v1,fig4,$(FIG)/fig4_steering_v1.png $(FIG)/fig4_steering_v1.pdf $(DAT)/fig4_v1_runs.csv)
 FIG5 := $(FIG)/fig5_policy_learning.png $(FIG)/fig5_policy_learning.pdf $(DAT)/fig5_runs.csv
 ROBOT := $(FIG)/robot_log.png $(FIG)/robot_log.pdf $(DAT)/robot_log_emulated.csv \
 	$(DAT)/robot_log_summary.json $(FIG)/robot_abort_sensitivity.png \

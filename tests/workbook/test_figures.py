@@ -111,6 +111,8 @@ def _makefile_rules() -> dict[str, tuple[set[str], set[str]]]:
     """Notebook -> (the files its Makefile rule makes, its prerequisites), with ``$(FIG)/``
     and ``$(DAT)/`` dropped (the Makefile's variables ``TOUR``, ``FIG3``, ..., expanded)."""
     text = (ROOT / "Makefile").read_text().replace("\\\n", " ")
+    # a profile's v1 outputs, $(call v1,FIGURE,OUTPUTS), count as the rule's outputs
+    text = re.sub(r"\$\(call v1,[a-z0-9]+,((?:[^()]|\$\([A-Z]+\))*)\)", r"\1", text)
     variables = dict(re.findall(r"^([A-Z0-9_]+) :=(.*)$", text, flags=re.M))
 
     def expand(words: str) -> set[str]:
@@ -168,3 +170,19 @@ def test_every_plot_function_resolves() -> None:
     assert set(plot_arguments(wb)) == table_backed
     assert {f.stem for f in FIGURES if f.notebook and not f.tables} == {"tour_tasks"}
     assert {f.stem for f in FIGURES if f.notebook == "00_tour"} == set(TOUR)
+
+
+@pytest.mark.parametrize("profile", ["default", "quick", "smoke"])
+def test_makefile_v1_outputs_follow_the_profiles_v1_figures(profile: str) -> None:
+    """A v1 figure's outputs are make targets exactly when the profile's ``v1_figures`` lists
+    the figure (else ``make figures`` would rerun a notebook for files it never writes)."""
+    import subprocess
+
+    from pegexplore.workbook.profiles import load_profile
+
+    out = subprocess.run(["make", "-pn", "help", f"PROFILE={profile}", "-o", ".venv/.installed"],
+                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    variables = dict(re.findall(r"^(FIG3|FIG4) :=(.*)$", out, flags=re.M))
+    listed = load_profile(profile).v1_figures
+    assert ("fig3_ablation_v1.png" in variables["FIG3"]) == ("fig3" in listed)
+    assert ("fig4_steering_v1.png" in variables["FIG4"]) == ("fig4" in listed)
