@@ -4,13 +4,15 @@ its tables and the claims' verdicts, and the labels the blocks print."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import pandas as pd
 
 from .. import experiments as ex
 from ..stats.verdicts import Verdict
 from ..workbook.session import Workbook
-from .claims import evaluate_claims
+from .claims import V1_TAG, evaluate_claims
+from .claims_fig3 import v0_tag
 
 CORES = 2
 """Cores of the machine the default profile ran on (for "h on the 2 cores")."""
@@ -41,6 +43,16 @@ class ResultsContext:
     fig5: pd.DataFrame | None = None
     design: pd.DataFrame | None = None
     robot: pd.DataFrame | None = None
+    fig3_v1: pd.DataFrame | None = None
+    """Fig. 3 on the calibrated v1 tasks (``None`` when not written)."""
+    design_v1: pd.DataFrame | None = None
+    """C9/C10 on the v1 tasks (``None`` when not written)."""
+    version: str = "v0"
+    """The tasks' simulator version of ``fig3`` and ``design``."""
+    fig3_tag: Callable[[str], str] = lambda _task: ""
+    """Task -> the tag of its Fig. 3 claims' names (:func:`~.claims.evaluate_claims`)."""
+    design_tag: str = ""
+    """The tag of the C9/C10 claims' names (:func:`~.claims_later.design_claims`)."""
     best_runs: ex.BestRuns = dataclasses.field(init=False, repr=False)
     """Fig. 3's best runs per (task, method, preset), its best configurations computed once."""
 
@@ -68,8 +80,23 @@ class ResultsContext:
             return wb.read_table(name) if (data / f"{name}.csv").is_file() else None
 
         fig4 = ex.read_fig4(wb) if (data / "fig4_runs.csv").is_file() else None
-        return cls(wb, wb.fig3_runs(), {v.claim: v for v in claims["_verdict"]}, fig4,
-                   table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"))
+        fig3, fig3_v1, design_v1 = wb.fig3_runs(), table("fig3_v1_runs"), None
+        if fig3_v1 is not None:
+            design_v1 = table(ex.DESIGN_TABLES["v1"])
+        return cls(wb, fig3, {v.claim: v for v in claims["_verdict"]}, fig4,
+                   table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"),
+                   fig3_v1, design_v1,
+                   fig3_tag=(lambda t: v0_tag(fig3, t)) if fig3_v1 is not None else
+                   (lambda _t: ""),
+                   design_tag=v0_tag(fig3, "A") if design_v1 is not None else "")
+
+    def v1_context(self) -> ResultsContext | None:
+        """The context of the v1 tables (Fig. 3 and C9/C10 on the calibrated tasks, their
+        claims tagged :data:`~.claims.V1_TAG`); ``None`` without Fig. 3's v1 table."""
+        if self.fig3_v1 is None or self.version == "v1":
+            return None
+        return ResultsContext(self.wb, self.fig3_v1, self.verdicts, design=self.design_v1,
+                              version="v1", fig3_tag=lambda _t: V1_TAG, design_tag=V1_TAG)
 
     def claim(self, name: str) -> Verdict | None:
         return self.verdicts.get(name)

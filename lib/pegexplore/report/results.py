@@ -72,6 +72,9 @@ def results_status(ctx: ResultsContext) -> str:
     parts = [f"Fig. 3 took {num(fig3.wall_s.sum(), 0)} core-seconds of runs "
              f"({fig3.wall_s.sum() / CORES / 3600:.1f} h on the {CORES} cores)"]
     done = ["Fig. 3"]
+    if ctx.fig3_v1 is not None:
+        v1 = ctx.fig3_v1.wall_s.sum()
+        parts.append(f"Fig. 3 on the v1 tasks {num(v1, 0)} ({v1 / CORES / 3600:.1f} h)")
     if ctx.fig5 is not None:
         done.append("Fig. 5")
         parts.append(f"Fig. 5 {num(ctx.fig5.wall_s.sum(), 0)} "

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .. import experiments as ex
+from .claims_fig3 import control_rate
 from .claims_later import design_views
 from .context import METHOD_LABELS, ResultsContext, verdict_on_tasks
 from .formatting import ci, lr_text, mean_se, median_text, num, ordered, seeds_text, signed
@@ -79,8 +80,9 @@ def _quarters(runs: pd.DataFrame) -> list[int]:
 def fig3_bullets(ctx: ResultsContext) -> str:
     fig3, out = ctx.fig3, []
     tasks = sorted(fig3.task.unique())
-    c1 = "C1 task {}: ours > {} (successful episodes)"
-    greedy = {t: c1.format(t, "ucb-greedy") for t in tasks if ctx.claim(c1.format(t, "ucb-greedy"))}
+    c1 = "C1 task {}{}: ours > {} (successful episodes)"
+    greedy = {t: c1.format(t, ctx.fig3_tag(t), "ucb-greedy") for t in tasks
+              if ctx.claim(c1.format(t, ctx.fig3_tag(t), "ucb-greedy"))}
     if greedy:
         vs = [ctx.verdicts[c] for c in greedy.values()]
         lead = ("**Trajectory optimisation over the UCB is what helps**: "
@@ -92,15 +94,17 @@ def fig3_bullets(ctx: ResultsContext) -> str:
         paper = ", as in the paper" if all(v.verdict == "supported" for v in vs) else ""
         out.append(f"{lead}ours - UCB-greedy = {effects} successful episodes: C1 vs UCB-greedy "
                    f"{verdict_on_tasks(ctx, greedy)}{paper}.")
-    qnet = {t: c1.format(t, "qnet") for t in tasks if ctx.claim(c1.format(t, "qnet"))}
+    qnet = {t: c1.format(t, ctx.fig3_tag(t), "qnet") for t in tasks
+            if ctx.claim(c1.format(t, ctx.fig3_tag(t), "qnet"))}
     if qnet:
         out.append(_qnet_bullet(ctx, qnet))
     out += literal_bullets(ctx)
     out += design_bullets(ctx)
-    c12 = "C12 task {}: ours visits near the holes more than {} (share of visited states)"
+    c12 = "C12 task {}{}: ours visits near the holes more than {} (share of visited states)"
     parts = []
     for base in ("ucb-greedy", "qnet"):
-        names = {t: c12.format(t, base) for t in tasks if ctx.claim(c12.format(t, base))}
+        names = {t: c12.format(t, ctx.fig3_tag(t), base) for t in tasks
+                 if ctx.claim(c12.format(t, ctx.fig3_tag(t), base))}
         if names:
             signs = {np.sign(ctx.verdicts[c].effect) for c in names.values()}
             how = {1.0: "more often than", -1.0: "less often than"}.get(
@@ -156,13 +160,13 @@ def _qnet_bullet(ctx: ResultsContext, qnet: dict[str, str]) -> str:
     grid = ("The learning-rate grid does not explain it (every rate gives the same "
             "ordering)." if _same_ordering(ctx, list(qnet)) else
             "The ordering changes with the learning rate.")
+    landscape = (" How the two UCBs differ over a run: `figures/ucb_landscape.png` and \"Why "
+                 "ours collapsed\" in `docs/learner-health.md`." if ctx.version == "v0" else "")
     paper = ", the opposite of the paper's Fig. 3" if worse else ""
     return (f"{lead}ith the same planner, the parameter-matched Q-net finds its first success "
             f"at median episode {', '.join(med)} (Q-net vs ours); ours - qnet = {effects}. Per "
             f"quarter of the run, the share of successful episodes is {quarters}. "
-            f"C1 vs Q-net {verdict_on_tasks(ctx, qnet)}{paper}. {grid} How the two UCBs "
-            "differ over a run: `figures/ucb_landscape.png` and \"Why ours collapsed\" "
-            "in `docs/learner-health.md`.")
+            f"C1 vs Q-net {verdict_on_tasks(ctx, qnet)}{paper}. {grid}{landscape}")
 
 
 def literal_bullets(ctx: ResultsContext) -> list[str]:
@@ -173,8 +177,8 @@ def literal_bullets(ctx: ResultsContext) -> list[str]:
         return []
     parts = []
     for base in ("qnet", "ucb-greedy"):
-        names = {t: f"C1 task {t} (literal equations): ours > {base} (successful episodes)"
-                 for t in tasks}
+        names = {t: f"C1 task {t}{ctx.fig3_tag(t)} (literal equations): ours > {base} "
+                    "(successful episodes)" for t in tasks}
         names = {t: c for t, c in names.items() if ctx.claim(c)}
         if names:
             parts.append(f"vs {base} {verdict_on_tasks(ctx, names)}")
@@ -196,7 +200,7 @@ def design_bullets(ctx: ResultsContext) -> list[str]:
         return []
     presets = ex.table_presets(ctx.design)
     out = []
-    for preset, where, rows, names in design_views(ctx.design):
+    for preset, where, rows, names in design_views(ctx.design, ctx.design_tag):
         ref = ctx.best_runs("A", "ours", preset).successes.mean()
         c9 = ctx.claim(f"C9 bhat = b lowers performance {where}")
         lit = (" (literal equations, as C9 and C10 are run)"
@@ -220,8 +224,21 @@ def design_bullets(ctx: ResultsContext) -> list[str]:
 
 def results_fig3(ctx: ResultsContext) -> str:
     """Fig. 3: the figure, the best configuration of each method and the C1/C9/C10/C12
-    bullets."""
+    bullets; with Fig. 3's v1 table, the v1 tasks' block first (the headline), then the v0
+    tasks' block, titled with what steering to the goal solves there."""
+    v1 = ctx.v1_context()
+    if v1 is None:
+        return _fig3_block(ctx, "Fig. 3", "fig3_ablation")
+    rates = ", ".join(f"{rate:.0%} of {t}" for t in sorted(ctx.fig3.task.unique())
+                      if (rate := control_rate(ctx.fig3, t)) is not None)
+    return (_fig3_block(v1, "Fig. 3 on the calibrated v1 tasks, the headline",
+                        "fig3_ablation_v1") + "\n"
+            + _fig3_block(ctx, "Fig. 3 on the v0 tasks", "fig3_ablation",
+                          f"; steering to the goal solves {rates}" if rates else ""))
+
+
+def _fig3_block(ctx: ResultsContext, title: str, stem: str, note: str = "") -> str:
     n = ctx.fig3["seed"].nunique()
-    return (f"| Fig. 3 ({ctx.wb.profile.name}, {n} seeds): cumulative successful episodes, best "
-            "configuration per method |\n|---|\n| ![Fig. 3](figures/fig3_ablation.png) |\n\n"
-            + fig3_table(ctx) + "\n" + fig3_bullets(ctx))
+    return (f"| {title} ({ctx.wb.profile.name}, {n} seeds{note}): cumulative successful "
+            f"episodes, best configuration per method |\n|---|\n| ![Fig. 3](figures/{stem}.png)"
+            " |\n\n" + fig3_table(ctx) + "\n" + fig3_bullets(ctx))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 from .. import experiments as ex
+from ..methods import METHODS
 from .context import ResultsContext
 from .formatting import lr_text
 
@@ -18,7 +19,14 @@ def results_health(ctx: ResultsContext) -> str:
     """The learner health of Fig. 3's runs that carry it (runs made after the probes
     existed: the selected learner's), per configuration, with the screening's thresholds;
     and the health check of ours' selected learner on task A, seeds 0-4, every learning rate
-    (:data:`HEALTH_CHECK_SEEDS`)."""
+    (:data:`HEALTH_CHECK_SEEDS`). With Fig. 3's v1 table, its block comes first (the check
+    that decides whether the screening is rerun on v1, docs/learner-health.md)."""
+    v1 = ctx.v1_context()
+    head = _health_block(v1, " on task A of the calibrated v1 tasks") if v1 is not None else ""
+    return head + ("\n" if head else "") + _health_block(ctx, "")
+
+
+def _health_block(ctx: ResultsContext, where: str) -> str:
     from ..experiments import screening
 
     fig3 = ex.with_preset(ctx.fig3)
@@ -45,13 +53,15 @@ def results_health(ctx: ResultsContext) -> str:
         verdicts.append(f"{where}{'healthy' if row.healthy else 'not healthy'} "
                         f"(dead heads {row.dead_heads:.3g}, UCB range {row.ucb_range:.3g}, "
                         f"novelty ratio {row.novelty_ratio:.4g})")
-    unprobed = sorted(set(fig3.loc[fig3["health_dead_heads"].isna(), "learner_preset"]))
-    return ("Learner health of Fig. 3's runs that carry the probes (medians over seeds of the "
-            "per-run medians after the random episodes; healthy: dead heads <= "
+    learned = fig3[fig3.method.map(lambda m: METHODS[m].network is not None)]
+    unprobed = sorted(set(learned.loc[learned["health_dead_heads"].isna(), "learner_preset"]))
+    runs = "Fig. 3's runs on the v1 tasks" if where else "Fig. 3's runs"
+    return (f"Learner health of {runs} that carry the probes (medians over seeds "
+            "of the per-run medians after the random episodes; healthy: dead heads <= "
             f"{screening.DEAD_HEADS_MAX}, UCB range >= {screening.UCB_RANGE_MIN:g}, novelty "
             f"ratio > {screening.NOVELTY_RATIO_MIN:g}, the screening's thresholds)"
             + (f"; the {', '.join(unprobed)} rows were run before the probes existed" if
                unprobed else "") + ":\n\n" + "\n".join(lines) + "\n\n"
-            + f"Health check of ours' selected learner on task A, seeds "
+            + f"Health check of ours' selected learner{where or ' on task A'}, seeds "
             f"{HEALTH_CHECK_SEEDS[0]}-{HEALTH_CHECK_SEEDS[-1]}: "
             + ("; ".join(verdicts) if verdicts else "not run yet") + ".\n")

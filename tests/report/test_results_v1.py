@@ -1,0 +1,65 @@
+"""``RESULTS.md``'s blocks with Fig. 3's v1 table beside the v0 one
+(:func:`pegexplore.report.results_fig3.results_fig3`,
+:func:`pegexplore.report.results_health.results_health`): the v1 tasks' block first, its
+bullets reading the claims tagged "(v1 tasks)", the v0 block titled with what steering to
+the goal solves there, on the quick profile's committed tables (both versions written)."""
+
+from __future__ import annotations
+
+import pytest
+
+from pegexplore.report.claims import evaluate_claims
+from pegexplore.report.claims_fig3 import control_rate
+from pegexplore.report.context import ResultsContext
+from pegexplore.report.results_fig3 import results_fig3
+from pegexplore.report.results_health import results_health
+from pegexplore.workbook.session import Workbook
+
+
+@pytest.fixture(scope="module")
+def quick_ctx() -> ResultsContext:
+    wb = Workbook.open("quick")
+    if not (wb.paths.data / "fig3_v1_runs.csv").is_file():
+        pytest.skip("the quick profile's v1 Fig. 3 table is not committed")
+    return ResultsContext.load(wb, evaluate_claims(wb))
+
+
+def _verdict(ctx: ResultsContext, claim: str) -> str:
+    return ctx.verdicts[claim].verdict
+
+
+def test_the_v1_block_leads_and_reads_the_v1_claims(quick_ctx: ResultsContext) -> None:
+    md = results_fig3(quick_ctx)
+    v1, v0 = md.index("Fig. 3 on the calibrated v1 tasks"), md.index("Fig. 3 on the v0 tasks")
+    assert v1 < v0
+    assert md.index("figures/fig3_ablation_v1.png") < v0 < md.index("figures/fig3_ablation.png")
+    # the C1 vs UCB-greedy bullet of each block quotes that block's own verdicts
+    c1 = "C1 task {}{}: ours > ucb-greedy (successful episodes)"
+    v1_a = _verdict(quick_ctx, c1.format("A", " (v1 tasks)"))
+    v0_tag = quick_ctx.fig3_tag("A")
+    assert v0_tag.startswith(" (v0 tasks")
+    v0_a = _verdict(quick_ctx, c1.format("A", v0_tag))
+    v1_block, v0_block = md[:v0], md[v0:]
+    assert f"C1 vs UCB-greedy *{v1_a}*" in v1_block
+    assert f"C1 vs UCB-greedy *{v0_a}*" in v0_block or f"*{v0_a}* on both tasks" in v0_block
+    rate = control_rate(quick_ctx.fig3, "A")
+    assert rate is not None and f"steering to the goal solves {rate:.0%} of A" in v0_block
+    # the UCB landscape is a v0 figure: named in the v0 block only
+    assert "ucb_landscape" not in v1_block and "ucb_landscape" in v0_block
+
+
+def test_the_v1_health_block_leads(quick_ctx: ResultsContext) -> None:
+    md = results_health(quick_ctx)
+    assert md.startswith("Learner health of Fig. 3's runs on the v1 tasks")
+    assert "Health check of ours' selected learner on task A of the calibrated v1 tasks" in md
+    # the v1 rows all carry the probes: no "run before the probes existed" line for them
+    assert "before the probes existed" not in md.split("Health check")[0]
+
+
+def test_without_a_v1_table_the_blocks_are_the_v0_ones(quick_ctx: ResultsContext) -> None:
+    import dataclasses
+
+    ctx = dataclasses.replace(quick_ctx, fig3_v1=None, design_v1=None,
+                              fig3_tag=lambda _t: "", design_tag="")
+    md = results_fig3(ctx)
+    assert md.startswith("| Fig. 3 (quick, 3 seeds)") and "v1" not in md
