@@ -26,7 +26,7 @@ def results_health(ctx: ResultsContext) -> str:
     return head + ("\n" if head else "") + _health_block(ctx, "")
 
 
-def _health_block(ctx: ResultsContext, where: str) -> str:
+def _health_block(ctx: ResultsContext, scope: str) -> str:
     from ..experiments import screening
 
     fig3 = ex.with_preset(ctx.fig3)
@@ -53,15 +53,15 @@ def _health_block(ctx: ResultsContext, where: str) -> str:
         verdicts.append(f"{where}{'healthy' if row.healthy else 'not healthy'} "
                         f"(dead heads {row.dead_heads:.3g}, UCB range {row.ucb_range:.3g}, "
                         f"novelty ratio {row.novelty_ratio:.4g})")
-    learned = fig3[fig3.method.map(lambda m: METHODS[m].network is not None)]
+    learned = fig3[~fig3.method.isin([m for m, spec in METHODS.items() if spec.network is None])]
     unprobed = sorted(set(learned.loc[learned["health_dead_heads"].isna(), "learner_preset"]))
-    runs = "Fig. 3's runs on the v1 tasks" if where else "Fig. 3's runs"
+    runs = "Fig. 3's runs on the v1 tasks" if scope else "Fig. 3's runs"
     return (f"Learner health of {runs} that carry the probes (medians over seeds "
             "of the per-run medians after the random episodes; healthy: dead heads <= "
             f"{screening.DEAD_HEADS_MAX}, UCB range >= {screening.UCB_RANGE_MIN:g}, novelty "
             f"ratio > {screening.NOVELTY_RATIO_MIN:g}, the screening's thresholds)"
             + (f"; the {', '.join(unprobed)} rows were run before the probes existed" if
                unprobed else "") + ":\n\n" + "\n".join(lines) + "\n\n"
-            + f"Health check of ours' selected learner{where or ' on task A'}, seeds "
+            + f"Health check of ours' selected learner{scope or ' on task A'}, seeds "
             f"{HEALTH_CHECK_SEEDS[0]}-{HEALTH_CHECK_SEEDS[-1]}: "
             + ("; ".join(verdicts) if verdicts else "not run yet") + ".\n")
