@@ -152,7 +152,10 @@ FIG4 := $(FIG)/fig4_steering.png $(FIG)/fig4_steering.pdf $(DAT)/fig4_runs.csv
 FIG5 := $(FIG)/fig5_policy_learning.png $(FIG)/fig5_policy_learning.pdf $(DAT)/fig5_runs.csv
 ROBOT := $(FIG)/robot_log.png $(FIG)/robot_log.pdf $(DAT)/robot_log_emulated.csv \
 	$(DAT)/robot_log_summary.json $(FIG)/robot_abort_sensitivity.png \
-	$(FIG)/robot_abort_sensitivity.pdf $(DAT)/robot_abort_runs.csv
+	$(FIG)/robot_abort_sensitivity.pdf $(DAT)/robot_abort_runs.csv \
+	$(FIG)/robot_log_v1.png $(FIG)/robot_log_v1.pdf $(DAT)/robot_log_emulated_v1.csv \
+	$(DAT)/robot_log_summary_v1.json $(FIG)/robot_abort_sensitivity_v1.png \
+	$(FIG)/robot_abort_sensitivity_v1.pdf $(DAT)/robot_abort_runs_v1.csv
 # The report notebook also writes the figure index (README.md), so it follows every figure,
 # and, for the default profile, RESULTS.md (the results section and the claims table).
 RESULTS_MD := $(if $(filter default,$(PROFILE)),RESULTS.md)

@@ -30,7 +30,7 @@ def test_render_command_writes_a_gif(tmp_path):
 
 
 def test_cli_writes_the_calibration(tmp_path, capsys, monkeypatch, calibration: dict) -> None:
-    monkeypatch.setattr(cal, "calibrate_ft_guard", lambda: calibration)
+    monkeypatch.setattr(cal, "calibrate_ft_guard", lambda **kw: calibration)
     out = tmp_path / "cal.json"
     assert main(["ft-calibrate", "--json-out", str(out)]) == 0
     assert json.loads(out.read_text())["force_threshold_n"] == G.FT_FORCE_THRESHOLD

@@ -6,6 +6,9 @@ guard off from the fixed starts FT_CALIBRATION_STARTS; over its successful inser
 episode's peak force-torque reading (filtered force magnitude, filtered |torque|); each
 threshold is FT_CALIBRATION_MULTIPLE x the FT_CALIBRATION_QUANTILE quantile of those peaks,
 rounded to 3 significant digits. ``pegexplore ft-calibrate`` prints (and writes) the result.
+The same rule runs per simulator version (``version``: v1 on ``DoublePegRobot-v1``, whose
+scripted strategy hovers at its own contact shift, :func:`~.demo_policies.contact_shift`);
+its thresholds are :data:`~.geometry.FT_THRESHOLDS` of that version.
 """
 
 from __future__ import annotations
@@ -33,16 +36,16 @@ def round_sig(x: float, digits: int = 3) -> float:
 
 
 def insertion_peaks(
-    seeds: range | list[int], ft_filter_tau: float = G.FT_FILTER_TAU
+    seeds: range | list[int], ft_filter_tau: float = G.FT_FILTER_TAU, version: str = "v0"
 ) -> list[dict[str, Any]]:
-    """Per start ``reset(seed=s)``: the scripted contact strategy in robot mode with the guard
-    off; whether it inserted both pegs, its steps, and the episode's peak force-torque reading
-    (``force_peak_n``: the largest filtered force; ``torque_peak_nm``: the largest filtered
-    |torque|, over every substep of the episode)."""
+    """Per start ``reset(seed=s)``: the scripted contact strategy in robot mode (simulator
+    ``version``) with the guard off; whether it inserted both pegs, its steps, and the
+    episode's peak force-torque reading (``force_peak_n``: the largest filtered force;
+    ``torque_peak_nm``: the largest filtered |torque|, over every substep of the episode)."""
     from . import make_env
     from .demo_policies import ContactInsertion
 
-    env = make_env("robot", max_episode_steps=EPISODE_STEPS, ft_force_threshold=math.inf,
+    env = make_env("robot", version, max_episode_steps=EPISODE_STEPS, ft_force_threshold=math.inf,
                    ft_torque_threshold=math.inf, ft_filter_tau=ft_filter_tau)
     policy = ContactInsertion(env)
     rows = []
@@ -68,11 +71,16 @@ def calibrate_ft_guard(
     quantile: float = G.FT_CALIBRATION_QUANTILE,
     multiple: float = G.FT_CALIBRATION_MULTIPLE,
     ft_filter_tau: float = G.FT_FILTER_TAU,
+    version: str = "v0",
 ) -> dict[str, Any]:
-    """The calibration rule (module docstring) on :func:`insertion_peaks`: the quantile of the
-    successful insertions' peak readings, the multiple, and the thresholds it gives
-    (``force_threshold_n``, ``torque_threshold_nm``), with the per-episode peaks."""
-    rows = insertion_peaks(seeds, ft_filter_tau)
+    """The calibration rule (module docstring) on :func:`insertion_peaks` in simulator
+    ``version``: the quantile of the successful insertions' peak readings, the multiple, and
+    the thresholds it gives (``force_threshold_n``, ``torque_threshold_nm``), with the
+    per-episode peaks. Past v0 the result also names its ``env_version`` and the scripted
+    strategy's ``contact_shift_m`` (v0's keys are those of the committed v0 calibration)."""
+    from .demo_policies import contact_shift
+
+    rows = insertion_peaks(seeds, ft_filter_tau, version)
     ok = [r for r in rows if r["success"]]
     if not ok:
         raise RuntimeError("the scripted contact strategy inserted on none of the calibration "
@@ -80,7 +88,10 @@ def calibrate_ft_guard(
     f = np.array([r["force_peak_n"] for r in ok])
     t = np.array([r["torque_peak_nm"] for r in ok])
     qf, qt = float(np.quantile(f, quantile)), float(np.quantile(t, quantile))
+    provenance = {} if version == "v0" else {
+        "env_version": version, "contact_shift_m": contact_shift("robot", version)}
     return {
+        **provenance,
         "rule": f"threshold = {multiple:g} x the {quantile:g} quantile of the per-episode peak "
                 "filtered reading over the successful scripted insertions, guard off, "
                 "3 significant digits",
@@ -97,14 +108,23 @@ def calibrate_ft_guard(
     }
 
 
+def calibration_version(cal: dict[str, Any]) -> str:
+    """The simulator version a calibration of :func:`calibrate_ft_guard` was computed on."""
+    return str(cal.get("env_version", "v0"))
+
+
 def check_geometry(cal: dict[str, Any]) -> None:
-    """Raise if the thresholds in :mod:`~.geometry` are not the ones ``cal`` computed."""
-    have = (G.FT_FORCE_THRESHOLD, G.FT_TORQUE_THRESHOLD)
+    """Raise if the thresholds in :mod:`~.geometry` (:data:`~.geometry.FT_THRESHOLDS` of the
+    calibration's version) are not the ones ``cal`` computed."""
+    version = calibration_version(cal)
+    have = G.ft_thresholds(version)
     want = (cal["force_threshold_n"], cal["torque_threshold_nm"])
     if have != want:
+        names = ("FT_FORCE_THRESHOLD/FT_TORQUE_THRESHOLD" if version == "v0" else
+                 f"FT_FORCE_THRESHOLD_{version.upper()}/FT_TORQUE_THRESHOLD_{version.upper()}")
         raise RuntimeError(
-            f"geometry.FT_FORCE_THRESHOLD/FT_TORQUE_THRESHOLD are {have}, the calibration rule "
-            f"gives {want}: write the calibrated values (and their derivation) into geometry.py")
+            f"geometry.{names} are {have}, the calibration rule gives {want} on {version}: "
+            "write the calibrated values (and their derivation) into geometry.py")
 
 
 @dataclasses.dataclass(frozen=True)

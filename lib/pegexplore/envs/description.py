@@ -97,7 +97,8 @@ substeps left out).
 
 ``task`` ("A", "B", "robot"), ``sigma`` (reward width), ``render_mode`` (None or
 "rgb_array"), ``max_substeps`` (cap per action), ``ft_force_threshold`` (N) and
-``ft_torque_threshold`` (N m) of the robot's abort (``inf``: the guard never aborts), and
+``ft_torque_threshold`` (N m) of the robot's abort (``inf``: the guard never aborts; default:
+the version's calibrated guard, ``geometry.FT_THRESHOLDS``), and
 ``ft_filter_tau`` (s, time constant of the force-torque reading's low-pass; 0: raw),
 ``version`` (simulator version, ``"v0"``) and ``sim`` (changes of the version's
 :class:`~.geometry.SimParams`, for the calibration's screening).

@@ -52,8 +52,8 @@ class DoublePegEnv(gym.Env):
         sigma: float = 0.3,
         render_mode: str | None = None,
         max_substeps: int = G.MAX_SUBSTEPS,
-        ft_force_threshold: float = G.FT_FORCE_THRESHOLD,
-        ft_torque_threshold: float = G.FT_TORQUE_THRESHOLD,
+        ft_force_threshold: float | None = None,
+        ft_torque_threshold: float | None = None,
         ft_filter_tau: float = G.FT_FILTER_TAU,
         version: str = "v0",
         sim: dict[str, float] | None = None,
@@ -62,6 +62,9 @@ class DoublePegEnv(gym.Env):
             raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(G.TASKS)}")
         if isinstance(sigma, bool) or not (isinstance(sigma, int | float) and 0 < sigma < math.inf):
             raise ValueError(f"sigma={sigma!r} is invalid: must be a positive finite number")
+        guard = G.ft_thresholds(version)  # None: the version's calibrated guard
+        ft_force_threshold = guard[0] if ft_force_threshold is None else ft_force_threshold
+        ft_torque_threshold = guard[1] if ft_torque_threshold is None else ft_torque_threshold
         check_threshold("ft_force_threshold", ft_force_threshold)
         check_threshold("ft_torque_threshold", ft_torque_threshold)
         check_filter_tau(ft_filter_tau)

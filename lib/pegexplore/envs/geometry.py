@@ -47,6 +47,15 @@ upright: a correct insertion needs the servo's full force, so a threshold above 
 reached by sustained pushing at all, only by an impact (the reading adds about the bar's
 momentum / FT_FILTER_TAU, 0.3 N at the robot's 5 cm/s, 6 N at 1 m/s).
 
+On v1 (the same rule, its numbers recomputed by ``pegexplore ft-calibrate --env-version v1``
+into data/robot_ft_calibration_v1.json: ``DoublePegRobot-v1``, the scripted strategy at its v1
+contact shift ROBOT_V1_CONTACT_SHIFT = 2.8 mm, the same starts, quantile and multiple): 20 of
+the 20 starts inserted (median 92 steps: the 0.2 mm clearance makes the walls turn the pegs
+upright slowly). Per-episode peak reading, force: median 3.3403 N, 0.95 quantile 3.3403 N, max
+3.3403 N; torque: median 0.051157 N m, 0.95 quantile 0.051158 N m, max 0.051191 N m. x 1.5:
+FT_FORCE_THRESHOLD_V1 = 5.01 N, FT_TORQUE_THRESHOLD_V1 = 0.0767 N m (:data:`FT_THRESHOLDS`;
+v0's torque threshold, 0.0563 N m, lies within 10% of v1's insertions' torque peaks).
+
 Simulator versions (:data:`SIM_VERSIONS`, docs/calibration.md)
 --------------------------------------------------------------
 v0: the constants below and decoupled servos. v1 (chosen by the calibration's pre-registered
@@ -115,6 +124,8 @@ PENETRATION_TOLERANCE = 2e-4  # m, largest blue-green overlap allowed after an a
 FT_FILTER_TAU = 0.005  # s, time constant of the F/T reading's first-order low-pass (-3 dB at 32 Hz)
 FT_FORCE_THRESHOLD = 4.85  # N, filtered contact force that aborts the action (calibrated: above)
 FT_TORQUE_THRESHOLD = 0.0563  # N m, filtered contact torque (about the bar centre) that aborts it
+FT_FORCE_THRESHOLD_V1 = 5.01  # N, the same on DoublePegRobot-v1 (the rule rerun on v1: above)
+FT_TORQUE_THRESHOLD_V1 = 0.0767  # N m, the same on DoublePegRobot-v1 (the rule rerun on v1)
 FT_CALIBRATION_STARTS = (100, 120)  # -, reset seeds [a, b) of the scripted insertions calibrated on
 FT_CALIBRATION_QUANTILE = 0.95  # -, quantile of the insertions' per-episode peak readings ...
 FT_CALIBRATION_MULTIPLE = 1.5  # -, ... times this multiple is the threshold (3 significant digits)
@@ -222,6 +233,24 @@ row of data/sim_calibration.csv): the coupled servo of a position-controlled arm
 (x, y, theta), stopped as a whole by contact) and holes of 8.2 mm (0.2 mm clearance, inside the
 0.1-0.6 mm of FDM sliding fits); everything else as v0.
 tests/experiments/test_sim_calibration.py holds every criterion on it."""
+
+
+FT_THRESHOLDS: dict[str, tuple[float, float]] = {
+    "v0": (FT_FORCE_THRESHOLD, FT_TORQUE_THRESHOLD),
+    "v1": (FT_FORCE_THRESHOLD_V1, FT_TORQUE_THRESHOLD_V1),
+}
+"""Simulator version -> the robot's calibrated guard (force N, torque N m): the calibration
+rule (module docstring) run on that version's robot task (``pegexplore ft-calibrate
+--env-version V``; data/robot_ft_calibration.json, data/robot_ft_calibration_v1.json). The
+default thresholds of ``DoublePegRobot-<version>``."""
+
+
+def ft_thresholds(version: str = "v0") -> tuple[float, float]:
+    """The calibrated force-torque guard (force N, torque N m) of ``version``'s robot task."""
+    if version not in FT_THRESHOLDS:
+        raise ValueError(f"unknown version {version!r}; valid versions: "
+                         f"{', '.join(FT_THRESHOLDS)}")
+    return FT_THRESHOLDS[version]
 
 
 def sim_params(version: str = "v0", changes: dict[str, float] | None = None) -> SimParams:

@@ -39,6 +39,9 @@ def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..
             out["fig3_design"] = (specs, summarise_runs(specs))
         specs = robot_abort_specs(wb)
         out["robot_abort_runs"] = (specs, summarise_robot_abort(specs))
+    specs = robot_abort_specs(wb, "v1")  # empty without the v1 Fig. 3 table
+    if specs:
+        out["robot_abort_runs_v1"] = (specs, summarise_robot_abort(specs, "v1"))
     if (data / "fig5_demos.csv").is_file():
         demos = wb.read_table("fig5_demos")
         specs = fig5_specs(wb, demos)

@@ -42,6 +42,9 @@ def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:
         "robot_log": lambda: (wb, load_robot_log(wb.paths.data / "robot_log_emulated.csv"),
                               "emulated"),
         "robot_abort_sensitivity": lambda: (wb.read_table("robot_abort_runs"),),
+        "robot_log_v1": lambda: (wb, load_robot_log(wb.paths.data / "robot_log_emulated_v1.csv"),
+                                 "emulated"),
+        "robot_abort_sensitivity_v1": lambda: (wb.read_table("robot_abort_runs_v1"),),
         "learner_health": health,
         "screening": lambda: (wb.read_table("screening_runs"),),
     }

@@ -1,6 +1,7 @@
 """The robot experiment's figures (Sec. V-C, emulated): the abort sensitivity over seeds
 (C11) and one log's visitation, force-torque guard and closest approach (C11, C12); drawn from
-the tables and the log only."""
+the tables and the log only; on the v0 tasks and, as ``*_v1`` figures, on the calibrated v1
+tasks (:func:`show_robot_v1`)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,24 @@ from ..plotting import (
 )
 from ..workbook.session import Workbook
 from .common import LITERAL, SELECTED, success_matrix, table_presets, with_preset
-from .robot import ROBOT_STEPS, first_success_steps
+from .robot import (
+    ROBOT_STEPS,
+    first_success_steps,
+    robot_abort_table,
+    robot_ft_calibration,
+    robot_log,
+    robot_summary,
+    robot_versions,
+    run_robot_abort,
+)
+
+VERSION_TITLES = {"v0": "", "v1": ", v1: calibrated tasks"}
+"""What the robot figures' titles add per task version (docs/calibration.md)."""
+
+
+def _hole_width(version: str) -> float:
+    """m, the hole width of ``version``'s tasks."""
+    return geo.sim_params(version).hole_width
 
 
 def closest_curves(runs: pd.DataFrame) -> np.ndarray:
@@ -38,12 +56,17 @@ def closest_curves(runs: pd.DataFrame) -> np.ndarray:
     return out
 
 
-def plot_robot_abort(runs: pd.DataFrame) -> Any:
+def plot_robot_abort_v1(runs: pd.DataFrame) -> Any:
+    """:func:`plot_robot_abort` of the v1 tasks' table, titled as such."""
+    return plot_robot_abort(runs, version="v1")
+
+
+def plot_robot_abort(runs: pd.DataFrame, version: str = "v0") -> Any:
     """Per abort threshold: cumulative successful episodes vs episode (mean +- s.e. over
     seeds), the share of seeds with both pegs in by each step, the share of actions the guard
     aborted, and each episode's closest approach (median over seeds, quartile band). With
     both learner presets in the table, the selected learner's runs are solid and the literal
-    ones dashed (and hatched in the bars)."""
+    ones dashed (and hatched in the bars). ``version``: the tasks' simulator version."""
     import matplotlib.pyplot as plt
 
     runs = with_preset(runs)
@@ -103,8 +126,8 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
         ax_abort.set_title("How often the guard aborts")
         if ax_near.lines:
             ax_near.set_yscale("log")
-            mark_horizontal(ax_near, geo.HOLE_WIDTH * 1e3,
-                            f"one hole width ({geo.HOLE_WIDTH * 1e3:g} mm)")
+            width = _hole_width(version) * 1e3
+            mark_horizontal(ax_near, width, f"one hole width ({width:g} mm)")
             ax_near.set_xlabel("episode")
             ax_near.set_ylabel("closest approach in the episode (mm)")
             ax_near.set_title("How near each seed comes (median, quartiles)")
@@ -115,16 +138,22 @@ def plot_robot_abort(runs: pd.DataFrame) -> Any:
             ax_near.set_axis_off()
         handles, labels = ax_first.get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside lower center", ncol=min(3, len(labels)))
-        fig.suptitle("The emulated robot (simulator at robot scale) per abort threshold")
+        fig.suptitle("The emulated robot (simulator at robot scale"
+                     f"{VERSION_TITLES[version]}) per abort threshold")
     return fig
 
 
-def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
+def plot_robot_log_v1(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
+    """:func:`plot_robot_log` of the v1 tasks' emulated log, titled as such."""
+    return plot_robot_log(wb, log, source, version="v1")
+
+
+def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str, version: str = "v0") -> Any:
     """Visitation of the peg tips over the box with the holes marked (C12), the peak force
     reading of each step (what the guard acts on) against the thresholds, each abort marked
     by the guard that fired, and each episode's closest approach (the farther peg tip's
     distance to its inserted spot, :func:`pegexplore.exploration.visits.closest_approach`) vs step,
-    successes starred (C11)."""
+    successes starred (C11). ``version``: the tasks' simulator version (the emulated log's)."""
     import matplotlib.pyplot as plt
 
     raw = log[["x_m", "y_m", "theta_rad"]].to_numpy(np.float64)
@@ -140,7 +169,8 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
                                     width_ratios=[1, 1.25], height_ratios=[1.15, 0.85])
         axes = [mosaic["visits"], mosaic["guard"], mosaic["near"]]
         heatmap_with_landmarks(axes[0], hist, bounds, holes=geo.hole_mouths(),
-                               outline=geo.object_outline(), log=True, label="peg-tip visits")
+                               outline=geo.object_outline(_hole_width(version)), log=True,
+                               label="peg-tip visits")
         axes[0].set_title("Peg-tip visitation")
         t = np.arange(1, len(log) + 1)
         ab = log["aborted"].to_numpy(bool)
@@ -166,7 +196,7 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
                          label="peak force reading within the step (N)")
             axes[1].scatter(t[ab], log["force_peak_n"].to_numpy()[ab], s=8, color="#D55E00",
                             label="aborted action", zorder=3)
-            axes[1].axhline(geo.FT_FORCE_THRESHOLD, color="k", ls=":", lw=0.8,
+            axes[1].axhline(geo.ft_thresholds(version)[0], color="k", ls=":", lw=0.8,
                             label="abort threshold")
             axes[1].set_ylabel("force (N)")
         axes[1].set_xlabel("step")
@@ -180,8 +210,8 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
                      label="closest approach in the episode")
         axes[2].scatter(ends.to_numpy()[won], dist_mm[won], marker="*", s=60,
                         color="#D55E00", zorder=3, label="successful episode")
-        axes[2].axhline(geo.HOLE_WIDTH * 1e3, color="k", ls="--", lw=0.8,
-                        label=f"one hole width ({geo.HOLE_WIDTH * 1e3:g} mm)")
+        width = _hole_width(version) * 1e3
+        axes[2].axhline(width, color="k", ls="--", lw=0.8, label=f"one hole width ({width:g} mm)")
         axes[2].axvline(ROBOT_STEPS, color="k", ls=":", lw=0.8,
                         label=f"{ROBOT_STEPS:,} steps (paper)")
         axes[2].set_yscale("log")
@@ -189,5 +219,29 @@ def plot_robot_log(wb: Workbook, log: pd.DataFrame, source: str) -> Any:
         axes[2].set_ylabel("farther peg tip to its inserted spot (mm)")
         axes[2].set_title("How near each episode comes")
         axes[2].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        fig.suptitle(f"The robot log: one run, {label}")
+        fig.suptitle(f"The robot log: one run, {label}{VERSION_TITLES[version]}")
     return fig
+
+
+def show_robot_v1(wb: Workbook) -> Any:
+    """The robot experiment on the calibrated v1 tasks, for the robot notebook: the guard's
+    calibration rule recomputed on ``DoublePegRobot-v1``, the emulated log (its summary and
+    ``robot_log_v1``) and the abort sensitivity (its table and ``robot_abort_sensitivity_v1``),
+    each displayed; a profile that runs no robot experiment on v1 (:func:`robot_versions`)
+    gets a sentence saying so, and nothing is run or saved."""
+    from IPython.display import Markdown, display
+
+    from ..workbook import view
+
+    if "v1" not in robot_versions(wb):
+        return Markdown(f"The {wb.profile.name} profile runs no robot experiment on v1 (its "
+                        "`v1_figures` lacks `robot`, or the v1 Fig. 3 table is not written).")
+    display(view.table(robot_ft_calibration(wb, "v1")))
+    log, source = robot_log(wb, version="v1")
+    display(view.summary(robot_summary(wb, log, source, "v1")))
+    display(wb.save_figure(plot_robot_log_v1(wb, log, source), "robot_log_v1",
+                           notebook="04_robot_log"))
+    abort = run_robot_abort(wb, "v1")
+    display(view.table(robot_abort_table(abort)))
+    return wb.save_figure(plot_robot_abort_v1(abort), "robot_abort_sensitivity_v1",
+                          notebook="04_robot_log", runs=abort)

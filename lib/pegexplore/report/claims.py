@@ -10,6 +10,7 @@ import pandas as pd
 
 from .. import experiments as ex
 from ..learner.presets import selection_label
+from ..stats.verdicts import Verdict
 from ..workbook.session import Workbook
 from .claims_fig3 import fig3_claims, v0_tag
 from .claims_later import design_claims, fig4_claims, fig5_claims, robot_abort_claims, robot_claims
@@ -52,13 +53,26 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
                                  {m: selection_label(m) for m in ex.PAPER_METHODS})
     if (data / "fig5_runs.csv").is_file():
         verdicts += fig5_claims(wb.read_table("fig5_runs"))
-    if (data / "robot_log_summary.json").is_file():
-        verdicts += robot_claims(json.loads((data / "robot_log_summary.json").read_text()))
-    if (data / "robot_abort_runs.csv").is_file():
-        verdicts += robot_abort_claims(wb.read_table("robot_abort_runs"))
+    verdicts += robot_verdicts(wb)
     order = {f"C{i}": i for i in range(1, 13)}
     verdicts.sort(key=lambda v: order.get(v.claim.split()[0], 99))
     return pd.DataFrame([{**v.to_row(), "_verdict": v} for v in verdicts])
+
+
+def robot_verdicts(wb: Workbook) -> list[Verdict]:
+    """C11 on the robot's tables: on the v1 tasks first where their tables are written
+    (``*_v1``), then v0's (tagged "v0 tasks" beside v1's, untagged alone)."""
+    data, out = wb.paths.data, []
+    v1 = (data / "robot_log_summary_v1.json").is_file() or \
+        (data / f"{ex.ROBOT_TABLES['v1']}.csv").is_file()
+    for version in ("v1", "v0") if v1 else ("v0",):
+        tag = version if v1 else ""
+        summary = data / ex.robot_output("robot_log_summary.json", version)
+        if summary.is_file():
+            out += robot_claims(json.loads(summary.read_text()), tag)
+        if (data / f"{ex.ROBOT_TABLES[version]}.csv").is_file():
+            out += robot_abort_claims(wb.read_table(ex.ROBOT_TABLES[version]), tag)
+    return out
 
 
 def verdicts_for(wb: Workbook, claims: Sequence[str]) -> pd.DataFrame:

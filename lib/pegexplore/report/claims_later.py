@@ -156,7 +156,9 @@ def _fig5_view_claims(fig5: pd.DataFrame, tag: str) -> list[Verdict]:
     return out
 
 
-def robot_claims(summary: dict[str, Any]) -> list[Verdict]:
+def robot_claims(summary: dict[str, Any], version: str = "") -> list[Verdict]:
+    """C11 on one robot log's summary; ``version`` names the tasks' simulator version in the
+    label (``v1``; empty: the only version judged)."""
     steps = summary.get("steps_to_success")
     value = float(steps) if steps is not None else float("inf")
     label = summary.get("source", "")
@@ -168,13 +170,20 @@ def robot_claims(summary: dict[str, Any]) -> list[Verdict]:
               + "; steps counted over all episodes incl. aborted actions and the "
               f"2 random episodes; {summary.get('steps')} steps logged")
     never = "" if steps is not None else f"never: no insertion in {summary.get('steps')} steps"
-    return [Verdict(f"C11 ({label}) both pegs in within {ex.ROBOT_STEPS} steps", outcome,
+    where = f", {version} tasks" if version else ""
+    return [Verdict(f"C11 ({label}{where}) both pegs in within {ex.ROBOT_STEPS} steps", outcome,
                     value, value, value, (1,), detail, unmeasured=never)]
 
 
-def robot_abort_claims(runs: pd.DataFrame) -> list[Verdict]:
+def robot_abort_prefix(version: str = "") -> str:
+    """How the labels of :func:`robot_abort_claims` on ``version``'s tasks begin."""
+    return f"C11 (emulated, {version + ' tasks, ' if version else ''}abort at"
+
+
+def robot_abort_claims(runs: pd.DataFrame, version: str = "") -> list[Verdict]:
     """C11 over seeds, per learner preset and abort threshold: the share of emulated runs
-    with both pegs in within 1200 steps exceeds one half (the median run does it)."""
+    with both pegs in within 1200 steps exceeds one half (the median run does it);
+    ``version`` names the tasks' simulator version in the labels (empty: the only one)."""
     runs = ex.with_preset(runs)
     presets = ex.table_presets(runs)
     out = []
@@ -183,9 +192,10 @@ def robot_abort_claims(runs: pd.DataFrame) -> list[Verdict]:
         for scale, g in runs[runs.learner_preset == preset].groupby("abort_scale"):
             within = (ex.first_success_steps(g) <= ex.ROBOT_STEPS).astype(np.float64)
             force = float(g["force_threshold_n"].iloc[0])
-            name = (f"abort at {force:g} N" + (" = calibrated" if scale == 1.0 else "")
+            name = (f" {force:g} N" + (" = calibrated" if scale == 1.0 else "")
                     + (f", {tag}" if tag else ""))
-            out.append(verdict(f"C11 (emulated, {name}) most seeds have both pegs in within "
+            out.append(verdict(f"{robot_abort_prefix(version)}{name}) most seeds have both "
+                               "pegs in within "
                                f"{ex.ROBOT_STEPS} steps (share of seeds)", within,
                                direction="greater", threshold=0.5))
     return out

@@ -41,6 +41,7 @@ class ResultsContext:
     fig5: pd.DataFrame | None = None
     design: pd.DataFrame | None = None
     robot: pd.DataFrame | None = None
+    robot_v1: pd.DataFrame | None = None
     best_runs: ex.BestRuns = dataclasses.field(init=False, repr=False)
     """Fig. 3's best runs per (task, method, preset), its best configurations computed once."""
 
@@ -69,7 +70,8 @@ class ResultsContext:
 
         fig4 = ex.read_fig4(wb) if (data / "fig4_runs.csv").is_file() else None
         return cls(wb, wb.fig3_runs(), {v.claim: v for v in claims["_verdict"]}, fig4,
-                   table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"))
+                   table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"),
+                   table("robot_abort_runs_v1"))
 
     def claim(self, name: str) -> Verdict | None:
         return self.verdicts.get(name)

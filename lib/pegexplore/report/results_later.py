@@ -7,15 +7,25 @@ import numpy as np
 import pandas as pd
 
 from .. import experiments as ex
+from .claims_later import robot_abort_prefix
 from .context import ResultsContext
 from .formatting import mean_se, num, seeds_text
 
 
 def results_robot(ctx: ResultsContext) -> str:
-    """The emulated robot: the two figures and C11 per abort threshold."""
-    if ctx.robot is None:
-        return ""
-    every = ex.with_preset(ctx.robot)
+    """The emulated robot: the two figures and C11 per abort threshold; on the v1 tasks
+    first where their table is written, v0's beside them."""
+    blocks = []
+    if ctx.robot_v1 is not None:
+        blocks.append(_robot_block(ctx, ctx.robot_v1, "v1"))
+    if ctx.robot is not None:
+        blocks.append(_robot_block(ctx, ctx.robot, "" if ctx.robot_v1 is None else "v0"))
+    return "\n".join(blocks)
+
+
+def _robot_block(ctx: ResultsContext, every: pd.DataFrame, version: str) -> str:
+    """One task version's robot block (``version`` tags it; empty: the only one)."""
+    every = ex.with_preset(every)
     presets = ex.table_presets(every)
     runs = every[every.learner_preset == presets[0]]
     n = runs["seed"].nunique()
@@ -35,30 +45,44 @@ def results_robot(ctx: ResultsContext) -> str:
                f"({num(g.steps.max(), 0)} steps)")
         lines.append(f"at {guard}: {got} ({row['aborted actions (share)']:.0%} of the actions "
                      "aborted)")
-    c11 = [v for c, v in ctx.verdicts.items() if c.startswith("C11 (emulated, abort at")
+    prefix = robot_abort_prefix(version)
+    c11 = [v for c, v in ctx.verdicts.items() if c.startswith(prefix)
            and ("literal equations" not in c or len(presets) == 1)]
     verdicts = sorted({v.verdict for v in c11})
     judged = f"*{' / '.join(verdicts)}*" if verdicts else "not judged yet"
     within = ("0 at every threshold" if (share == 0).all() else
               ", ".join(f"{s:.0%} at {f:g} N" for f, s in
                         zip(table["force threshold (N)"], share, strict=True)))
-    return (f"| Robot experiment, **emulated** ({ctx.wb.profile.name}): one run, seed 0 | "
+    first_step = table.get(FIRST_UPDATE)
+    started = ("" if first_step is None else
+               f" The learner's first gradient step: by run step {num(first_step.max(), 0)} on "
+               "every seed." if first_step.notna().all() else
+               " The learner took no gradient step on some seed.")
+    where, fig = (f", {version} tasks" if version else ""), version or "v0"
+    return (f"| Robot experiment, **emulated** ({ctx.wb.profile.name}{where}): one run, seed 0 | "
             f"C11's sensitivity to the abort threshold, {n} seeds each |\n|---|---|\n"
-            "| ![robot log](figures/robot_log.png) | "
-            "![abort sensitivity](figures/robot_abort_sensitivity.png) |\n\n"
+            f"| ![robot log](figures/{ex.robot_output('robot_log.png', fig)}) | "
+            "![abort sensitivity]"
+            f"(figures/{ex.robot_output('robot_abort_sensitivity.png', fig)}) |\n\n"
             f"- C11 {judged} on the emulation, per force-torque guard: "
             + "; ".join(lines) + f". The share of seeds within the paper's "
             f"{num(ex.ROBOT_STEPS, 0)} steps is {within}. The paper's threshold is not given."
-            + (f" Learner: {presets[0]}." if len(presets) > 1 else "") + "\n"
-            + (robot_literal_bullet(ctx, every[every.learner_preset == presets[1]])
+            + started + (f" Learner: {presets[0]}." if len(presets) > 1 else "") + "\n"
+            + (robot_literal_bullet(ctx, every[every.learner_preset == presets[1]], prefix)
                if len(presets) > 1 else ""))
 
 
-def robot_literal_bullet(ctx: ResultsContext, runs: pd.DataFrame) -> str:
-    """One line: the robot runs on the paper's literal equations, beside the selected ones."""
+FIRST_UPDATE = "first gradient step (max over seeds)"
+"""The column of :func:`~pegexplore.experiments.robot_abort_table` the block reads."""
+
+
+def robot_literal_bullet(ctx: ResultsContext, runs: pd.DataFrame,
+                         prefix: str = "C11 (emulated, abort at") -> str:
+    """One line: the robot runs on the paper's literal equations, beside the selected ones
+    (their verdicts' labels begin with ``prefix``)."""
     table = ex.robot_abort_table(runs)
     verdicts = sorted({v.verdict for c, v in ctx.verdicts.items()
-                       if c.startswith("C11 (emulated, abort at") and "literal equations" in c})
+                       if c.startswith(prefix) and "literal equations" in c})
     cells = ", ".join(f"{r['successful episodes (mean)']:.1f} successful episodes at "
                       f"{r['force threshold (N)']:g} N" for _, r in table.iterrows())
     return (f"- On the paper's literal equations ({runs.seed.nunique()} seeds each): {cells}; "

@@ -82,7 +82,7 @@ def from_exploration(
         failing.
     :param thresholds: the guard's (force N, torque N m), logged as ``force_threshold_n`` and
         ``torque_threshold_nm``; default: a robot run directory's ``env_kwargs`` (the
-        geometry's calibrated values where it sets none); none for other runs.
+        geometry's calibrated values of its version where it sets none); none for other runs.
     """
     p = Path(run)
     npz = p / "transitions.npz" if p.is_dir() else p
@@ -114,8 +114,9 @@ def _run_thresholds(run: Path) -> tuple[float, float] | None:
     if cfg.get("task") != "robot":
         return None
     kw = cfg.get("env_kwargs") or {}
-    return (float(kw.get("ft_force_threshold", geo.FT_FORCE_THRESHOLD)),
-            float(kw.get("ft_torque_threshold", geo.FT_TORQUE_THRESHOLD)))
+    force, torque = geo.ft_thresholds(cfg.get("env_version", "v0"))
+    return (float(kw.get("ft_force_threshold", force)),
+            float(kw.get("ft_torque_threshold", torque)))
 
 
 def _rows_from_transitions(

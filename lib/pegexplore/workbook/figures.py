@@ -152,6 +152,29 @@ FIGURES: tuple[Figure, ...] = (
         judges="the share of seeds with both pegs in within 1,200 steps, per threshold.",
     ),
     Figure(
+        stem="robot_log_v1", title="The robot experiment (emulated) on the calibrated v1 tasks: "
+        "one run", notebook="04_robot_log", plot="experiments.plot_robot_log_v1",
+        tables=("robot_log_emulated_v1.csv",),
+        caption="The emulated robot run on DoublePegRobot-v1 (v1's calibrated guard, ours' best "
+        "task-B configuration on v1): peg-tip visitation, the peak force and torque of each "
+        "step against their thresholds, and each episode's closest approach to insertion.",
+        claims=("C11",),
+        judges="whether both pegs go in within 1,200 steps (one run, v1 tasks).",
+    ),
+    Figure(
+        stem="robot_abort_sensitivity_v1",
+        title="The robot experiment (emulated) on the calibrated v1 tasks: abort threshold",
+        notebook="04_robot_log", plot="experiments.plot_robot_abort_v1",
+        tables=("robot_abort_runs_v1.csv",),
+        caption="As the abort-threshold figure, on DoublePegRobot-v1 at multiples of v1's "
+        "calibrated guard (0.5x, 1x, 2x by default): cumulative successes, the share of seeds "
+        "with both pegs in by each step, how often the guard aborts, and each episode's "
+        "closest approach.",
+        claims=("C11",),
+        judges="the share of seeds with both pegs in within 1,200 steps, per threshold, on the "
+        "v1 tasks.",
+    ),
+    Figure(
         stem="learner_health", title="Learner health over a run", notebook="06_learner_health",
         plot="experiments.screening_plot.plot_learner_health", tables=("screening_runs.csv",),
         caption="The screening's health measures over episodes (dead heads, UCB range and "

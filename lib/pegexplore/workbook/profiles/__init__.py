@@ -22,9 +22,9 @@ from ...methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
 SELECTED_FIGURES = ("fig3", "fig4", "design", "fig5", "robot")
-V1_FIGURES = ("fig3",)
-"""Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
 """Figures that can run the selected learner configurations (``selected_figures``)."""
+V1_FIGURES = ("fig3", "robot")
+"""Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
 """The profiles that exist (one TOML file each)."""
 
@@ -95,8 +95,11 @@ class Profile(Config):
     v1_figures: list[str] = dataclasses.field(default_factory=list)
     """Figures also run on the calibrated v1 tasks (``ExplorationConfig.env_version="v1"``;
     docs/calibration.md) beside their v0 rows: ``fig3`` (every method of ``methods`` on every
-    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``). Empty: v0
-    only."""
+    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``) and ``robot``
+    (needs ``fig3``: the emulated robot run and its abort sensitivity on
+    ``DoublePegRobot-v1``, at ours' best task-B configuration of the v1 Fig. 3 table, with
+    v1's calibrated guard, into ``data/robot_abort_runs_v1.csv``; nothing while that table is
+    not written). Empty: v0 only."""
     v1_episodes: dict[str, int] = dataclasses.field(default_factory=dict)
     """Exploration episodes per task on v1 (missing tasks: ``episodes``); fixed by the
     episode-count rule of docs/calibration.md from the quick profile's v1 runs."""
@@ -145,6 +148,9 @@ class Profile(Config):
                 self.selected_tasks)
         require(set(self.v1_figures) <= set(V1_FIGURES), "v1_figures",
                 "a subset of " + ", ".join(V1_FIGURES), self.v1_figures)
+        require("robot" not in self.v1_figures or "fig3" in self.v1_figures, "v1_figures",
+                "fig3 too when it lists robot (the robot runs v1 Fig. 3's best configuration)",
+                self.v1_figures)
         require(isinstance(self.v1_episodes, dict)
                 and all(t in ("A", "B") and isinstance(n, int) and not isinstance(n, bool)
                         and n > 0 for t, n in self.v1_episodes.items()),
