@@ -190,10 +190,11 @@ def summarise_robot_abort(specs: Sequence[SweepSpec], version: str = "v0"):
 
 
 def _or_minus_one(step: int | None) -> int:
+    """A run step for an integer column: -1 for none."""
     return -1 if step is None else int(step)
 
 
-ROBOT_TABLES = {"v0": "robot_abort_runs", "v1": "robot_abort_runs_v1"}
+ROBOT_TABLES = {v: robot_output("robot_abort_runs", v) for v in ("v0", "v1")}
 """The abort-sensitivity table per task version."""
 
 
