@@ -182,7 +182,8 @@ def test_makefile_v1_outputs_follow_the_profiles_v1_figures(profile: str) -> Non
 
     out = subprocess.run(["make", "-pn", "help", f"PROFILE={profile}", "-o", ".venv/.installed"],
                          cwd=ROOT, capture_output=True, text=True, check=True).stdout
-    variables = dict(re.findall(r"^(FIG3|FIG4) :=(.*)$", out, flags=re.M))
+    variables = dict(re.findall(r"^(FIG3|FIG4|ROBOT) :=(.*)$", out, flags=re.M))
     listed = load_profile(profile).v1_figures
     assert ("fig3_ablation_v1.png" in variables["FIG3"]) == ("fig3" in listed)
     assert ("fig4_steering_v1.png" in variables["FIG4"]) == ("fig4" in listed)
+    assert ("robot_abort_runs_v1.csv" in variables["ROBOT"]) == ("robot" in listed)

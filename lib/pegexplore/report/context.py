@@ -53,6 +53,7 @@ class ResultsContext:
     """Task -> the tag of its Fig. 3 claims' names (:func:`~.claims.evaluate_claims`)."""
     design_tag: str = ""
     """The tag of the C9/C10 claims' names (:func:`~.claims_later.design_claims`)."""
+    robot_v1: pd.DataFrame | None = None
     best_runs: ex.BestRuns = dataclasses.field(init=False, repr=False)
     """Fig. 3's best runs per (task, method, preset), its best configurations computed once."""
 
@@ -85,7 +86,7 @@ class ResultsContext:
             design_v1 = table(ex.DESIGN_TABLES["v1"])
         return cls(wb, fig3, {v.claim: v for v in claims["_verdict"]}, fig4,
                    table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"),
-                   fig3_v1, design_v1,
+                   fig3_v1, design_v1, robot_v1=table("robot_abort_runs_v1"),
                    fig3_tag=(lambda t: v0_tag(fig3, t)) if fig3_v1 is not None else
                    (lambda _t: ""),
                    design_tag=v0_tag(fig3, "A") if design_v1 is not None else "")

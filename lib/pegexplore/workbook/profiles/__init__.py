@@ -23,9 +23,9 @@ from ...methods import METHOD_ORDER
 PROFILE_DIR = Path(__file__).resolve().parent
 SELECTED_FIGURES = ("fig3", "fig4", "design", "fig5", "robot")
 """Figures that can run the selected learner configurations (``selected_figures``)."""
-V1_FIGURES = ("fig3", "fig4", "design")
+V1_FIGURES = ("fig3", "fig4", "design", "robot")
 """Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
-V1_AFTER_FIG3 = ("fig4", "design")
+V1_AFTER_FIG3 = ("fig4", "design", "robot")
 """v1 figures run at ours' best v1 Fig. 3 configuration: they need ``fig3`` in ``v1_figures``."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
 """The profiles that exist (one TOML file each)."""
@@ -100,7 +100,10 @@ class Profile(Config):
     task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``); at ours' best
     v1 Fig. 3 configuration on task A (so with ``fig3`` listed too) ``fig4`` (every steering
     condition, ``data/fig4_v1_runs.csv``) and ``design`` (C9/C10,
-    ``data/fig3_design_v1.csv``). Empty: v0 only."""
+    ``data/fig3_design_v1.csv``), and ``robot`` (the emulated robot run and its abort
+    sensitivity on ``DoublePegRobot-v1``, at ours' best task-B configuration of the v1 Fig. 3
+    table, with v1's calibrated guard, into ``data/robot_abort_runs_v1.csv``). Nothing runs
+    while the v1 Fig. 3 table is not written. Empty: v0 only."""
     v1_episodes: dict[str, int] = dataclasses.field(default_factory=dict)
     """Exploration episodes per task on v1 (missing tasks: ``episodes``); fixed by the
     episode-count rule of docs/calibration.md from the quick profile's v1 runs."""
