@@ -137,15 +137,23 @@ notebook = $(PEGEXPLORE) notebook $< --set profile=$(PROFILE) --set workers=$(WO
 # presets, lib/pegexplore/selected.toml); the notebook only reads it. Profiles without a
 # [screening] section (paper) skip it.
 SCREENING_PROFILES := smoke quick default
+# The screening on the v1 tasks runs by hand on its trigger (docs/learner-health.md,
+# "Screening on v1": `pegexplore screen --env-version v1 --set profile=...`); once its table
+# is here, 06 also draws its figures and writes its report.
+SCREENING_V1 := $(wildcard $(DAT)/screening_v1_runs.csv)
+HEALTH_V1 := $(FIG)/learner_health_v1.png $(FIG)/learner_health_v1.pdf $(FIG)/screening_v1.png \
+	$(FIG)/screening_v1.pdf $(DAT)/screening_v1_selection.csv $(DAT)/screening_v1.md
 HEALTH := $(FIG)/learner_health.png $(FIG)/learner_health.pdf $(FIG)/screening.png \
-	$(FIG)/screening.pdf $(DAT)/screening_selection.csv $(DAT)/screening.md
+	$(FIG)/screening.pdf $(DAT)/screening_selection.csv $(DAT)/screening.md \
+	$(if $(SCREENING_V1),$(HEALTH_V1))
 # the health figures of a profile that has a screening (the report's index lists them)
 PROFILE_HEALTH := $(if $(filter $(PROFILE),$(SCREENING_PROFILES)),$(HEALTH))
 figures: $(PROFILE_HEALTH)
 $(DAT)/screening_runs.csv:
 	$(PEGEXPLORE) screen --set profile=$(PROFILE) --set workers=$(WORKERS)
 # 06 ends with C1's verdicts, which read Fig. 3's table: after 01 (make -j)
-$(HEALTH) &: notebooks/06_learner_health.ipynb $(DAT)/screening_runs.csv $(DAT)/fig3_runs.csv $(DEPS)
+$(HEALTH) &: notebooks/06_learner_health.ipynb $(DAT)/screening_runs.csv $(SCREENING_V1) \
+		$(DAT)/fig3_runs.csv $(DEPS)
 	$(call notebook,$(HEALTH))
 
 TOUR := $(FIG)/tour_tasks.png $(FIG)/tour_rollout.gif $(DAT)/tour_rollout.csv \

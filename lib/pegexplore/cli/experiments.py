@@ -12,8 +12,10 @@ import pandas as pd
 from ..errors import UserError
 from ..experiments.partial import PartialConfig, save_partial_tables
 from ..experiments.screening import (
+    SCREENING_VERSIONS,
     ScreenConfig,
     run_screening,
+    screening_stem,
     screening_table,
     select_configs,
     write_selection,
@@ -79,15 +81,26 @@ def partial(cfg: PartialConfig, args: Any) -> int:
     return 0
 
 
-@command("screen", ScreenConfig,
+def _screen_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--env-version", metavar="V", default="v0",
+                   help="the tasks' simulator version: v0 (default) or v1, the calibrated "
+                        "tasks (data/screening_v1_runs.csv, lib/pegexplore/selected_v1.toml)")
+
+
+@command("screen", ScreenConfig, add_arguments=_screen_arguments,
          help="the pre-registered screening study (docs/learner-health.md): learner remedies x "
               "tau, health probes, selection -> data/screening_runs.csv")
-def screen(cfg: ScreenConfig, args: Any) -> int:
+def screen(cfg: ScreenConfig, args: argparse.Namespace) -> int:
+    version = args.env_version
+    if version not in SCREENING_VERSIONS:
+        raise UserError(f"--env-version {version!r} is invalid: must be one of "
+                        f"{', '.join(SCREENING_VERSIONS)}")
+    stem = screening_stem(version)
     wb = Workbook.open(cfg.profile, workers=cfg.workers)
-    runs = run_screening(wb)
+    runs = run_screening(wb, version)
     selection = select_configs(runs)
-    wb.write_table("screening_selection", selection)
-    written = write_selection(wb, runs)
+    wb.write_table(f"{stem}_selection", selection)
+    written = write_selection(wb, runs, version)
     cols = ["method", "point", "seeds", "mean_successes", "sem", "dead_heads", "ucb_range",
             "novelty_ratio", "healthy"]
     with pd.option_context("display.width", 200, "display.max_colwidth", 90):
@@ -95,7 +108,7 @@ def screen(cfg: ScreenConfig, args: Any) -> int:
         print()
         print(selection[[*cols[:-1], "selection"]].to_string(index=False))
     print(f"{len(runs)} runs, {runs['wall_s'].sum():.0f} s of run time; tables in "
-          f"{wb.paths.data}/screening_runs.csv and screening_selection.csv; selected presets "
+          f"{wb.paths.data}/{stem}_runs.csv and {stem}_selection.csv; selected presets "
           f"in {written}")
     return 0
 

@@ -130,10 +130,12 @@ def success_matrix(runs: pd.DataFrame) -> np.ndarray:
     return np.array([[c == "1" for c in s] for s in strings], dtype=np.int8)
 
 
-def _has_selection(method: str) -> bool:
-    """Whether ``method``'s selected learner differs from the literal one."""
+def _has_selection(method: str, version: str = "v0") -> bool:
+    """Whether ``method``'s selected learner on the ``version`` tasks differs from the literal
+    one."""
     # the config checks the name (a ConfigError names the valid ones)
-    return ExplorationConfig(method=cast(MethodName, method)).learner_preset == "selected"
+    return ExplorationConfig(method=cast(MethodName, method),
+                             env_version=cast(Any, version)).learner_preset == "selected"
 
 
 def with_preset(runs: pd.DataFrame) -> pd.DataFrame:

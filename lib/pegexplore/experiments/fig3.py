@@ -61,7 +61,7 @@ def fig3_specs(wb: Workbook, version: str = "v0") -> list[SweepSpec]:
                                     "episodes": episodes(task), "learner_preset": "selected"},
                                    grid=p.grid.get(m, {}))
                   for task in p.tasks if task in p.selected_tasks
-                  for m in p.methods if _has_selection(m)]
+                  for m in p.methods if _has_selection(m, version)]
     return specs
 
 

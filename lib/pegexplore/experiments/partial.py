@@ -17,18 +17,22 @@ from .fig3 import DESIGN_TABLES, design_specs, fig3_specs
 from .fig4 import fig4_specs
 from .fig5 import _summarise_ddpg, fig5_specs
 from .robot import robot_abort_specs, summarise_robot_abort
+from .screening import screening_specs, summarise_screening
 
 
 # ---- carrying finished runs to another machine ----------------------------------------------
 def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..., Any]]]:
     """Table name -> (specs, summarise) of the big sweeps (Figs. 3-5, C9/C10, the robot's
-    abort sensitivity) whose inputs are here."""
+    abort sensitivity, the screening on v1) whose inputs are here."""
     out: dict[str, tuple[list[SweepSpec], Callable[..., Any]]] = {}
     specs = fig3_specs(wb)
     out["fig3_runs"] = (specs, summarise_runs(specs))
     specs = fig3_specs(wb, "v1")
     if specs:
         out["fig3_v1_runs"] = (specs, summarise_runs(specs))
+    if wb.profile.screening:  # run by hand on its trigger, possibly over several sessions
+        specs = screening_specs(wb, "v1")
+        out["screening_v1_runs"] = (specs, summarise_screening(specs))
     data = wb.paths.data
     if (data / "fig3_v1_runs.csv").is_file():  # Fig. 4 and C9/C10 at its best configuration
         fig3_v1 = wb.read_table("fig3_v1_runs")

@@ -28,8 +28,8 @@ TOUR = ("tour_tasks", "tour_rollout")
 def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:
     """Stem -> the arguments of the figure's plot function, read from its tables (every
     table-backed figure of the registry drawn by a notebook)."""
-    def health() -> tuple[Any, ...]:
-        runs = wb.read_table("screening_runs")
+    def health(name: str = "screening_runs") -> tuple[Any, ...]:
+        runs = wb.read_table(name)
         return runs, screening.select_configs(runs)
 
     return {
@@ -48,6 +48,8 @@ def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:
         "robot_abort_sensitivity_v1": lambda: (wb.read_table("robot_abort_runs_v1"),),
         "learner_health": health,
         "screening": lambda: (wb.read_table("screening_runs"),),
+        "learner_health_v1": lambda: health("screening_v1_runs"),
+        "screening_v1": lambda: (wb.read_table("screening_v1_runs"),),
     }
 
 

@@ -13,13 +13,18 @@ seeds of the per-run medians has ``dead_heads <= 1``, ``ucb_range >= 0.1`` and
 the healthy configuration with the best mean number of successful episodes (Sec. V-A's rule),
 ties to the literal configuration, then to fewer fields changed from it, then grid order; when
 none is healthy the literal configuration is kept, labelled "no healthy configuration".
+
+On the calibrated v1 tasks (``version="v1"``; ``docs/learner-health.md``, "Screening on v1"):
+the same grid, seeds, episodes and base with ``env_version="v1"`` and the profile's
+``v1_base``, into ``data/screening_v1_runs.csv``; its selection goes to
+``lib/pegexplore/selected_v1.toml`` (:func:`screening_stem` names every file of a version).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-from collections.abc import Set
+from collections.abc import Callable, Set
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +41,11 @@ from .common import exploration_spec, summarise_runs
 __all__ = [
     "DEAD_HEADS_MAX",
     "NOVELTY_RATIO_MIN",
+    "SCREENING_VERSIONS",
     "UCB_RANGE_MIN",
     "run_screening",
     "screening_specs",
+    "screening_stem",
     "screening_table",
     "select_configs",
     "selection_entries",
@@ -55,14 +62,34 @@ NO_HEALTHY = "no healthy configuration"
 """The selection label of a method none of whose configurations is healthy."""
 
 
-def screening_specs(wb: Workbook) -> list[SweepSpec]:
+SCREENING_VERSIONS = ("v0", "v1")
+"""The simulator versions the screening runs on (``ExplorationConfig.env_version``)."""
+
+
+def screening_stem(version: str = "v0") -> str:
+    """The stem of ``version``'s screening files in the profile's data folder:
+    ``screening`` (v0: ``screening_runs.csv``, ``screening_selection.csv``, ``screening.md``)
+    or ``screening_v1`` (``screening_v1_runs.csv``, ...). An unknown version: a
+    :class:`~pegexplore.errors.UserError`."""
+    if version not in SCREENING_VERSIONS:
+        raise UserError(f"env version {version!r} is invalid: must be one of "
+                        f"{', '.join(SCREENING_VERSIONS)}")
+    return "screening" if version == "v0" else f"screening_{version}"
+
+
+def screening_specs(wb: Workbook, version: str = "v0") -> list[SweepSpec]:
     """One sweep per method of the profile's ``[screening]`` grid: its seeds, its episodes,
-    the profile's shared fields, then the screening's ``base``."""
+    the profile's shared fields, then the screening's ``base``. ``version="v1"``: the same
+    sweeps on the calibrated tasks (``screenv1-<task>-<method>``; ``env_version="v1"`` and
+    the profile's ``v1_base`` under the screening's ``base``, which stays the protocol)."""
+    stem = screening_stem(version)
     sc = wb.profile.screening
     if not sc:
         raise UserError(f"profile {wb.profile.name!r} has no [screening] section")
-    return [exploration_spec(wb, f"screen-{sc['task']}-{method}",
-                             {"task": sc["task"], "method": method,
+    prefix, extra = ("screen", {}) if stem == "screening" else (
+        f"screen{version}", {"env_version": version, **wb.profile.v1_base})
+    return [exploration_spec(wb, f"{prefix}-{sc['task']}-{method}",
+                             {**extra, "task": sc["task"], "method": method,
                               "episodes": sc["episodes"], **sc.get("base", {})},
                              grid=grid, seeds=sc["seeds"])
             for method, grid in sc["grid"].items()]
@@ -80,11 +107,10 @@ def changes_from_literal(specs: list[SweepSpec]) -> dict[str, int]:
     return out
 
 
-def run_screening(wb: Workbook) -> pd.DataFrame:
-    """The screening's runs (cached, resumable) summarised into ``data/screening_runs.csv``:
-    one row per run, the compact table's columns (health summary included) plus ``changes``
-    (fields changed from the literal configuration)."""
-    specs = screening_specs(wb)
+def summarise_screening(specs: list[SweepSpec]) -> Callable[[list[Path]], pd.DataFrame]:
+    """The summary function of the screening's runs: the compact table's row of each run
+    (health summary included) plus ``changes`` (fields changed from the literal
+    configuration)."""
     summarise = summarise_runs(specs)
     changes = changes_from_literal(specs)
 
@@ -92,7 +118,15 @@ def run_screening(wb: Workbook) -> pd.DataFrame:
         df = summarise(paths)
         return df.assign(changes=[changes[h] for h in df["hash"]]) if len(df) else df
 
-    return wb.table("screening_runs", specs, summarise_with_changes)
+    return summarise_with_changes
+
+
+def run_screening(wb: Workbook, version: str = "v0") -> pd.DataFrame:
+    """The screening's runs (cached, resumable) summarised into ``data/screening_runs.csv``
+    (``version="v1"``: ``data/screening_v1_runs.csv``), one row per run
+    (:func:`summarise_screening`)."""
+    specs = screening_specs(wb, version)
+    return wb.table(f"{screening_stem(version)}_runs", specs, summarise_screening(specs))
 
 
 def _median(x: pd.Series) -> float:
@@ -170,32 +204,39 @@ def selection_entries(selection: pd.DataFrame, base: dict[str, Any],
     return out
 
 
-def write_selection(wb: Workbook, runs: pd.DataFrame, path: Path | None = None) -> Path:
+def write_selection(wb: Workbook, runs: pd.DataFrame, version: str = "v0",
+                    path: Path | None = None) -> Path:
     """Write the screening's selection (:func:`select_configs` of the complete table
     ``runs``) as the selected learner presets: for the default profile into the library's
     :data:`pegexplore.learner.presets.SELECTION_FILE` (then ``learner_preset="selected"``, the
     default, runs it), for other profiles into ``<data>/screening_selected.toml`` unless
-    ``path`` is given. Provenance: the table's path and SHA-256, profile, runs, commit."""
+    ``path`` is given. ``version="v1"``: the screening on v1's, into
+    :data:`~pegexplore.learner.presets.SELECTION_V1_FILE` (other profiles:
+    ``<data>/screening_v1_selected.toml``). Provenance: the table's path and SHA-256, profile,
+    runs, commit (and, on v1, the env version)."""
     import hashlib
 
-    from ..learner.presets import SELECTION_FILE, write_selection_file
+    from ..learner.presets import SELECTION_FILE, SELECTION_V1_FILE, write_selection_file
     from ..paths import ROOT
     from ..rundir import git_commit
 
+    stem = screening_stem(version)
     sc = wb.profile.screening
     base = {k: v for k, v in sc.get("base", {}).items() if k.startswith("learner.")}
     keep = {k for g in wb.profile.grid.values() for k in g}
     entries = selection_entries(select_configs(runs), base, keep)
-    table = wb.paths.data / "screening_runs.csv"
+    table = wb.paths.data / f"{stem}_runs.csv"
     if path is None:
-        path = SELECTION_FILE if wb.profile.name == "default" else \
-            wb.paths.data / "screening_selected.toml"
+        library = SELECTION_FILE if version == "v0" else SELECTION_V1_FILE
+        path = library if wb.profile.name == "default" else wb.paths.data / f"{stem}_selected.toml"
     provenance = {
         "table": str(table.relative_to(ROOT)) if table.is_relative_to(ROOT) else str(table),
         "table_sha256": hashlib.sha256(table.read_bytes()).hexdigest() if table.is_file()
         else "", "profile": wb.profile.name, "runs": len(runs), "commit": git_commit(),
-        "rule": "README, Learner health and the screening study (pre-registered)"}
-    header = ("# The selected learner settings of each method, written by\n"
+        "rule": "README, Learner health and the screening study (pre-registered)",
+        **({} if version == "v0" else {"env_version": version})}
+    on = "" if version == "v0" else f" on the {version} tasks (env_version=\"{version}\")"
+    header = (f"# The selected learner settings of each method{on}, written by\n"
               "# pegexplore.experiments.screening.write_selection (`pegexplore screen`) from the\n"
               "# table in [provenance]; do not edit by hand. learner_preset=\"selected\" (the\n"
               "# default) applies a method's overrides to the learner fields left at their\n"

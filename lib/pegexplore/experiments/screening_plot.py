@@ -21,7 +21,7 @@ from .screening import (
 )
 
 __all__ = ["HEALTH_METHODS", "HEALTH_PLOT_MEASURES", "THRESHOLDS", "plot_learner_health",
-           "plot_screening", "series_matrix"]
+           "plot_learner_health_v1", "plot_screening", "plot_screening_v1", "series_matrix"]
 
 HEALTH_PLOT_MEASURES = ("dead_heads", "ucb_range", "ucb_spread", "novelty_ratio", "mean_range",
                         "v_bias")
@@ -77,11 +77,17 @@ def _literal_and_selected(runs: pd.DataFrame, selection: pd.DataFrame, method: s
     return [("literal", literal), ("selected", chosen)]
 
 
-def plot_learner_health(runs: pd.DataFrame, selection: pd.DataFrame | None = None) -> Any:
+def plot_learner_health_v1(runs: pd.DataFrame, selection: pd.DataFrame | None = None) -> Any:
+    """:func:`plot_learner_health` of the screening on the v1 tasks, titled as such."""
+    return plot_learner_health(runs, selection, version="v1")
+
+
+def plot_learner_health(runs: pd.DataFrame, selection: pd.DataFrame | None = None,
+                        version: str = "v0") -> Any:
     """The health measures over episodes (rows) for ours, qnet and ucb-greedy (columns):
     mean +- s.e. over seeds of the literal configuration (dashed, lighter) and the selected one
     (solid), from the ``health_series`` column of the screening's table only; the selection
-    rule's thresholds dotted."""
+    rule's thresholds dotted. A ``version`` other than v0 is named in a title."""
     import matplotlib.pyplot as plt
 
     from ..plotting import COLORS, LABELS, rc_context
@@ -124,6 +130,8 @@ def plot_learner_health(runs: pd.DataFrame, selection: pd.DataFrame | None = Non
                     ax.set_title(LABELS.get(method, method))
                     ax.legend(fontsize=6, loc="best")
             axes[-1][j].set_xlabel("episodes done")
+        if version != "v0":
+            fig.suptitle(f"Learner health of the screening on the {version} tasks")
         fig.tight_layout()
     return fig
 
@@ -133,10 +141,16 @@ def _config_label(row: pd.Series) -> str:
     return f"{row['method']}: " + "/".join(str(v) for v in point.values())
 
 
-def plot_screening(runs: pd.DataFrame) -> Any:
+def plot_screening_v1(runs: pd.DataFrame) -> Any:
+    """:func:`plot_screening` of the screening on the v1 tasks, titled as such."""
+    return plot_screening(runs, version="v1")
+
+
+def plot_screening(runs: pd.DataFrame, version: str = "v0") -> Any:
     """Per configuration of the screening: mean +- s.e. successful episodes and the medians
     the selection rule reads (dead heads, UCB range, novelty ratio) with its thresholds;
-    filled markers = healthy, hollow = not, a star on each method's selection."""
+    filled markers = healthy, hollow = not, a star on each method's selection. A ``version``
+    other than v0 is named in the title."""
     import matplotlib.pyplot as plt
 
     from ..plotting import COLORS, rc_context
@@ -169,7 +183,8 @@ def plot_screening(runs: pd.DataFrame) -> Any:
             if col == "ucb_range":
                 ax.set_yscale("symlog", linthresh=1e-2)
             ax.set_ylabel(title, fontsize=8)
-        axes[0].set_title("Screening: filled = healthy, hollow = not, star = selection")
+        on = "" if version == "v0" else f" on {version}"
+        axes[0].set_title(f"Screening{on}: filled = healthy, hollow = not, star = selection")
         axes[-1].set_xticks(x, [_config_label(r) for _, r in table.iterrows()], rotation=70,
                             ha="right", fontsize=7)
         fig.tight_layout()

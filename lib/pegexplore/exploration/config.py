@@ -85,7 +85,8 @@ class ExplorationConfig(Config):
     """The learner: networks, replay, updates, UCB (kappa, spread, n_samples)."""
     learner_preset: Literal["selected", "literal"] = legacy_field("selected", legacy="literal")
     """``selected``: the method's learner configuration chosen by the screening study
-    (``lib/pegexplore/selected.toml``, :mod:`pegexplore.learner.presets`) is applied to the learner
+    (``lib/pegexplore/selected.toml``; on v1 ``selected_v1.toml`` once the screening on v1
+    wrote it, else v0's: :mod:`pegexplore.learner.presets`) is applied to the learner
     fields left at LearnerConfig's defaults. Caveat: a field set explicitly to its default
     value cannot be told from an unset one and is overridden too; set
     ``learner_preset="literal"`` to run exactly the learner you give. ``literal``: the paper's
@@ -103,7 +104,8 @@ class ExplorationConfig(Config):
                 and learner.network != method.network and learner.network == _DEFAULT_NETWORK):
             learner = learner.replace(network=method.network)  # the method picks the network
         if isinstance(learner, LearnerConfig) and isinstance(self.method, str):
-            learner, preset = resolve_preset(self.method, learner, self.learner_preset)
+            learner, preset = resolve_preset(self.method, learner, self.learner_preset,
+                                             str(self.env_version))
             object.__setattr__(self, "learner_preset", preset)
         object.__setattr__(self, "learner", learner)
         if self.random_episodes is None:

@@ -78,7 +78,8 @@ def figure_index(wb: Workbook) -> str:
             continue
         thumb = figs / fig.files()[0]
         if not thumb.is_file():
-            if not fig.v1_figure or fig.v1_figure in wb.profile.v1_figures:
+            if not fig.on_demand and (not fig.v1_figure
+                                      or fig.v1_figure in wb.profile.v1_figures):
                 missing.append(fig)
             continue
         rel = thumb.name

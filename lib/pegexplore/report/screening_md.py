@@ -1,5 +1,6 @@
 """``data/screening.md`` (``data/<profile>/screening.md``): the collapse table of the literal
-learner and the screening's per-configuration table and selection, written whole."""
+learner and the screening's per-configuration table and selection, written whole; the
+screening on the v1 tasks likewise into ``data/screening_v1.md`` once its table exists."""
 
 from __future__ import annotations
 
@@ -92,30 +93,37 @@ def health_block(runs: pd.DataFrame, source: str = "data/screening_runs.csv") ->
             markdown_table(collapse_table(runs)) + "\n" + screening_markdown(runs))
 
 
-def health_markdown(wb: Workbook, runs: pd.DataFrame) -> str:
-    """The whole of ``data/screening.md`` (``data/<profile>/screening.md``): a title, a link
-    to the protocol and :func:`health_block` of ``runs``."""
+def health_markdown(wb: Workbook, runs: pd.DataFrame, version: str = "v0") -> str:
+    """The whole of ``data/screening.md`` (``data/<profile>/screening.md``; ``version="v1"``:
+    ``screening_v1.md``): a title, a link to the protocol and :func:`health_block` of
+    ``runs``."""
     root = wb.paths.root
     doc = Path(os.path.relpath(root / "docs" / "learner-health.md", wb.paths.data)).as_posix()
-    return (f"# Learner health: the screening's tables ({wb.profile.name} profile)\n\n"
+    on = "" if version == "v0" else f" on the {version} tasks"
+    return (f"# Learner health: the screening's tables{on} ({wb.profile.name} profile)\n\n"
             f"The protocol, the measures and the selection rule: [`docs/learner-health.md`]"
-            f"({doc}).\n\n" + health_block(runs, _screening_source(wb)))
+            f"({doc}).\n\n" + health_block(runs, _screening_source(wb, version)))
 
 
-def _screening_source(wb: Workbook) -> str:
+def _screening_source(wb: Workbook, version: str = "v0") -> str:
     """The screening table's path from the workbook's top folder (``data/screening_runs.csv``
     for the default profile)."""
-    return (wb.paths.data / "screening_runs.csv").relative_to(wb.paths.root).as_posix()
+    from ..experiments.screening import screening_stem
+
+    table = wb.paths.data / f"{screening_stem(version)}_runs.csv"
+    return table.relative_to(wb.paths.root).as_posix()
 
 
-def write_health_results(wb: Workbook) -> str | None:
-    """Write ``screening.md`` (:data:`HEALTH_NAME`) in the profile's data folder from its
-    ``screening_runs.csv``, whole; return :func:`health_block` (None without the table)."""
+def write_health_results(wb: Workbook, version: str = "v0") -> str | None:
+    """Write ``screening.md`` (:data:`HEALTH_NAME`; ``version="v1"``: ``screening_v1.md``) in
+    the profile's data folder from its ``screening_runs.csv`` (``screening_v1_runs.csv``),
+    whole; return :func:`health_block` (None without the table)."""
+    from ..experiments.screening import screening_stem
     from ..io import atomic_write_text
 
-    path = wb.paths.data / "screening_runs.csv"
-    if not path.is_file():
+    stem = screening_stem(version)
+    if not (wb.paths.data / f"{stem}_runs.csv").is_file():
         return None
-    runs = wb.read_table("screening_runs")
-    atomic_write_text(wb.paths.data / HEALTH_NAME, health_markdown(wb, runs))
-    return health_block(runs, _screening_source(wb))
+    runs = wb.read_table(f"{stem}_runs")
+    atomic_write_text(wb.paths.data / f"{stem}.md", health_markdown(wb, runs, version))
+    return health_block(runs, _screening_source(wb, version))

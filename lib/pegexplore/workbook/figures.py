@@ -54,6 +54,10 @@ class Figure:
     v1_figure: str = ""
     """For a later figure on the v1 tasks: its entry of the profile's ``v1_figures``; the
     index names it as not drawn yet only for a profile that lists that entry."""
+    on_demand: bool = False
+    """Drawn only once its tables exist, made by a study run on its own trigger rather than
+    by ``make figures`` (the screening on v1): until then the index does not list it as not
+    drawn yet, and the Makefile names its files only when its table is there."""
 
     def files(self) -> tuple[str, ...]:
         """The figure's file names (``stem.format``), thumbnail first."""
@@ -204,6 +208,26 @@ FIGURES: tuple[Figure, ...] = (
         claims=("C1",),
         judges="which configuration each method is judged on (selection rule: "
         "docs/learner-health.md).",
+    ),
+    Figure(
+        stem="learner_health_v1", title="Learner health over a run, v1 tasks",
+        notebook="06_learner_health", plot="experiments.screening_plot.plot_learner_health_v1",
+        tables=("screening_v1_runs.csv",), on_demand=True,
+        caption="The screening on the calibrated v1 tasks: its health measures over episodes, "
+        "mean +- s.e. over seeds, literal vs selected.",
+        claims=("C1",),
+        judges="whether each method's uncertainty signal works on v1 in the configuration it "
+        "is judged on there.",
+    ),
+    Figure(
+        stem="screening_v1", title="The screening study on the v1 tasks",
+        notebook="06_learner_health", plot="experiments.screening_plot.plot_screening_v1",
+        tables=("screening_v1_runs.csv",), on_demand=True,
+        caption="Per configuration of the screening grid on the v1 tasks: successful episodes "
+        "and the three health medians against their thresholds; the selection marked.",
+        claims=("C1",),
+        judges="which configuration each method is judged on in the v1 tasks (the same "
+        "selection rule: docs/learner-health.md, Screening on v1).",
     ),
     Figure(
         stem="bench_ddpg", title="Our DDPG against stable-baselines3", notebook="",
