@@ -139,19 +139,25 @@ def test_registry_matches_the_makefile_targets() -> None:
     """Each notebook's Makefile rule names each of the registry's figures of that notebook
     (its thumbnail at least) and no figure file the registry lacks; every table a figure is
     drawn from is made by a rule or is a rule's prerequisite (``fig5_demos.csv``: written by
-    03 beside ``fig5_runs.csv``, not a target)."""
+    03 beside ``fig5_runs.csv``, not a target). An on-demand figure's files and tables are
+    named in the Makefile (in a rule only once its table exists, so not parsed here)."""
     rules = _makefile_rules()
     notebooks = {f.notebook for f in FIGURES if f.notebook}
     assert notebooks <= set(rules), notebooks - set(rules)
     made = set().union(*(targets | deps for targets, deps in rules.values()))
+    text = (ROOT / "Makefile").read_text()
     for nb in notebooks:
         targets, _ = rules[nb]
         mine = [f for f in FIGURES if f.notebook == nb]
         named = {t for t in targets if t.rsplit(".", 1)[-1] in ("png", "pdf", "gif")}
-        assert {f.files()[0] for f in mine} <= named, nb
+        assert {f.files()[0] for f in mine if not f.on_demand} <= named, nb
         assert named <= {name for f in mine for name in f.files()}, nb
     for fig in FIGURES:
-        if fig.notebook:
+        if fig.on_demand:
+            for name in (*(f"$(FIG)/{f}" for f in fig.files()),
+                         *(f"$(DAT)/{t}" for t in fig.tables)):
+                assert name in text, f"{fig.stem}: {name} not in the Makefile"
+        elif fig.notebook:
             missing = set(fig.tables) - made - {"fig5_demos.csv"}
             assert not missing, f"{fig.stem}: {missing} made by no Makefile rule"
         else:
