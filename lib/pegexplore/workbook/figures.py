@@ -75,6 +75,15 @@ def claims_line(fig: Figure) -> str:
     return f"Judges {', '.join(fig.claims)}: {fig.judges}"
 
 
+def _screening_v1(stem: str, title: str, caption: str, judges: str) -> Figure:
+    """Figure ``stem`` of the screening study on the v1 tasks (``<stem>_v1``, notebook 06),
+    drawn on demand from ``screening_v1_runs.csv`` by ``plot_<stem>_v1``."""
+    return Figure(stem=f"{stem}_v1", title=title, notebook="06_learner_health",
+                  plot=f"experiments.screening_plot.plot_{stem}_v1",
+                  tables=("screening_v1_runs.csv",), caption=caption, claims=("C1",),
+                  judges=judges, on_demand=True)
+
+
 FIGURES: tuple[Figure, ...] = (
     Figure(
         stem="tour_tasks", title="The three tasks", notebook="00_tour",
@@ -209,26 +218,18 @@ FIGURES: tuple[Figure, ...] = (
         judges="which configuration each method is judged on (selection rule: "
         "docs/learner-health.md).",
     ),
-    Figure(
-        stem="learner_health_v1", title="Learner health over a run, v1 tasks",
-        notebook="06_learner_health", plot="experiments.screening_plot.plot_learner_health_v1",
-        tables=("screening_v1_runs.csv",), on_demand=True,
-        caption="The screening on the calibrated v1 tasks: its health measures over episodes, "
-        "mean +- s.e. over seeds, literal vs selected.",
-        claims=("C1",),
-        judges="whether each method's uncertainty signal works on v1 in the configuration it "
-        "is judged on there.",
-    ),
-    Figure(
-        stem="screening_v1", title="The screening study on the v1 tasks",
-        notebook="06_learner_health", plot="experiments.screening_plot.plot_screening_v1",
-        tables=("screening_v1_runs.csv",), on_demand=True,
-        caption="Per configuration of the screening grid on the v1 tasks: successful episodes "
-        "and the three health medians against their thresholds; the selection marked.",
-        claims=("C1",),
-        judges="which configuration each method is judged on in the v1 tasks (the same "
-        "selection rule: docs/learner-health.md, Screening on v1).",
-    ),
+    _screening_v1(
+        "learner_health", "Learner health over a run, v1 tasks",
+        "The screening on the calibrated v1 tasks: its health measures over episodes, mean +- "
+        "s.e. over seeds, literal vs selected.",
+        "whether each method's uncertainty signal works on v1 in the configuration it is "
+        "judged on there."),
+    _screening_v1(
+        "screening", "The screening study on the v1 tasks",
+        "Per configuration of the screening grid on the v1 tasks: successful episodes and the "
+        "three health medians against their thresholds; the selection marked.",
+        "which configuration each method is judged on in the v1 tasks (the same selection "
+        "rule: docs/learner-health.md, Screening on v1)."),
     Figure(
         stem="bench_ddpg", title="Our DDPG against stable-baselines3", notebook="",
         plot="benchmarks.ddpg.run", tables=("bench_ddpg.json",), formats=("png",),
