@@ -149,7 +149,9 @@ FIG3 := $(FIG)/fig3_ablation.png $(FIG)/fig3_ablation.pdf $(DAT)/fig3_runs.csv \
 	$(FIG)/ucb_landscape.png $(FIG)/ucb_landscape.pdf $(DAT)/landscape_ours.npz \
 	$(DAT)/landscape_qnet.npz $(DAT)/landscape_grids.npz
 FIG4 := $(FIG)/fig4_steering.png $(FIG)/fig4_steering.pdf $(DAT)/fig4_runs.csv
-FIG5 := $(FIG)/fig5_policy_learning.png $(FIG)/fig5_policy_learning.pdf $(DAT)/fig5_runs.csv
+FIG5 := $(FIG)/fig5_policy_learning.png $(FIG)/fig5_policy_learning.pdf $(DAT)/fig5_runs.csv \
+	$(FIG)/fig5_policy_learning_v1.png $(FIG)/fig5_policy_learning_v1.pdf $(DAT)/fig5_v1_runs.csv \
+	$(DAT)/fig5_demos_v1.csv
 ROBOT := $(FIG)/robot_log.png $(FIG)/robot_log.pdf $(DAT)/robot_log_emulated.csv \
 	$(DAT)/robot_log_summary.json $(FIG)/robot_abort_sensitivity.png \
 	$(FIG)/robot_abort_sensitivity.pdf $(DAT)/robot_abort_runs.csv

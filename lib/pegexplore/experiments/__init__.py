@@ -8,9 +8,9 @@ its per-episode successes as a string of 0/1, so the committed tables redraw eve
 without any run.
 
 One module per figure: :mod:`.fig3` (with the design ablations C9/C10), :mod:`.fig4`,
-:mod:`.fig5` and :mod:`.fig5_plot`, :mod:`.robot` (C11, C12), :mod:`.tour`; what they share
-(sweep specs, table rows and labels, the best configuration) is :mod:`.common`;
-:mod:`.partial` is ``pegexplore partial``. This package only re-exports them (and
+:mod:`.fig5`, :mod:`.fig5_curves` and :mod:`.fig5_plot`, :mod:`.robot` (C11, C12),
+:mod:`.tour`; what they share (sweep specs, table rows and labels, the best configuration)
+is :mod:`.common`; :mod:`.partial` is ``pegexplore partial``. This package only re-exports them (and
 :class:`~pegexplore.workbook.session.Workbook`, the notebooks' ``ex.Workbook``); the figures'
 redraw from their tables is :mod:`pegexplore.experiments.redraw`.
 """
@@ -59,25 +59,32 @@ from .fig4 import (
 from .fig5 import (
     ENV_IDS,
     EPISODE_STEPS,
-    FIG5_VIEWS,
+    FIG5_TABLES,
     _summarise_ddpg,
     demo_row,
     exploration_steps,
     fig5_demos,
+    fig5_specs,
+    fig5_variants,
+    run_fig5,
+    runs_on,
+    sac_fields,
+)
+from .fig5_curves import (
+    FIG5_VIEWS,
+    REFERENCE_VARIANTS,
+    SAC,
     fig5_horizon,
     fig5_presets,
-    fig5_specs,
     fig5_summary,
-    fig5_variants,
     fig5_view,
     has_env_steps,
-    run_fig5,
     success_auc,
     success_curve,
     success_ratio,
     uses_demos,
 )
-from .fig5_plot import plot_fig5
+from .fig5_plot import SAC_LABEL, plot_fig5, plot_fig5_v1, show_fig5_v1
 from .partial import partial_tables, save_partial_tables
 from .robot import (
     ROBOT_STEPS,
@@ -121,13 +128,17 @@ __all__ = [
     "ENV_IDS",
     "EPISODE_STEPS",
     "FIG3_TABLES",
+    "FIG5_TABLES",
     "FIG5_VIEWS",
     "HOLE_RADIUS",
     "LANDSCAPE_GRIDS",
     "LANDSCAPE_METHODS",
     "LITERAL",
     "PAPER_METHODS",
+    "REFERENCE_VARIANTS",
     "ROBOT_STEPS",
+    "SAC",
+    "SAC_LABEL",
     "SELECTED",
     "TOUR_EPISODES",
     "TOUR_ROLLOUT",
@@ -174,6 +185,7 @@ __all__ = [
     "plot_fig3_v1",
     "plot_fig4",
     "plot_fig5",
+    "plot_fig5_v1",
     "plot_robot_abort",
     "plot_robot_log",
     "plot_tasks",
@@ -192,8 +204,11 @@ __all__ = [
     "run_fig4",
     "run_fig5",
     "run_robot_abort",
+    "runs_on",
+    "sac_fields",
     "save_partial_tables",
     "show_fig3_v1",
+    "show_fig5_v1",
     "snapshot_episodes",
     "split_preset",
     "success_auc",

@@ -1,4 +1,5 @@
-"""Fig. 5's figure, drawn from ``fig5_runs`` / ``fig5_demos`` only (:mod:`.fig5`'s curves)."""
+"""Fig. 5's figure, drawn from ``fig5_runs`` / ``fig5_demos`` only (:mod:`.fig5_curves`);
+on v1 from ``fig5_v1_runs`` / ``fig5_demos_v1``, with SAC as a grey reference line."""
 
 from __future__ import annotations
 
@@ -10,8 +11,10 @@ import numpy as np
 import pandas as pd
 
 from ..plotting import COLORS, LABELS, rc_context, style
-from .fig5 import (
-    demo_row,
+from .fig3 import VERSION_LABELS
+from .fig5 import demo_row
+from .fig5_curves import (
+    SAC,
     fig5_horizon,
     fig5_presets,
     fig5_view,
@@ -19,6 +22,9 @@ from .fig5 import (
     success_curve,
     success_ratio,
 )
+
+SAC_LABEL = "SAC (SB3), not in the paper"
+"""The legend label of stable-baselines3's SAC from scratch (a reference line, v1 only)."""
 
 LITERAL_FD = "ddpgfd literal"
 """Plot-only variant name: DDPGfD on the literal learner's data, beside the selected one's."""
@@ -43,6 +49,8 @@ def _fig5_style(variant: str) -> dict[str, Any]:
         key, _, sigma = noise.rpartition("_")
         return {**style(key, from_scratch=True),
                 "label": f"{LABELS[key]} {sigma}, from scratch"}
+    if variant == SAC:
+        return {"color": "0.6", "linestyle": (0, (8, 3)), "label": SAC_LABEL}
     if variant == LITERAL_FD:
         return {"color": "0.45", "linestyle": "--",
                 "label": LABELS["ddpgfd"] + ", literal learner's data"}
@@ -82,7 +90,14 @@ def _fig5_panel(ax: Any, sel: pd.DataFrame, view: str, lo: float, hi: float,
         ax.set_facecolor("0.965")
 
 
-def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
+def plot_fig5_v1(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
+    """Fig. 5 on the calibrated v1 tasks (docs/calibration.md): :func:`plot_fig5` of the v1
+    tables, titled as such, with stable-baselines3's SAC from scratch as a grey dashed
+    reference line (not in the paper) in every C5 panel and the lower ones."""
+    return plot_fig5(runs, demos, version="v1")
+
+
+def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame, version: str = "v0") -> Any:
     """Fig. 5, two rows per task. Top: over the episodes every variant covers (the range
     C5-C7 are judged on), one panel per DDPG-from-scratch noise against DDPG from our
     exploration data (charged its exploration episodes), and one for the data with its
@@ -92,7 +107,9 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
     end early, so its runs cover more episodes in the same env steps); and every variant
     against env steps (the exploration data's + training's), where they cover about the same
     range. Drawn from ``fig5_runs`` / ``fig5_demos`` only; a table without per-evaluation env
-    steps leaves the env-steps panel with a note."""
+    steps leaves the env-steps panel with a note. ``version`` names the tasks' simulator
+    version in the titles (v0: none, as before the v1 tasks); reference variants (SAC) are
+    drawn grey, dashed, without a band, in the C5 panels and below."""
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
@@ -107,24 +124,30 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
             ddpg = sel[sel.variant != "bc"]
             variants = list(dict.fromkeys(ddpg.variant))
             scratch = [v for v in variants if v.startswith("scratch")]
-            fds = [v for v in variants if not v.startswith("scratch") and v != LITERAL_FD]
+            fds = [v for v in variants
+                   if not v.startswith("scratch") and v not in (LITERAL_FD, SAC)]
             lit = [LITERAL_FD] if LITERAL_FD in variants else []
+            ref = [SAC] if SAC in variants else []
             seeds = int(ddpg.groupby("variant").size().min())
             h = fig5_horizon(fig5_view(every, preset), task)
             d = demo_row(demos, task, preset)
             ncol = max(1, len(scratch) + (len(fds) > 1))
             gs = sub.add_gridspec(2, 2 * ncol)
             tops = [sub.add_subplot(gs[0, 2 * i:2 * i + 2]) for i in range(ncol)]
-            sub.suptitle(f"Task {task} ({seeds} seeds per variant"
+            where = "" if version == "v0" else f", {VERSION_LABELS[version]}"
+            sub.suptitle(f"Task {task}{where} ({seeds} seeds per variant"
                          + (f"; exploration data of ours' {preset} learner, grey dashed: the "
-                            "literal learner's" if lit else "") + ")", fontsize=11)
+                            "literal learner's" if lit else "")
+                         + ("; grey long dashes: SAC (SB3), not in the paper" if ref else "")
+                         + ")", fontsize=11)
             pairs = [(f"C5: vs {_fig5_style(v)['label'].split(', ', 1)[1]}",
-                      [*fds[:1], v, *lit]) for v in scratch]
+                      [*fds[:1], v, *lit, *ref]) for v in scratch]
             if len(fds) > 1:
                 pairs.append(("C7: the data without its successes; C8", fds))
             for i, (ax, (title, names)) in enumerate(zip(tops, pairs, strict=False)):
                 _fig5_panel(ax, sel, "episodes", 0, h, band_until=h, variants=names,
-                            banded=[n for n in names if n != LITERAL_FD] if i < len(scratch)
+                            banded=[n for n in names if n not in (LITERAL_FD, SAC)]
+                            if i < len(scratch)
                             else names[1:])
                 ax.axvline(int(d.demo_episodes), color="0.5", lw=0.8, ls=":",
                            label="end of the exploration episodes")
@@ -199,3 +222,17 @@ def plot_fig5(runs: pd.DataFrame, demos: pd.DataFrame) -> Any:
         fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7.5,
                    frameon=False)
     return fig
+
+
+def show_fig5_v1(wb: Any, runs_v1: pd.DataFrame, demos_v1: pd.DataFrame) -> Any:
+    """Fig. 5 on v1 drawn from ``runs_v1`` and ``demos_v1``, saved as
+    ``fig5_policy_learning_v1`` and returned for display; a profile without them gets a
+    sentence saying why, and nothing is saved."""
+    if runs_v1.empty:
+        from IPython.display import Markdown
+
+        why = ("its `v1_figures` does not list `fig5`" if "fig5" not in wb.profile.v1_figures
+               else "the v1 Fig. 3 table (`fig3_v1_runs.csv`) is not written yet")
+        return Markdown(f"The {wb.profile.name} profile runs no Fig. 5 on v1 ({why}).")
+    return wb.save_figure(plot_fig5_v1(runs_v1, demos_v1), "fig5_policy_learning_v1",
+                          notebook="03_policy_learning", runs=runs_v1)

@@ -43,6 +43,11 @@ def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..
         demos = wb.read_table("fig5_demos")
         specs = fig5_specs(wb, demos)
         out["fig5_runs"] = (specs, _summarise_ddpg(specs, demos))
+    if (data / "fig5_demos_v1.csv").is_file():
+        demos = wb.read_table("fig5_demos_v1")
+        specs = fig5_specs(wb, demos, "v1")
+        if specs:
+            out["fig5_v1_runs"] = (specs, _summarise_ddpg(specs, demos))
     return out
 
 

@@ -39,6 +39,8 @@ def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:
         "ucb_landscape": lambda: (landscape.load_grids(wb.paths.data / ex.LANDSCAPE_GRIDS),),
         "fig4_steering": lambda: (ex.read_fig4(wb), wb.fig3_runs()),
         "fig5_policy_learning": lambda: (wb.read_table("fig5_runs"), wb.read_table("fig5_demos")),
+        "fig5_policy_learning_v1": lambda: (wb.read_table("fig5_v1_runs"),
+                                            wb.read_table("fig5_demos_v1")),
         "robot_log": lambda: (wb, load_robot_log(wb.paths.data / "robot_log_emulated.csv"),
                               "emulated"),
         "robot_abort_sensitivity": lambda: (wb.read_table("robot_abort_runs"),),

@@ -131,6 +131,17 @@ FIGURES: tuple[Figure, ...] = (
         "final ratio (C8).",
     ),
     Figure(
+        stem="fig5_policy_learning_v1", title="Fig. 5 on the calibrated v1 tasks",
+        notebook="03_policy_learning", plot="experiments.plot_fig5_v1",
+        tables=("fig5_v1_runs.csv", "fig5_demos_v1.csv"),
+        caption="Fig. 5 on the v1 simulator (docs/calibration.md), DDPGfD learning from the v1 "
+        "Fig. 3 runs: ratio of seeds whose DDPG policy succeeds (Wilson 95% band over seeds), "
+        "with stable-baselines3's SAC from scratch as a grey reference line (not in the paper).",
+        claims=("C5", "C6", "C7", "C8"),
+        judges="the area under each top-row curve, in episodes (C5-C7); behaviour cloning's "
+        "final ratio (C8); SAC is judged by no claim.",
+    ),
+    Figure(
         stem="robot_log", title="The robot experiment (emulated): one run",
         notebook="04_robot_log", plot="experiments.plot_robot_log",
         tables=("robot_log_emulated.csv",),

@@ -11,6 +11,7 @@ from typing import Any
 
 from ..config import Config, ConfigError, from_mapping, load_toml, merge, require, set_dotted
 from ..ddpg.bc import BCConfig, run_bc_in
+from ..ddpg.sac import SACConfig, run_sac_in
 from ..ddpg.train import DDPGConfig
 from ..ddpg.train import run_in as run_ddpg_in
 from ..exploration.runner import ExplorationConfig
@@ -26,6 +27,7 @@ RUN_KINDS: dict[str, tuple[type[Config], RunIn]] = {
     "explore": (ExplorationConfig, run_exploration_in),
     "ddpg": (DDPGConfig, run_ddpg_in),
     "bc": (BCConfig, run_bc_in),
+    "sac": (SACConfig, run_sac_in),
 }
 """Run kind -> (config class, ``run_in(root, cfg) -> Path``).
 

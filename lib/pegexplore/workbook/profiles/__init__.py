@@ -22,7 +22,7 @@ from ...methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
 SELECTED_FIGURES = ("fig3", "fig4", "design", "fig5", "robot")
-V1_FIGURES = ("fig3",)
+V1_FIGURES = ("fig3", "fig5")
 """Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
 """Figures that can run the selected learner configurations (``selected_figures``)."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
@@ -95,13 +95,18 @@ class Profile(Config):
     v1_figures: list[str] = dataclasses.field(default_factory=list)
     """Figures also run on the calibrated v1 tasks (``ExplorationConfig.env_version="v1"``;
     docs/calibration.md) beside their v0 rows: ``fig3`` (every method of ``methods`` on every
-    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``). Empty: v0
-    only."""
+    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``) and ``fig5``
+    (needs ``fig3``: Fig. 5's variants on the v1 tasks and the v1 Fig. 3 table's
+    demonstrations, plus stable-baselines3's SAC from scratch as a reference line, into
+    ``data/fig5_demos_v1.csv`` and ``data/fig5_v1_runs.csv``). Empty: v0 only."""
     v1_episodes: dict[str, int] = dataclasses.field(default_factory=dict)
     """Exploration episodes per task on v1 (missing tasks: ``episodes``); fixed by the
     episode-count rule of docs/calibration.md from the quick profile's v1 runs."""
     v1_base: dict[str, Any] = dataclasses.field(default_factory=dict)
     """ExplorationConfig fields of every v1 run, on top of ``base`` (dotted keys)."""
+    sac_steps: dict[str, int] = dataclasses.field(default_factory=dict)
+    """Fig. 5 on v1: training env steps of the SAC reference per task (missing tasks: DDPG
+    from scratch's, ``ddpg_steps`` plus the exploration data's episodes)."""
 
     screening: dict[str, Any] = dataclasses.field(default_factory=dict)
     """The pre-registered screening study (:mod:`pegexplore.experiments.screening`;
@@ -149,6 +154,17 @@ class Profile(Config):
                 and all(t in ("A", "B") and isinstance(n, int) and not isinstance(n, bool)
                         and n > 0 for t, n in self.v1_episodes.items()),
                 "v1_episodes", "a table of a positive integer per task", self.v1_episodes)
+        require("fig5" not in self.v1_figures or "fig3" in self.v1_figures, "v1_figures",
+                "fig3 listed too when fig5 is (Fig. 5 on v1 learns from its data)",
+                self.v1_figures)
+        require("fig5" not in self.v1_figures or all(
+            self.demo_episodes[t] <= v1_episodes(self, t) for t in self.tasks),
+                "demo_episodes", "at most the v1 exploration episodes of each task when "
+                "v1_figures lists fig5", self.demo_episodes)
+        require(isinstance(self.sac_steps, dict)
+                and all(t in ("A", "B") and isinstance(n, int) and not isinstance(n, bool)
+                        and n > 0 for t, n in self.sac_steps.items()),
+                "sac_steps", "a table of a positive integer per task", self.sac_steps)
         require("env_version" not in self.v1_base, "v1_base",
                 "fields other than env_version (v1 runs set it themselves)", self.v1_base)
         sc = self.screening
