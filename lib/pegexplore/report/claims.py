@@ -4,7 +4,7 @@ verdicts in claim order, and the rows a notebook ends with."""
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import pandas as pd
 
@@ -23,13 +23,28 @@ _SOURCES = (  # claims, table, notebook that writes it
 )
 
 
+V1_TAG = " (v1 tasks)"
+"""The tag of a claim judged on the calibrated v1 tasks (after the task in its label)."""
+
+
+def fig5_v0_tags(wb: Workbook, fig3: pd.DataFrame) -> str | Callable[[str], str]:
+    """The tags of Fig. 5's v0 claims: none while there is no v1 Fig. 5 table (the labels of
+    before), else per task Fig. 3's v0 tag (:func:`~.claims_fig3.v0_tag`) and " (v0 tasks)"
+    for C6 (both tasks)."""
+    if not (wb.paths.data / "fig5_v1_runs.csv").is_file():
+        return ""
+    return lambda task: v0_tag(fig3, task) if task else " (v0 tasks)"
+
+
 def pending_claims(wb: Workbook) -> list[str]:
     """The claims that cannot be judged yet because the table they need is not written (a
     profile whose later notebooks have not run), one line each."""
     skip = set() if wb.profile.design_ablations and "A" in wb.profile.tasks else \
         {"fig3_design.csv"}
+    sources = _SOURCES + ((("C5-C8 on v1 (Fig. 5)", "fig5_v1_runs.csv", "03_policy_learning"),)
+                          if "fig5" in wb.profile.v1_figures else ())
     return [f"{claims}: `{name}` not written yet (notebook `{nb}`)"
-            for claims, name, nb in _SOURCES
+            for claims, name, nb in sources
             if name not in skip and not (wb.paths.data / name).is_file()]
 
 
@@ -41,7 +56,7 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     fig3 = wb.fig3_runs()
     labels = {m: selection_label(m) for m in ex.PAPER_METHODS}
     if (data / "fig3_v1_runs.csv").is_file():  # v1 first (the headline), v0 beside it
-        verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels, " (v1 tasks)")
+        verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels, V1_TAG)
                     + fig3_claims(fig3, labels, lambda task: v0_tag(fig3, task)))
     else:
         verdicts = fig3_claims(fig3, labels)
@@ -50,8 +65,10 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     if (data / "fig4_runs.csv").is_file():
         verdicts += fig4_claims(ex.read_fig4(wb), fig3,
                                  {m: selection_label(m) for m in ex.PAPER_METHODS})
+    if (data / "fig5_v1_runs.csv").is_file():  # v1 first, v0 beside it (tagged as Fig. 3's)
+        verdicts += fig5_claims(wb.read_table("fig5_v1_runs"), V1_TAG)
     if (data / "fig5_runs.csv").is_file():
-        verdicts += fig5_claims(wb.read_table("fig5_runs"))
+        verdicts += fig5_claims(wb.read_table("fig5_runs"), fig5_v0_tags(wb, fig3))
     if (data / "robot_log_summary.json").is_file():
         verdicts += robot_claims(json.loads((data / "robot_log_summary.json").read_text()))
     if (data / "robot_abort_runs.csv").is_file():

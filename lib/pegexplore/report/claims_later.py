@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -115,19 +115,28 @@ def _auc(runs: pd.DataFrame, horizon: int) -> np.ndarray:
     return np.array([ex.success_auc(r, horizon) for _, r in runs.iterrows()])
 
 
-def fig5_claims(fig5: pd.DataFrame) -> list[Verdict]:
+def fig5_claims(fig5: pd.DataFrame,
+                version: str | Callable[[str], str] = "") -> list[Verdict]:
     """C5-C8 per learner preset of the exploration data (:func:`~.experiments.fig5_view`:
-    DDPG from scratch is the same runs in each view), the selected one labelled as before."""
+    DDPG from scratch is the same runs in each view), the selected one labelled as before.
+    ``version``: a tag naming the tasks' simulator version after the task (C6, over both
+    tasks: after the claim), or task -> tag (C6 gets the tag of task ``""``); empty: the
+    table is the only Fig. 5 table. The reference variants (SAC) get no verdict."""
     presets = ex.fig5_presets(fig5)
+    tag_of = version if callable(version) else (lambda _task: version)
     return [v for preset in presets
-            for v in _fig5_view_claims(ex.fig5_view(fig5, preset), _preset_tags(presets)[preset])]
+            for v in _fig5_view_claims(ex.fig5_view(fig5, preset), _preset_tags(presets)[preset],
+                                       tag_of)]
 
 
-def _fig5_view_claims(fig5: pd.DataFrame, tag: str) -> list[Verdict]:
+def _fig5_view_claims(fig5: pd.DataFrame, tag: str,
+                      tag_of: Callable[[str], str]) -> list[Verdict]:
     out: list[Verdict] = []
     best_scratch: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    t6, tt = (f" ({tag})", f" ({tag})") if tag else ("", "")
+    t = f" ({tag})" if tag else ""
+    t6 = tag_of("") + t  # C6: both tasks
     for task in sorted(fig5.task.unique()):
+        tt = tag_of(task) + t
         sel = fig5[fig5.task == task]
         h = ex.fig5_horizon(fig5, task)
         fd = _auc(sel[sel.variant == "ddpgfd"], h)

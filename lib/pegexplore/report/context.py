@@ -26,6 +26,7 @@ VARIANT_LABELS = {
     "ddpgfd": "DDPGfD on our exploration data",
     "ddpgfd no-success": "DDPGfD on the same data, successful episodes removed",
     "bc": "behaviour cloning on the data",
+    "sac": "SAC (SB3) from scratch, not in the paper (reference, no verdict)",
 }
 
 
@@ -41,6 +42,11 @@ class ResultsContext:
     fig5: pd.DataFrame | None = None
     design: pd.DataFrame | None = None
     robot: pd.DataFrame | None = None
+    fig3_v1: pd.DataFrame | None = None
+    fig5_v1: pd.DataFrame | None = None
+    fig5_demos: str = "fig5_demos"
+    """The demonstrations table of ``fig5`` (``fig5_demos_v1`` in the v1 view of Fig. 5's
+    block)."""
     best_runs: ex.BestRuns = dataclasses.field(init=False, repr=False)
     """Fig. 3's best runs per (task, method, preset), its best configurations computed once."""
 
@@ -69,7 +75,8 @@ class ResultsContext:
 
         fig4 = ex.read_fig4(wb) if (data / "fig4_runs.csv").is_file() else None
         return cls(wb, wb.fig3_runs(), {v.claim: v for v in claims["_verdict"]}, fig4,
-                   table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"))
+                   table("fig5_runs"), table("fig3_design"), table("robot_abort_runs"),
+                   table("fig3_v1_runs"), table("fig5_v1_runs"))
 
     def claim(self, name: str) -> Verdict | None:
         return self.verdicts.get(name)

@@ -3,9 +3,13 @@ bullets."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pandas as pd
 
 from .. import experiments as ex
+from .claims import V1_TAG
+from .claims_fig3 import v0_tag
 from .context import VARIANT_LABELS, ResultsContext
 from .formatting import ci, ordered, plural, signed
 
@@ -110,8 +114,8 @@ def fig5_bullets(ctx: ResultsContext) -> str:
     fd = fig5[fig5.variant == "ddpgfd"]
     if len(fd):
         ends = fd.groupby("task").final_success_rate.apply(lambda s: int((s >= .5).sum()))
-        demos = ctx.wb.read_table("fig5_demos") if (ctx.wb.paths.data /
-                                                    "fig5_demos.csv").is_file() else None
+        demos = ctx.wb.read_table(ctx.fig5_demos) if (ctx.wb.paths.data /
+                                                       f"{ctx.fig5_demos}.csv").is_file() else None
         if demos is not None:
             demos = ex.with_preset(demos)
             demos = demos[demos.learner_preset == presets[0]]
@@ -124,7 +128,30 @@ def fig5_bullets(ctx: ResultsContext) -> str:
                if demos is not None and same else "") + ".")
     if len(presets) > 1:
         out.append(_fig5_literal_bullet(ctx, presets[1]))
+    out += _reference_bullets(fig5, summary)
     return "".join(f"- {b}\n" for b in out)
+
+
+def _reference_bullets(fig5: pd.DataFrame, summary: pd.DataFrame) -> list[str]:
+    """One line per reference variant (SAC from scratch, not in the paper): per task its
+    success AUC beside DDPG from scratch's and its policies succeeding at the end; no
+    verdict."""
+    out = []
+    auc = summary.set_index(["task", "variant"]).auc_mean
+    for variant in ex.REFERENCE_VARIANTS:
+        parts = []
+        for t, g in fig5[fig5.variant == variant].groupby("task"):
+            scratch = [a for (task, v), a in auc.items() if task == t and v.startswith("scratch")]
+            beside = (f" (DDPG from scratch {min(scratch):.2f}-{max(scratch):.2f})"
+                      if scratch else "")
+            parts.append(f"on {t} success AUC {auc[(t, variant)]:.2f}{beside}, a successful "
+                         f"policy at the end in {int((g.final_success_rate >= 0.5).sum())} of "
+                         f"{g.seed.nunique()} seeds")
+        if parts:
+            out.append(f"{VARIANT_LABELS[variant].split(' (')[0]}, as a reference: "
+                       + "; ".join(parts) + " (SB3's defaults, our DDPG's network widths and "
+                       "evaluation; judged by no claim).")
+    return out
 
 
 def fig5_steps_bullet(summ: pd.DataFrame) -> str:
@@ -168,10 +195,44 @@ def _fig5_literal_bullet(ctx: ResultsContext, preset: str) -> str:
 
 
 def results_fig5(ctx: ResultsContext) -> str:
-    """Fig. 5: the figure, the success-AUC table and the C5-C8 bullets."""
+    """Fig. 5: the figure, the success-AUC table and the C5-C8 bullets; with the v1 table,
+    that block on the v1 tasks first and the v0 one beside it (:func:`version_context`)."""
+    if ctx.fig5_v1 is None:
+        return _fig5_block(ctx, "fig5_policy_learning", "Fig. 5")
+    blocks = [_fig5_block(version_context(ctx, "v1"), "fig5_policy_learning_v1",
+                          "Fig. 5 on the v1 tasks")]
+    if ctx.fig5 is not None:
+        blocks.append(_fig5_block(version_context(ctx, "v0"), "fig5_policy_learning",
+                                  "Fig. 5 on the v0 tasks"))
+    return "\n".join(blocks)
+
+
+def version_context(ctx: ResultsContext, version: str) -> ResultsContext:
+    """``ctx`` as Fig. 5's block of one simulator version reads it: that version's tables
+    and its C5-C8 verdicts under their labels without the version tag (the labels the
+    bullets look up)."""
+    tags = [V1_TAG] if version == "v1" else sorted(
+        {" (v0 tasks)"} | {v0_tag(ctx.fig3, t) for t in ctx.fig3.task.unique()}, key=len,
+        reverse=True)
+
+    def untag(claim: str) -> str:
+        for tag in tags:
+            claim = claim.replace(tag, "")
+        return claim
+
+    mine = {untag(c): v for c, v in ctx.verdicts.items() if c[:2] in ("C5", "C6", "C7", "C8")
+            and (V1_TAG in c) == (version == "v1")}
+    if version == "v0":
+        return dataclasses.replace(ctx, verdicts=mine)
+    assert ctx.fig3_v1 is not None  # fig5_v1_runs is made from it
+    return dataclasses.replace(ctx, fig3=ctx.fig3_v1, fig5=ctx.fig5_v1, verdicts=mine,
+                               fig5_demos="fig5_demos_v1")
+
+
+def _fig5_block(ctx: ResultsContext, stem: str, title: str) -> str:
     if ctx.fig5 is None:
         return ""
     n = ctx.fig5.seed.nunique()
-    return (f"| Fig. 5 ({ctx.wb.profile.name}, {n} seeds): ratio of seeds whose DDPG policy "
-            "succeeds |\n|---|\n| ![Fig. 5](figures/fig5_policy_learning.png) |\n\n"
+    return (f"| {title} ({ctx.wb.profile.name}, {n} seeds): ratio of seeds whose DDPG policy "
+            f"succeeds |\n|---|\n| ![{title}](figures/{stem}.png) |\n\n"
             + fig5_table(ctx) + "\n" + fig5_bullets(ctx))
