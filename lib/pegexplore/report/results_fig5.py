@@ -148,7 +148,8 @@ def _reference_bullets(fig5: pd.DataFrame, summary: pd.DataFrame) -> list[str]:
                          f"policy at the end in {int((g.final_success_rate >= 0.5).sum())} of "
                          f"{g.seed.nunique()} seeds")
         if parts:
-            out.append(f"{VARIANT_LABELS[variant].split(' (')[0]}, as a reference: "
+            out.append(f"{VARIANT_LABELS[variant].removesuffix(' (reference, no verdict)')}"
+                       ", as a reference: "
                        + "; ".join(parts) + " (SB3's defaults, our DDPG's network widths and "
                        "evaluation; judged by no claim).")
     return out
