@@ -117,7 +117,7 @@ def _v1_table() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_sac_is_drawn_but_neither_cuts_the_horizon_nor_gets_a_verdict() -> None:
+def test_sac_is_drawn_but_neither_cuts_the_horizon_nor_gets_a_verdict(tmp_path) -> None:
     runs = _v1_table()
     assert ex.fig5_horizon(runs, "A") == 100
     assert not ex.uses_demos(ex.SAC) and ex.fig5_presets(runs) == ["literal"]
@@ -128,8 +128,9 @@ def test_sac_is_drawn_but_neither_cuts_the_horizon_nor_gets_a_verdict() -> None:
     assert not any("sac" in c.lower() for c in claims)
     summary = ex.fig5_summary(runs)
     assert ex.SAC in set(summary.variant)  # described, beside the judged variants
-    fig = ex.plot_fig5_v1(runs, pd.DataFrame([{"task": t, "demo_episodes": 20,
-                                                "learner_preset": "literal"} for t in "AB"]))
+    demos = pd.DataFrame([{"task": t, "demo_episodes": 20, "learner_preset": "literal"}
+                          for t in "AB"])
+    fig = ex.plot_fig5_v1(runs, demos)
     lines = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_label() == ex.SAC_LABEL]
     assert lines and all(ln.get_linestyle() == "--" and ln.get_color() == "0.6"
                          for ln in lines)
@@ -137,3 +138,7 @@ def test_sac_is_drawn_but_neither_cuts_the_horizon_nor_gets_a_verdict() -> None:
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+    wb = _wb(tmp_path)
+    assert "runs no Fig. 5 on v1" in ex.show_fig5_v1(wb, runs.iloc[:0], demos).data
+    ex.show_fig5_v1(wb, runs, demos)
+    assert (wb.paths.figures / "fig5_policy_learning_v1.png").is_file()

@@ -74,3 +74,14 @@ def test_the_fig5_claims_are_judged_on_v1_first_with_v0_beside(tmp_path) -> None
     assert "| SAC (SB3) from scratch, not in the paper (reference, no verdict) |" in md[:v0]
     assert "`fig5_v1_runs.csv` not written yet" not in report.write_report(
         wb, claims, "05_replication_report")
+
+
+def test_fig5_on_v1_is_pending_only_once_its_fig3_table_is_there(tmp_path) -> None:
+    from pegexplore.report.claims import pending_claims
+
+    line = "C5-C8 on v1 (Fig. 5): `fig5_v1_runs.csv` not written yet (notebook " \
+           "`03_policy_learning`)"
+    wb = _wb(tmp_path, v1=False)
+    assert line not in pending_claims(wb)
+    wb.write_table("fig3_v1_runs", _fig3())
+    assert line in pending_claims(wb)

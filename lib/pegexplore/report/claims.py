@@ -42,7 +42,7 @@ def pending_claims(wb: Workbook) -> list[str]:
     skip = set() if wb.profile.design_ablations and "A" in wb.profile.tasks else \
         {"fig3_design.csv"}
     sources = _SOURCES + ((("C5-C8 on v1 (Fig. 5)", "fig5_v1_runs.csv", "03_policy_learning"),)
-                          if "fig5" in wb.profile.v1_figures else ())
+                          if ex.runs_on(wb, "v1") else ())
     return [f"{claims}: `{name}` not written yet (notebook `{nb}`)"
             for claims, name, nb in sources
             if name not in skip and not (wb.paths.data / name).is_file()]
