@@ -137,9 +137,8 @@ FIGURES: tuple[Figure, ...] = (
         caption="Fig. 5 on the v1 simulator (docs/calibration.md), DDPGfD learning from the v1 "
         "Fig. 3 runs: ratio of seeds whose DDPG policy succeeds (Wilson 95% band over seeds), "
         "with stable-baselines3's SAC from scratch as a grey reference line (not in the paper).",
-        claims=("C5", "C6", "C7", "C8"),
-        judges="the area under each top-row curve, in episodes (C5-C7); behaviour cloning's "
-        "final ratio (C8); SAC is judged by no claim.",
+        claims=("C5", "C6", "C7", "C8"), judges="as Fig. 5 (the v1 verdicts lead the report's "
+        "C5-C8); the SAC line is judged by no claim.",
     ),
     Figure(
         stem="robot_log", title="The robot experiment (emulated): one run",

@@ -2,7 +2,7 @@
 
 A sweep file names a run kind, the fields shared by every run, a grid and the seeds::
 
-    kind = "explore"            # or "ddpg", "bc"; default "explore"
+    kind = "explore"            # or "ddpg", "bc", "sac"; default "explore"
     seeds = [0, 1, 2]
     [base]                      # fields of the kind's config (nested tables allowed)
     task = "A"
