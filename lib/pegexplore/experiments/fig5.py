@@ -40,6 +40,7 @@ EPISODE_STEPS: int = ExplorationConfig.episode_steps
 FIG5_TABLES = {"v0": ("fig5_demos", "fig5_runs"), "v1": ("fig5_demos_v1", "fig5_v1_runs")}
 """Fig. 5's tables per task version: (demonstrations, runs)."""
 
+
 def runs_on(wb: Workbook, version: str) -> bool:
     """Whether the profile runs Fig. 5 on ``version``: always on v0; on v1 when
     ``v1_figures`` lists ``fig5`` and the v1 Fig. 3 table it draws its data from exists."""
@@ -126,10 +127,6 @@ def fig5_specs(wb: Workbook, demos: pd.DataFrame, version: str = "v0") -> list[S
         for preset in with_preset(demos)[lambda d, t=task: d.task == t].learner_preset:
             sfx = preset_suffix(preset)
             variants = fig5_variants(wb, demos, task, preset, version)
-            if version != "v0" and preset == LITERAL:
-                specs.append(SweepSpec(name=f"{prefix}-{task}-{SAC}", kind="sac",
-                                       base=sac_fields(wb, demos, task, version), grid={},
-                                       seeds=list(p.seeds)))
             for label, fields in variants.items():
                 specs.append(SweepSpec(name=f"{prefix}-{task}-{label.replace(' ', '-', 1)}{sfx}",
                                        kind="ddpg", base=dict(fields), grid={},
@@ -140,6 +137,10 @@ def fig5_specs(wb: Workbook, demos: pd.DataFrame, version: str = "v0") -> list[S
                   "eval_episodes": p.ddpg_eval_episodes}
             specs.append(SweepSpec(name=f"{prefix}-{task}-bc{sfx}", kind="bc", base=bc,
                                    grid={}, seeds=list(p.seeds)))
+            if version != "v0" and preset == LITERAL:  # from scratch: one run per seed
+                specs.append(SweepSpec(name=f"{prefix}-{task}-{SAC}", kind="sac",
+                                       base=sac_fields(wb, demos, task, version), grid={},
+                                       seeds=list(p.seeds)))
     return specs
 
 
