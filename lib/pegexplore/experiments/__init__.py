@@ -36,25 +36,31 @@ from .common import (
     with_preset,
 )
 from .fig3 import (
+    DESIGN_TABLES,
     FIG3_TABLES,
     design_ablation_table,
     design_specs,
+    design_variant,
     fig3_specs,
     plot_fig3,
     plot_fig3_v1,
     run_design_ablations,
     run_fig3,
     show_fig3_v1,
+    v1_fields,
 )
 from .fig4 import (
+    FIG4_TABLES,
     best_baseline,
     fig4_conditions,
     fig4_presets,
     fig4_specs,
     fig4_summary,
     plot_fig4,
+    plot_fig4_v1,
     read_fig4,
     run_fig4,
+    show_fig4_v1,
 )
 from .fig5 import (
     ENV_IDS,
@@ -125,9 +131,11 @@ from .ucb_landscape import (
 )
 
 __all__ = [
+    "DESIGN_TABLES",
     "ENV_IDS",
     "EPISODE_STEPS",
     "FIG3_TABLES",
+    "FIG4_TABLES",
     "FIG5_TABLES",
     "FIG5_VIEWS",
     "HOLE_RADIUS",
@@ -154,6 +162,7 @@ __all__ = [
     "demo_row",
     "design_ablation_table",
     "design_specs",
+    "design_variant",
     "exploration_spec",
     "exploration_steps",
     "exploration_summary",
@@ -184,6 +193,7 @@ __all__ = [
     "plot_fig3",
     "plot_fig3_v1",
     "plot_fig4",
+    "plot_fig4_v1",
     "plot_fig5",
     "plot_fig5_v1",
     "plot_robot_abort",
@@ -208,6 +218,7 @@ __all__ = [
     "sac_fields",
     "save_partial_tables",
     "show_fig3_v1",
+    "show_fig4_v1",
     "show_fig5_v1",
     "snapshot_episodes",
     "split_preset",
@@ -222,5 +233,6 @@ __all__ = [
     "tour_run",
     "tour_tables",
     "uses_demos",
+    "v1_fields",
     "with_preset",
 ]

@@ -22,9 +22,12 @@ from ...methods import METHOD_ORDER
 
 PROFILE_DIR = Path(__file__).resolve().parent
 SELECTED_FIGURES = ("fig3", "fig4", "design", "fig5", "robot")
-V1_FIGURES = ("fig3", "fig5")
-"""Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
 """Figures that can run the selected learner configurations (``selected_figures``)."""
+V1_FIGURES = ("fig3", "fig4", "design", "fig5")
+"""Figures that can also run on the calibrated v1 tasks (``v1_figures``)."""
+V1_AFTER_FIG3 = ("fig4", "design", "fig5")
+"""v1 figures run at ours' best v1 Fig. 3 configuration (fig5: from its seed closest to the
+mean): they need ``fig3`` in ``v1_figures``."""
 PROFILE_NAMES = tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
 """The profiles that exist (one TOML file each)."""
 
@@ -95,10 +98,13 @@ class Profile(Config):
     v1_figures: list[str] = dataclasses.field(default_factory=list)
     """Figures also run on the calibrated v1 tasks (``ExplorationConfig.env_version="v1"``;
     docs/calibration.md) beside their v0 rows: ``fig3`` (every method of ``methods`` on every
-    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``) and ``fig5``
-    (needs ``fig3``: Fig. 5's variants on the v1 tasks and the v1 Fig. 3 table's
-    demonstrations, plus stable-baselines3's SAC from scratch as a reference line, into
-    ``data/fig5_demos_v1.csv`` and ``data/fig5_v1_runs.csv``). Empty: v0 only."""
+    task of ``tasks``, the same grid and seeds, into ``data/fig3_v1_runs.csv``); at ours' best
+    v1 Fig. 3 configuration on task A (so with ``fig3`` listed too) ``fig4`` (every steering
+    condition, ``data/fig4_v1_runs.csv``) and ``design`` (C9/C10,
+    ``data/fig3_design_v1.csv``); ``fig5`` (with ``fig3`` too: Fig. 5's variants on the v1
+    tasks from the v1 Fig. 3 table's demonstrations, plus stable-baselines3's SAC from scratch
+    as a reference line, into ``data/fig5_demos_v1.csv`` and ``data/fig5_v1_runs.csv``).
+    Empty: v0 only."""
     v1_episodes: dict[str, int] = dataclasses.field(default_factory=dict)
     """Exploration episodes per task on v1 (missing tasks: ``episodes``); fixed by the
     episode-count rule of docs/calibration.md from the quick profile's v1 runs."""
@@ -150,13 +156,13 @@ class Profile(Config):
                 self.selected_tasks)
         require(set(self.v1_figures) <= set(V1_FIGURES), "v1_figures",
                 "a subset of " + ", ".join(V1_FIGURES), self.v1_figures)
+        require("fig3" in self.v1_figures or not set(V1_AFTER_FIG3) & set(self.v1_figures),
+                "v1_figures", "a list with fig3 when it lists " + " or ".join(V1_AFTER_FIG3)
+                + " (they run at Fig. 3 v1's best configuration)", self.v1_figures)
         require(isinstance(self.v1_episodes, dict)
                 and all(t in ("A", "B") and isinstance(n, int) and not isinstance(n, bool)
                         and n > 0 for t, n in self.v1_episodes.items()),
                 "v1_episodes", "a table of a positive integer per task", self.v1_episodes)
-        require("fig5" not in self.v1_figures or "fig3" in self.v1_figures, "v1_figures",
-                "fig3 listed too when fig5 is (Fig. 5 on v1 learns from its data)",
-                self.v1_figures)
         require("fig5" not in self.v1_figures or all(
             self.demo_episodes[t] <= v1_episodes(self, t) for t in self.tasks),
                 "demo_episodes", "at most the v1 exploration episodes of each task when "
