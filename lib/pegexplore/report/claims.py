@@ -4,7 +4,7 @@ verdicts in claim order, and the rows a notebook ends with."""
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import pandas as pd
 
@@ -25,6 +25,7 @@ _SOURCES = (  # claims, table, notebook that writes it
 _V1_SOURCES = (  # v1_figures entry, claims, table, notebook
     ("design", "C9, C10 on v1 (design ablations)", "fig3_design_v1.csv", "01_ablation"),
     ("fig4", "C2-C4 on v1 (Fig. 4)", "fig4_v1_runs.csv", "02_steering_robustness"),
+    ("fig5", "C5-C8 on v1 (Fig. 5)", "fig5_v1_runs.csv", "03_policy_learning"),
 )
 
 
@@ -43,6 +44,15 @@ def pending_claims(wb: Workbook) -> list[str]:
 
 V1_TAG = " (v1 tasks)"
 """The tag of a claim judged on the calibrated v1 tasks (after its task or condition)."""
+
+
+def fig5_v0_tags(wb: Workbook, fig3: pd.DataFrame) -> str | Callable[[str], str]:
+    """The tags of Fig. 5's v0 claims: none while there is no v1 Fig. 5 table (the labels of
+    before), else per task Fig. 3's v0 tag (:func:`~.claims_fig3.v0_tag`) and " (v0 tasks)"
+    for C6 (both tasks)."""
+    if not (wb.paths.data / "fig5_v1_runs.csv").is_file():
+        return ""
+    return lambda task: v0_tag(fig3, task) if task else " (v0 tasks)"
 
 
 def _versions(wb: Workbook, fig3: pd.DataFrame,
@@ -77,8 +87,10 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
         verdicts += design_claims(table3, wb.read_table(ex.DESIGN_TABLES[version]), tag)
     for table3, version, tag in _versions(wb, fig3, ex.FIG4_TABLES):
         verdicts += fig4_claims(ex.read_fig4(wb, version), table3, labels, tag)
+    if (data / "fig5_v1_runs.csv").is_file():  # v1 first, v0 beside it (tagged as Fig. 3's)
+        verdicts += fig5_claims(wb.read_table("fig5_v1_runs"), V1_TAG)
     if (data / "fig5_runs.csv").is_file():
-        verdicts += fig5_claims(wb.read_table("fig5_runs"))
+        verdicts += fig5_claims(wb.read_table("fig5_runs"), fig5_v0_tags(wb, fig3))
     verdicts += robot_verdicts(wb)
     order = {f"C{i}": i for i in range(1, 13)}
     verdicts.sort(key=lambda v: order.get(v.claim.split()[0], 99))

@@ -28,6 +28,7 @@ VARIANT_LABELS = {
     "ddpgfd": "DDPGfD on our exploration data",
     "ddpgfd no-success": "DDPGfD on the same data, successful episodes removed",
     "bc": "behaviour cloning on the data",
+    "sac": "SAC (SB3) from scratch, not in the paper (reference, no verdict)",
 }
 
 
@@ -54,6 +55,11 @@ class ResultsContext:
     design_tag: str = ""
     """The tag of the C9/C10 claims' names (:func:`~.claims_later.design_claims`)."""
     robot_v1: pd.DataFrame | None = None
+    fig5_v1: pd.DataFrame | None = None
+    """Fig. 5 on the v1 tasks (``None`` when not written)."""
+    fig5_demos: str = "fig5_demos"
+    """The demonstrations table of ``fig5`` (``fig5_demos_v1`` in the v1 view of Fig. 5's
+    block)."""
     best_runs: ex.BestRuns = dataclasses.field(init=False, repr=False)
     """Fig. 3's best runs per (task, method, preset), its best configurations computed once."""
 
@@ -89,7 +95,8 @@ class ResultsContext:
                    fig3_v1, design_v1, robot_v1=table("robot_abort_runs_v1"),
                    fig3_tag=(lambda t: v0_tag(fig3, t)) if fig3_v1 is not None else
                    (lambda _t: ""),
-                   design_tag=v0_tag(fig3, "A") if design_v1 is not None else "")
+                   design_tag=v0_tag(fig3, "A") if design_v1 is not None else "",
+                   fig5_v1=table("fig5_v1_runs"))
 
     def v1_context(self) -> ResultsContext | None:
         """The context of the v1 tables (Fig. 3 and C9/C10 on the calibrated tasks, their

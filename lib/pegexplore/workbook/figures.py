@@ -52,8 +52,8 @@ class Figure:
     profiles: tuple[str, ...] = ()
     """The profiles that draw it; empty = every profile."""
     v1_figure: str = ""
-    """For a later figure on the v1 tasks: its entry of the profile's ``v1_figures``; the
-    index names it as not drawn yet only for a profile that lists that entry."""
+    """For a figure on the v1 tasks: its entry of the profile's ``v1_figures``; the index
+    names it as not drawn yet only for a profile that lists that entry."""
     on_demand: bool = False
     """Drawn only once its tables exist, made by a study run on its own trigger rather than
     by ``make figures`` (the screening on v1): until then the index does not list it as not
@@ -111,6 +111,7 @@ FIGURES: tuple[Figure, ...] = (
     Figure(
         stem="fig3_ablation_v1", title="Fig. 3 on the calibrated v1 tasks",
         notebook="01_ablation", plot="experiments.plot_fig3_v1", tables=("fig3_v1_runs.csv",),
+        v1_figure="fig3",
         caption="Fig. 3 on the v1 simulator (docs/calibration.md), on which steering to the "
         "goal rarely inserts: cumulative successful episodes per method (mean ± s.e. over "
         "seeds, best learning rate) against the learner-free controls (grey, dashed).",
@@ -157,6 +158,16 @@ FIGURES: tuple[Figure, ...] = (
         "final ratio (C8).",
     ),
     Figure(
+        stem="fig5_policy_learning_v1", title="Fig. 5 on the calibrated v1 tasks",
+        notebook="03_policy_learning", plot="experiments.plot_fig5_v1",
+        tables=("fig5_v1_runs.csv", "fig5_demos_v1.csv"), v1_figure="fig5",
+        caption="Fig. 5 on the v1 simulator (docs/calibration.md), DDPGfD learning from the v1 "
+        "Fig. 3 runs: ratio of seeds whose DDPG policy succeeds (Wilson 95% band over seeds), "
+        "with stable-baselines3's SAC from scratch as a grey reference line (not in the paper).",
+        claims=("C5", "C6", "C7", "C8"), judges="as Fig. 5 (the v1 verdicts lead the report's "
+        "C5-C8); the SAC line is judged by no claim.",
+    ),
+    Figure(
         stem="robot_log", title="The robot experiment (emulated): one run",
         notebook="04_robot_log", plot="experiments.plot_robot_log",
         tables=("robot_log_emulated.csv",),
@@ -180,7 +191,7 @@ FIGURES: tuple[Figure, ...] = (
     Figure(
         stem="robot_log_v1", title="The robot experiment (emulated) on the calibrated v1 tasks: "
         "one run", notebook="04_robot_log", plot="experiments.plot_robot_log_v1",
-        tables=("robot_log_emulated_v1.csv",),
+        tables=("robot_log_emulated_v1.csv",), v1_figure="robot",
         caption="The emulated robot run on DoublePegRobot-v1 (v1's calibrated guard, ours' best "
         "task-B configuration on v1): peg-tip visitation, the peak force and torque of each "
         "step against their thresholds, and each episode's closest approach to insertion.",
@@ -191,7 +202,7 @@ FIGURES: tuple[Figure, ...] = (
         stem="robot_abort_sensitivity_v1",
         title="The robot experiment (emulated) on the calibrated v1 tasks: abort threshold",
         notebook="04_robot_log", plot="experiments.plot_robot_abort_v1",
-        tables=("robot_abort_runs_v1.csv",),
+        tables=("robot_abort_runs_v1.csv",), v1_figure="robot",
         caption="As the abort-threshold figure, on DoublePegRobot-v1 at multiples of v1's "
         "calibrated guard (0.5x, 1x, 2x by default): cumulative successes, the share of seeds "
         "with both pegs in by each step, how often the guard aborts, and each episode's "
