@@ -63,3 +63,28 @@ def test_without_a_v1_table_the_blocks_are_the_v0_ones(quick_ctx: ResultsContext
                               fig3_tag=lambda _t: "", design_tag="")
     md = results_fig3(ctx)
     assert md.startswith("| Fig. 3 (quick, 3 seeds)") and "v1" not in md
+
+
+def test_v1_claims_carry_the_v1_selection_labels(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The v1 Fig. 3 claims are labelled from the selection in effect on v1 (v0's until the
+    v1 screening writes its own), the v0 claims from v0's."""
+    from pegexplore.report import claims as claims_module
+
+    wb = Workbook.open("quick")
+    if not (wb.paths.data / "fig3_v1_runs.csv").is_file():
+        pytest.skip("the quick profile's v1 Fig. 3 table is not committed")
+    seen: list[tuple[str, dict[str, str]]] = []
+    monkeypatch.setattr(claims_module, "selection_label",
+                        lambda m, version="v0": f"{m}@{version}")
+
+    def spy(fig3, labels=None, version=""):  # type: ignore[no-untyped-def]
+        seen.append((version if isinstance(version, str) else "v0-tagged", dict(labels or {})))
+        return []
+
+    monkeypatch.setattr(claims_module, "fig3_claims", spy)
+    claims_module.evaluate_claims(wb)
+    by_tag = dict(seen)
+    assert set(by_tag[" (v1 tasks)"].values()) == {f"{m}@v1" for m in ("ours", "qnet",
+                                                                          "ucb-greedy")}
+    assert set(by_tag["v0-tagged"].values()) == {f"{m}@v0" for m in ("ours", "qnet",
+                                                                      "ucb-greedy")}

@@ -78,15 +78,17 @@ def evaluate_claims(wb: Workbook) -> pd.DataFrame:
     data = wb.paths.data
     fig3 = wb.fig3_runs()
     labels = {m: selection_label(m) for m in ex.PAPER_METHODS}
+    labels_v1 = {m: selection_label(m, "v1") for m in ex.PAPER_METHODS}  # v0's until v1's
     if (data / "fig3_v1_runs.csv").is_file():  # v1 first (the headline), v0 beside it
-        verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels, V1_TAG)
+        verdicts = (fig3_claims(wb.read_table("fig3_v1_runs"), labels_v1, V1_TAG)
                     + fig3_claims(fig3, labels, lambda task: v0_tag(fig3, task)))
     else:
         verdicts = fig3_claims(fig3, labels)
     for table3, version, tag in _versions(wb, fig3, ex.DESIGN_TABLES):
         verdicts += design_claims(table3, wb.read_table(ex.DESIGN_TABLES[version]), tag)
     for table3, version, tag in _versions(wb, fig3, ex.FIG4_TABLES):
-        verdicts += fig4_claims(ex.read_fig4(wb, version), table3, labels, tag)
+        verdicts += fig4_claims(ex.read_fig4(wb, version), table3,
+                                 labels_v1 if version == "v1" else labels, tag)
     if (data / "fig5_v1_runs.csv").is_file():  # v1 first, v0 beside it (tagged as Fig. 3's)
         verdicts += fig5_claims(wb.read_table("fig5_v1_runs"), V1_TAG)
     if (data / "fig5_runs.csv").is_file():
