@@ -117,3 +117,20 @@ def test_bad_arguments_are_one_line_errors(args, committed, monkeypatch, capsys)
     assert main(["verify", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pegexplore verify: error:") and "\n" not in err
+
+
+def test_the_v1_tables_are_sampled_after_the_v0_ones() -> None:
+    """The quick profile's committed tables (v1 Fig. 3 beside v0): every v1 method is
+    sampled once, after every v0 table's runs, from the v1 sweeps."""
+    wb = Workbook.open("quick")
+    if not (wb.paths.data / "fig3_v1_runs.csv").is_file():
+        pytest.skip("the quick profile's v1 Fig. 3 table is not committed")
+    chosen = sample(wb)
+    tables = [s.table for s in chosen]
+    first_v1 = tables.index("fig3_v1_runs")
+    assert all(t.endswith("_v1") or t == "fig3_v1_runs" for t in tables[first_v1:])
+    assert not any("v1" in t for t in tables[:first_v1])
+    v1 = [s for s in chosen if s.table == "fig3_v1_runs"]
+    assert {s.row["method"] for s in v1} == set(wb.read_table("fig3_v1_runs").method)
+    assert all(s.spec.name.startswith("fig3v1-") for s in v1)
+    assert all(s.config.env_version == "v1" for s in v1)

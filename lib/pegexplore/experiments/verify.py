@@ -3,7 +3,8 @@ machine and say, per run, whether its numbers are identical to the committed row
 whether they are consistent with the committed configuration's seeds (docs/reproducibility.md).
 
 The sample (:func:`sample`): the exploration tables that are here, in the order Fig. 3,
-Fig. 4, the design ablations C9/C10, the robot's abort sensitivity (:data:`FIGURES`; Fig. 5's
+Fig. 4, the design ablations C9/C10, the robot's abort sensitivity, then the same on the v1
+tasks (:data:`FIGURES`; Fig. 5's
 DDPG runs are not sampled: they need the demonstration runs, and hours), and in each
 the first row, in table order, of every method and learner preset (a row already sampled
 from an earlier table, the same config hash, is passed over). ``--runs N`` keeps the first N
@@ -47,7 +48,9 @@ __all__ = ["TIME_COLUMNS", "Sampled", "VerifyConfig", "compare", "sample",
            "seed_range", "verify"]
 
 FIGURES = {"fig3_runs": "Fig. 3", "fig4_runs": "Fig. 4", "fig3_design": "C9/C10",
-           "robot_abort_runs": "robot (C11)"}
+           "robot_abort_runs": "robot (C11)", "fig3_v1_runs": "Fig. 3 v1",
+           "fig4_v1_runs": "Fig. 4 v1", "fig3_design_v1": "C9/C10 v1",
+           "robot_abort_runs_v1": "robot (C11) v1"}
 """The tables verify samples from (their exploration runs), with the figure each draws."""
 TIME_COLUMNS = frozenset({"wall_s", "sim_s", "update_s", "plan_s", "act_s", "health_s"})
 """Measured times: they differ on every run and are not compared."""
@@ -98,6 +101,15 @@ def _tables(wb: Workbook) -> Iterator[tuple[str, list[SweepSpec], Summarise]]:
         "fig3_design": (lambda: design_specs(wb, fig3), summarise_runs),
         "robot_abort_runs": (lambda: robot_abort_specs(wb), summarise_robot_abort),
     }
+    if (data / "fig3_v1_runs.csv").is_file():  # the v1 tables after the v0 ones
+        fig3_v1 = wb.read_table("fig3_v1_runs")
+        build |= {
+            "fig3_v1_runs": (lambda: fig3_specs(wb, "v1"), summarise_runs),
+            "fig4_v1_runs": (lambda: fig4_specs(wb, fig3_v1, "v1"), summarise_runs),
+            "fig3_design_v1": (lambda: design_specs(wb, fig3_v1, "v1"), summarise_runs),
+            "robot_abort_runs_v1": (lambda: robot_abort_specs(wb, "v1"),
+                                    lambda specs: summarise_robot_abort(specs, "v1")),
+        }
     for name, (specs_of, summary_of) in build.items():
         if (data / f"{name}.csv").is_file():
             specs = specs_of()
