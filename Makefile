@@ -121,7 +121,8 @@ endif
 # The figures the profile also runs on the calibrated v1 tasks (its `v1_figures` line): a
 # v1 output is a target only where the profile lists its figure, so a profile without v1
 # runs does not rerun a notebook for outputs it never writes.
-V1_FIGURES := $(shell sed -n 's/^v1_figures *= *//p' lib/pegexplore/workbook/profiles/$(PROFILE).toml)
+PROFILE_TOML := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))/lib/pegexplore/workbook/profiles/$(PROFILE).toml
+V1_FIGURES := $(shell sed -n 's/^v1_figures *= *//p' $(PROFILE_TOML) 2>/dev/null)
 # $(call v1,FIGURE,OUTPUTS): OUTPUTS when the profile's v1_figures lists FIGURE
 v1 = $(if $(findstring "$(1)",$(V1_FIGURES)),$(2))
 RAY_ADDRESS ?=
