@@ -202,15 +202,24 @@ def lab_run(tmp_path_factory):
         executed = {}
         for name in NOTEBOOKS:
             t0 = time.perf_counter()
+            before = _figure_files(checkout)
             executed[name] = nb = run_notebook(lab, checkout / "notebooks" / name)
+            after = _figure_files(checkout)
             probe = nb.metadata.pop("probe")
             lab.api("PUT", f"/api/contents/{name}",  # JupyterLab's save
                     {"type": "notebook", "format": "json", "content": nb})
             nb.metadata["probe"] = probe
+            nb.metadata["saved_pngs"] = sorted(p for p, t in after.items() if before.get(p) != t)
             print(f"{name}: run all + save in {time.perf_counter() - t0:.1f} s")
     finally:
         lab.close()
     return checkout, executed, lab.log.read_text()
+
+
+def _figure_files(checkout: Path) -> dict[str, int]:
+    """Every PNG under the checkout's figure folders -> its modification time (ns)."""
+    return {str(p.relative_to(checkout)): p.stat().st_mtime_ns
+            for p in checkout.glob("figures/**/*.png")}
 
 
 def _outputs(nb: nbformat.NotebookNode) -> list[Any]:
@@ -223,9 +232,14 @@ def test_notebook_displays_every_figure_it_saves(lab_run, name) -> None:
     nb = executed[name]
     errors = [f"{o.ename}: {o.evalue}" for o in _outputs(nb) if o.output_type == "error"]
     assert not errors, f"{name}: {errors}"
-    saves = sum(c.source.count(".save_figure(") for c in nb.cells if c.cell_type == "code")
+    # the PNGs the run wrote (a figure saved inside a library call or under a condition, e.g.
+    # a v1 figure once its table exists, counts as the notebook wrote it)
+    saves = len(nb.metadata["saved_pngs"])
+    assert saves >= sum(c.source.count(".save_figure(") for c in nb.cells
+                        if c.cell_type == "code" and "if " not in c.source), name
     pngs = [o for o in _outputs(nb) if "image/png" in o.get("data", {})]
-    assert len(pngs) == saves, f"{name}: {len(pngs)} figures displayed, {saves} saved"
+    assert len(pngs) == saves, f"{name}: {len(pngs)} figures displayed, {saves} saved " \
+        f"({nb.metadata['saved_pngs']})"
     gifs = sum(c.source.count(".save_gif(") for c in nb.cells if c.cell_type == "code")
     assert sum("image/gif" in o.get("data", {}) for o in _outputs(nb)) == gifs, name
     texts = [o.get("data", {}).get("text/plain", "") for o in _outputs(nb)]
