@@ -10,6 +10,10 @@ Both paths: the per-run autograd update (``ours_A_*``) and the fused one
 (``learner.update_impl="fused"``, ``fused_ours_A_*``), run one after the other in this
 process with the same seed; ``fused_speedup_*`` are the ratios (autograd / fused) of the
 totals, the CPU times and each part. Target: ``fused_speedup_cpu >= 3``.
+
+Then the same run on the calibrated v1 task (``env_version="v1"``, fused, ``v1_fused_ours_A_*``)
+in the same process: ``v1_cost_ratio_*`` = v1 / v0 (fused) of the CPU time and of the time per
+step: what a v1 run costs against a v0 one (docs/calibration.md).
 """
 
 from __future__ import annotations
@@ -27,20 +31,28 @@ from ..learner.config import LearnerConfig
 IMPLS: dict[str, Literal["autograd", "fused"]] = {"": "autograd", "fused_": "fused"}
 """Key prefix -> ``learner.update_impl``: the per-run (autograd) path and the fused one
 (:mod:`pegexplore.learner.fused`), measured one after the other in this process."""
+V1_PREFIX = "v1_fused_"
+"""Key prefix of the fused run on the v1 task."""
 
 
 def run(cfg: Any) -> dict[str, Any]:
     """Run the benchmark; keys come out under ``explore.``: ``ours_A_*`` for the autograd
     path, ``fused_ours_A_*`` for the fused path, ``fused_speedup_*`` = autograd / fused."""
     episodes = 15 if cfg.quick else 100
-    for impl in IMPLS.values():  # lazy imports and first-call costs, outside the clock
-        run_exploration(ExplorationConfig(
+    warm: list[tuple[Literal["autograd", "fused"], Literal["v0", "v1"]]] = [
+        *((i, "v0") for i in IMPLS.values()), ("fused", "v1")]
+    for impl, version in warm:
+        run_exploration(ExplorationConfig(  # lazy imports and first-call costs, unclocked
             task="A", method="ours", seed=cfg.seed, episodes=2, random_episodes=1,
             episode_steps=30, planner_max_evals=10, learner=LearnerConfig(update_impl=impl),
-            learner_preset="literal"))
+            learner_preset="literal", env_version=version))
     out: dict[str, Any] = {}
     for prefix, impl in IMPLS.items():
         out.update({prefix + k: v for k, v in _one(cfg.seed, episodes, impl).items()})
+    out.update({V1_PREFIX + k: v for k, v in _one(cfg.seed, episodes, "fused", "v1").items()})
+    for k in ("cpu_s", "ms_per_step"):
+        out[f"v1_cost_ratio_{k.removesuffix('_s')}"] = round(
+            out[f"{V1_PREFIX}ours_A_{k}"] / max(out[f"fused_ours_A_{k}"], 1e-9), 2)
     for k in ("total_s", "cpu_s", *(f"{k}" for k in TIMERS)):
         out[f"fused_speedup_{k[:-2]}"] = round(out[f"ours_A_{k}"]
                                                / max(out[f"fused_ours_A_{k}"], 1e-9), 2)
@@ -50,10 +62,12 @@ def run(cfg: Any) -> dict[str, Any]:
     return out
 
 
-def _one(seed: int, episodes: int, impl: Literal["autograd", "fused"]) -> dict[str, Any]:
-    """One ``ours`` run on task A with ``learner.update_impl=impl``."""
+def _one(seed: int, episodes: int, impl: Literal["autograd", "fused"],
+         version: Literal["v0", "v1"] = "v0") -> dict[str, Any]:
+    """One ``ours`` run on task A (simulator ``version``) with ``learner.update_impl=impl``."""
     ecfg = ExplorationConfig(task="A", method="ours", seed=seed, episodes=episodes,
-                             learner=LearnerConfig(update_impl=impl), learner_preset="literal")
+                             learner=LearnerConfig(update_impl=impl), learner_preset="literal",
+                             env_version=version)
     t0, c0 = time.perf_counter(), time.process_time()
     res = run_exploration(ecfg)  # one torch thread
     total, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -76,7 +90,7 @@ def _one(seed: int, episodes: int, impl: Literal["autograd", "fused"]) -> dict[s
     if episodes != 100:  # the random episodes are cheaper: extrapolate the planned ones
         per_planned = (total - _random_seconds(res)) / max(1, len(planned))
         out["ours_A_100ep_estimate_s"] = round(_random_seconds(res) + 90 * per_planned, 1)
-    print(f"[bench] explore ({impl}): "
+    print(f"[bench] explore ({impl}, {version}): "
           + ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in parts.items())
           + f", total {total:.1f} s (cpu {cpu:.1f} s) for {episodes} episodes ({steps} steps)",
           file=sys.stderr, flush=True)
