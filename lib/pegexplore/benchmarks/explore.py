@@ -12,8 +12,9 @@ process with the same seed; ``fused_speedup_*`` are the ratios (autograd / fused
 totals, the CPU times and each part. Target: ``fused_speedup_cpu >= 3``.
 
 Then the same run on the calibrated v1 task (``env_version="v1"``, fused, ``v1_fused_ours_A_*``)
-in the same process: ``v1_cost_ratio_*`` = v1 / v0 (fused) of the CPU time and of the time per
-step: what a v1 run costs against a v0 one (docs/calibration.md).
+in the same process: ``v1_cost_ratio_*`` = v1 / v0 (fused) of the CPU time, of the steps (v1's
+episodes end early less often) and of the CPU time per step: what a v1 run costs against a
+v0 one (docs/calibration.md).
 """
 
 from __future__ import annotations
@@ -50,9 +51,12 @@ def run(cfg: Any) -> dict[str, Any]:
     for prefix, impl in IMPLS.items():
         out.update({prefix + k: v for k, v in _one(cfg.seed, episodes, impl).items()})
     out.update({V1_PREFIX + k: v for k, v in _one(cfg.seed, episodes, "fused", "v1").items()})
-    for k in ("cpu_s", "ms_per_step"):
-        out[f"v1_cost_ratio_{k.removesuffix('_s')}"] = round(
-            out[f"{V1_PREFIX}ours_A_{k}"] / max(out[f"fused_ours_A_{k}"], 1e-9), 2)
+    v0, v1 = (out[f"{p}ours_A_cpu_s"] for p in ("fused_", V1_PREFIX))
+    steps0, steps1 = (out[f"{p}ours_A_steps"] for p in ("fused_", V1_PREFIX))
+    out["v1_cost_ratio_cpu"] = round(v1 / max(v0, 1e-9), 2)
+    out["v1_cost_ratio_steps"] = round(steps1 / max(steps0, 1), 2)
+    out["v1_cost_ratio_cpu_per_step"] = round((v1 / max(steps1, 1)) / max(v0 / max(steps0, 1),
+                                                                         1e-12), 2)
     for k in ("total_s", "cpu_s", *(f"{k}" for k in TIMERS)):
         out[f"fused_speedup_{k[:-2]}"] = round(out[f"ours_A_{k}"]
                                                / max(out[f"fused_ours_A_{k}"], 1e-9), 2)
