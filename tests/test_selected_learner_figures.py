@@ -122,6 +122,21 @@ def test_fig3_draws_the_selected_rows_with_the_literal_ones_dashed() -> None:
     assert ex.best_runs(_fig3_runs(selected=True), "A", "ours")["successes"].iloc[0] == 2
 
 
+def test_fig3_v1_draws_ours_at_the_v0_selection_dotted_beside_its_v1_selection() -> None:
+    runs = _fig3_runs(selected=True)
+    old = runs[(runs.method == "ours") & (runs.learner_preset == "selected")]
+    old = old.assign(hash=old.hash + "v0", successes=4, success="1" * 4 + "0" * 6,
+                     sweep="fig3v1-A-ours-v0selection", selection="v0")
+    fig = ex.plot_fig3_v1(runs, old)
+    lines = {line.get_label(): line for line in fig.axes[0].get_lines()}
+    assert lines["ours v0 selection (n=3)"].get_linestyle() == ":"
+    assert lines["ours v0 selection (n=3)"].get_ydata()[-1] == 4
+    assert lines["ours selected (n=3)"].get_ydata()[-1] == 8
+    assert "qnet v0 selection (n=3)" not in lines  # only the methods it holds
+    plain = [line.get_label() for line in ex.plot_fig3_v1(runs).axes[0].get_lines()]
+    assert plain == [k for k in lines if "v0 selection" not in k]
+
+
 def test_fig3_without_selected_rows_is_drawn_as_before() -> None:
     fig = ex.plot_fig3(_fig3_runs(selected=False))
     labels = [line.get_label() for line in fig.axes[0].get_lines()]

@@ -158,3 +158,47 @@ def test_write_selection_on_v1_writes_the_v1_file(files, tmp_path, monkeypatch) 
         write_selection(wb, runs.assign(successes=runs.successes[::-1].to_numpy()), "v1")
     assert v1.read_bytes() == written
     assert [p.name for p in v1.parent.iterdir() if p.name.endswith(".tmp")] == []
+
+
+def _default_v1(tmp_path: Path) -> Workbook:
+    wb = Workbook(load_profile("default"), for_profile("default", tmp_path))
+    return dataclasses.replace(wb, profile=dataclasses.replace(wb.profile, v1_figures=["fig3"]))
+
+
+def test_the_v0_selection_rows_move_to_their_own_table_once_v1_selects_another(
+        files, tmp_path, monkeypatch) -> None:
+    _, v1 = files
+    monkeypatch.setattr(presets, "SELECTION_FILE", COMMITTED)
+    wb = _default_v1(tmp_path)
+    assert ex.v0_selection_specs(wb) == [] and ex.run_fig3_v0_selection(wb).empty
+    before = {s.name: s for s in ex.fig3_specs(wb, "v1")}["fig3v1-A-ours-selected"]
+    old = [c.hash() for c in expand(before)]
+    committed = presets.load_selection(COMMITTED)["methods"]
+    _write(v1, {m: e["overrides"] for m, e in committed.items()})
+    assert ex.v0_selection_specs(wb) == []  # the same selection: its rows stay where they are
+    _write(v1, {"ours": {**committed["ours"]["overrides"], "tau": 0.05}})
+    specs = ex.v0_selection_specs(wb)
+    assert [s.name for s in specs] == ["fig3v1-A-ours-v0selection"]  # the screening's task
+    assert [c.hash() for c in expand(specs[0])] == old  # the runs already made, in order
+    assert not set(old) & {c.hash() for s in ex.fig3_specs(wb, "v1") for c in expand(s)}
+
+    # the rows saved in the v1 partial under the -selected sweep: taken, relabelled, no run
+    rows = pd.DataFrame({"hash": old, "sweep": before.name, "point": "{}", "task": "A",
+                         "method": "ours", "seed": list(range(len(old))), "successes": 1,
+                         "learner_preset": "selected"})
+    wb.write_table("fig3_v1_runs.partial", rows)
+
+    def run(specs, skip=()):
+        assert not {c.hash() for s in specs for c in expand(s)} - set(skip), "nothing runs"
+        return []
+
+    monkeypatch.setattr(wb, "run", run)
+    saved = ex.save_partial_tables(wb)  # before the v1 partial drops the rows
+    assert ex.V0_SELECTION_TABLE in saved
+    (wb.paths.data / "fig3_v1_runs.partial.csv").unlink()
+    table = ex.run_fig3_v0_selection(wb)  # from its own partial now
+    assert list(table.hash) == old
+    assert set(table.sweep) == {"fig3v1-A-ours-v0selection"}
+    assert set(table.learner_preset) == {"selected"} and set(table.selection) == {"v0"}
+    assert json.loads(table.point.iloc[0]) == {"learner.lr": 3e-4}
+    assert (wb.paths.data / f"{ex.V0_SELECTION_TABLE}.csv").is_file()

@@ -6,11 +6,16 @@ the goal solves there, on the quick profile's committed tables (both versions wr
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import pytest
 
+from pegexplore import experiments as ex
 from pegexplore.report.claims import evaluate_claims
 from pegexplore.report.claims_fig3 import control_rate
 from pegexplore.report.context import ResultsContext
+from pegexplore.report.formatting import mean_se
 from pegexplore.report.results_fig3 import results_fig3
 from pegexplore.report.results_health import results_health
 from pegexplore.workbook.session import Workbook
@@ -88,3 +93,23 @@ def test_v1_claims_carry_the_v1_selection_labels(monkeypatch: pytest.MonkeyPatch
                                                                           "ucb-greedy")}
     assert set(by_tag["v0-tagged"].values()) == {f"{m}@v0" for m in ("ours", "qnet",
                                                                       "ucb-greedy")}
+
+
+def test_the_v0_selections_rows_close_the_v1_table_only(quick_ctx: ResultsContext,
+                                                        tmp_path: Path) -> None:
+    v1 = quick_ctx.v1_context()
+    assert v1 is not None
+    ours = v1.fig3[(v1.fig3.method == "ours") & (v1.fig3.task == "A")]
+    old = ours.assign(learner_preset="selected", selection="v0", successes=ours.successes + 100,
+                      sweep="fig3v1-A-ours-v0selection")
+    wb = dataclasses.replace(quick_ctx.wb,
+                             paths=dataclasses.replace(quick_ctx.wb.paths, data=tmp_path))
+    assert "v0 screening's selection" not in results_fig3(dataclasses.replace(quick_ctx, wb=wb))
+    wb.write_table(ex.V0_SELECTION_TABLE, old)
+    v1_block, v0_block = results_fig3(dataclasses.replace(quick_ctx, wb=wb)).split(
+        "Fig. 3 on the v0 tasks")
+    rows = [line for line in v1_block.splitlines() if "v0 screening's selection" in line]
+    best = ex.BestRuns(old)("A", "ours", "selected")
+    assert len(rows) == 1 and mean_se(best.successes) in rows[0]
+    assert rows[0].split(" | ")[2].startswith("-")  # no task-B rows: a dash
+    assert "v0 screening's selection" not in v0_block

@@ -38,6 +38,7 @@ from .common import (
 from .fig3 import (
     DESIGN_TABLES,
     FIG3_TABLES,
+    V0_SELECTION_TABLE,
     design_ablation_table,
     design_specs,
     design_variant,
@@ -46,7 +47,9 @@ from .fig3 import (
     plot_fig3_v1,
     run_design_ablations,
     run_fig3,
+    run_fig3_v0_selection,
     show_fig3_v1,
+    v0_selection_specs,
     v1_fields,
 )
 from .fig4 import (
@@ -161,6 +164,7 @@ __all__ = [
     "SELECTED",
     "TOUR_EPISODES",
     "TOUR_ROLLOUT",
+    "V0_SELECTION_TABLE",
     "BestRuns",
     "Tour",
     "Workbook",
@@ -226,6 +230,7 @@ __all__ = [
     "robot_versions",
     "run_design_ablations",
     "run_fig3",
+    "run_fig3_v0_selection",
     "run_fig4",
     "run_fig5",
     "run_robot_abort",
@@ -249,6 +254,7 @@ __all__ = [
     "tour_run",
     "tour_tables",
     "uses_demos",
+    "v0_selection_specs",
     "v1_fields",
     "with_preset",
 ]

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..learner.presets import selected_overrides, selection_path
 from ..methods import CONTROLS, METHOD_ORDER
 from ..plotting import plot_mean_sem, rc_context
 from ..workbook.profiles import Profile, v1_episodes
@@ -79,6 +80,71 @@ def run_fig3(wb: Workbook, version: str = "v0") -> pd.DataFrame:
 FIG3_TABLES = {"v0": "fig3_runs", "v1": "fig3_v1_runs"}
 """Fig. 3's table per task version."""
 
+V0_SELECTION_TABLE = "fig3_v1_v0selection_runs"
+"""The v1 runs of a method at the v0 screening's selection, once the v1 screening selected
+another configuration (:func:`v0_selection_specs`)."""
+
+
+def v0_selection_specs(wb: Workbook) -> list[SweepSpec]:
+    """The v1 Fig. 3 sweeps at the **v0** screening's selection, kept beside the v1
+    selection's: before the v1 screening wrote ``selected_v1.toml``, the v1 selected rows ran
+    the v0 selection (its health check on v1 fired the v1 screening, docs/learner-health.md).
+    Once the v1 selection differs for a method, its ``fig3v1-<task>-<m>-selected`` sweep runs
+    the new configuration and these runs move to ``fig3v1-<task>-<m>-v0selection``: the same
+    configs (the v0 overrides set explicitly, the literal preset, so the hashes are those of
+    the rows already run), on the screening's task (the health check's) where the profile
+    runs selected rows, the same grid and seeds. Empty while v1 reads v0's selection, or
+    where no method's selection changed."""
+    p = wb.profile
+    if ("fig3" not in p.v1_figures or "fig3" not in p.selected_figures
+            or selection_path("v1") == selection_path("v0")):
+        return []
+    task = str(p.screening.get("task", "A"))
+    if task not in p.tasks or task not in p.selected_tasks:
+        return []
+    specs = []
+    for m in p.methods:
+        v0 = selected_overrides(m, "v0")
+        if not _has_selection(m, "v0") or selected_overrides(m, "v1") == v0:
+            continue
+        fields = {**v1_fields(p), "task": task, "method": m, "episodes": v1_episodes(p, task),
+                  **{f"learner.{k}": v for k, v in v0.items()}}
+        specs.append(exploration_spec(wb, f"fig3v1-{task}-{m}-v0selection", fields,
+                                      grid=p.grid.get(m, {})))
+    return specs
+
+
+def summarise_v0_selection(specs: Sequence[SweepSpec]) -> Any:
+    """:func:`~.common.summarise_runs` of the :func:`v0_selection_specs` runs, labelled as
+    what they ran: the selected learner (``learner_preset="selected"``) of the v0 screening
+    (``selection="v0"``)."""
+    summarise = summarise_runs(specs)
+
+    def summary(paths: list[Any]) -> pd.DataFrame:
+        return summarise(paths).assign(learner_preset=SELECTED, selection="v0")
+
+    return summary
+
+
+def v0_selection_reuse(specs: Sequence[SweepSpec]) -> tuple[list[str], Any]:
+    """``(reuse, relabel)`` of the :func:`v0_selection_specs` table: its rows already run
+    are in the v1 Fig. 3 table or its partial, saved under the ``-selected`` sweeps, and
+    relabelled as :func:`summarise_v0_selection` labels them."""
+    relabel = _relabel(specs)
+    return ([f"{FIG3_TABLES['v1']}.partial", FIG3_TABLES["v1"]],
+            lambda rows: relabel(rows).assign(learner_preset=SELECTED, selection="v0"))
+
+
+def run_fig3_v0_selection(wb: Workbook) -> pd.DataFrame:
+    """The :func:`v0_selection_specs` runs summarised into ``data/<V0_SELECTION_TABLE>.csv``
+    (empty when there are none); only the runs no table holds are run."""
+    specs = v0_selection_specs(wb)
+    if not specs:
+        return pd.DataFrame()
+    reuse, relabel = v0_selection_reuse(specs)
+    return wb.table(V0_SELECTION_TABLE, specs, summarise_v0_selection(specs), reuse=reuse,
+                    relabel=relabel)
+
 
 def runs_on_v1(wb: Workbook, fig3: pd.DataFrame, figure: str) -> bool:
     """Whether the profile runs the later ``figure`` (``fig4``, ``design``) on v1 and
@@ -95,20 +161,24 @@ def v1_fields(profile: Profile) -> dict[str, Any]:
     return {"env_version": "v1", **profile.v1_base}
 
 
-def plot_fig3_v1(runs: pd.DataFrame) -> Any:
+def plot_fig3_v1(runs: pd.DataFrame, v0_selection: pd.DataFrame | None = None) -> Any:
     """Fig. 3 on the calibrated v1 tasks (docs/calibration.md): :func:`plot_fig3` of the v1
-    table, titled as such."""
-    return plot_fig3(runs, version="v1")
+    table, titled as such, with the v0 selection's rows (:func:`run_fig3_v0_selection`)
+    where there are any."""
+    return plot_fig3(runs, version="v1", v0_selection=v0_selection)
 
 
-def plot_fig3(runs: pd.DataFrame, version: str = "v0") -> Any:
+def plot_fig3(runs: pd.DataFrame, version: str = "v0",
+              v0_selection: pd.DataFrame | None = None) -> Any:
     """Fig. 3: mean cumulative successful episodes vs episode, one standard error shaded,
     for the best configuration of each method, one panel per task. On a task with selected
     configurations (the screening's, :mod:`pegexplore.experiments.screening`) each method is
     drawn at its selection (solid) and, where that differs, at the paper's literal learner
     (lighter, dashed). The learner-free controls
     (:data:`~pegexplore.methods.CONTROLS`) are grey dashed lines, labelled as such.
-    ``version`` names the tasks' simulator version in the panel titles."""
+    ``version`` names the tasks' simulator version in the panel titles. ``v0_selection``
+    (v1 only): a method's runs at the v0 screening's selection, once the v1 screening chose
+    another (:data:`V0_SELECTION_TABLE`), drawn dotted beside its v1 selection."""
     import matplotlib.pyplot as plt
 
     runs = with_preset(runs)
@@ -136,6 +206,12 @@ def plot_fig3(runs: pd.DataFrame, version: str = "v0") -> Any:
                     plot_mean_sem(ax, np.arange(1, lc.shape[1] + 1), lc, key=method,
                                   label=f"{method} literal (n={len(lit)})", alpha=0.08,
                                   linestyle="--", linewidth=1.0, zorder=1)
+                old = _v0_selected(v0_selection, task, method)
+                if old is not None:
+                    oc = np.cumsum(success_matrix(old), axis=1)
+                    plot_mean_sem(ax, np.arange(1, oc.shape[1] + 1), oc, key=method,
+                                  label=f"{method} v0 selection (n={len(old)})", alpha=0.08,
+                                  linestyle=":", linewidth=1.4, zorder=1)
             ax.set_title(f"Task {task}, {VERSION_LABELS[version]}"
                          + ("\nsolid: selected learner; dashed: literal" if both else ""))
             ax.set_xlabel("episode")
@@ -145,16 +221,30 @@ def plot_fig3(runs: pd.DataFrame, version: str = "v0") -> Any:
     return fig
 
 
-def show_fig3_v1(wb: Workbook, runs_v1: pd.DataFrame) -> Any:
-    """Fig. 3 on v1 drawn from ``runs_v1``, saved as ``fig3_ablation_v1`` and returned for
-    display; a profile without v1 runs gets a sentence saying so, and nothing is saved."""
+def _v0_selected(v0_selection: pd.DataFrame | None, task: str,
+                 method: str) -> pd.DataFrame | None:
+    """The best point's runs of ``method`` on ``task`` in the v0 selection's table, or None."""
+    if v0_selection is None or not len(v0_selection):
+        return None
+    if not ((v0_selection.task == task) & (v0_selection.method == method)).any():
+        return None
+    return best_runs(v0_selection, task, method, SELECTED)
+
+
+def show_fig3_v1(wb: Workbook, runs_v1: pd.DataFrame,
+                 v0_selection: pd.DataFrame | None = None) -> Any:
+    """Fig. 3 on v1 drawn from ``runs_v1`` (and the ``v0_selection`` rows, if any), saved as
+    ``fig3_ablation_v1`` and returned for display; a profile without v1 runs gets a sentence
+    saying so, and nothing is saved."""
     if runs_v1.empty:
         from IPython.display import Markdown
 
         return Markdown(f"The {wb.profile.name} profile runs no Fig. 3 on v1 yet "
                         "(its `v1_figures` is empty).")
-    return wb.save_figure(plot_fig3_v1(runs_v1), "fig3_ablation_v1", notebook="01_ablation",
-                          runs=runs_v1)
+    both = runs_v1 if v0_selection is None or not len(v0_selection) else \
+        pd.concat([runs_v1, v0_selection], ignore_index=True)
+    return wb.save_figure(plot_fig3_v1(runs_v1, v0_selection), "fig3_ablation_v1",
+                          notebook="01_ablation", runs=both)
 
 
 VERSION_LABELS = {"v0": "v0 tasks", "v1": "v1: calibrated tasks"}

@@ -13,7 +13,15 @@ from ..workbook.profiles import PROFILE_NAMES
 from ..workbook.session import Workbook
 from ..workbook.sweep_spec import SweepSpec
 from .common import summarise_runs
-from .fig3 import DESIGN_TABLES, design_specs, fig3_specs
+from .fig3 import (
+    DESIGN_TABLES,
+    V0_SELECTION_TABLE,
+    design_specs,
+    fig3_specs,
+    summarise_v0_selection,
+    v0_selection_reuse,
+    v0_selection_specs,
+)
 from .fig4 import fig4_specs
 from .fig5 import _summarise_ddpg, fig5_specs
 from .robot import robot_abort_specs, summarise_robot_abort
@@ -27,6 +35,9 @@ def partial_tables(wb: Workbook) -> dict[str, tuple[list[SweepSpec], Callable[..
     out: dict[str, tuple[list[SweepSpec], Callable[..., Any]]] = {}
     specs = fig3_specs(wb)
     out["fig3_runs"] = (specs, summarise_runs(specs))
+    specs = v0_selection_specs(wb)  # before fig3_v1_runs, whose partial holds its rows
+    if specs:
+        out[V0_SELECTION_TABLE] = (specs, summarise_v0_selection(specs))
     specs = fig3_specs(wb, "v1")
     if specs:
         out["fig3_v1_runs"] = (specs, summarise_runs(specs))
@@ -72,7 +83,8 @@ def save_partial_tables(wb: Workbook) -> dict[str, Path]:
     for name, (specs, summarise) in partial_tables(wb).items():
         if (wb.paths.data / f"{name}.csv").is_file():
             continue
-        path = wb.save_partial(name, specs, summarise)
+        reuse, relabel = v0_selection_reuse(specs) if name == V0_SELECTION_TABLE else ((), None)
+        path = wb.save_partial(name, specs, summarise, reuse, relabel)
         if path is not None:
             out[name] = path
     return out

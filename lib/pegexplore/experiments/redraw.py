@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import pandas as pd
+
 from .. import experiments as ex
 from ..exploration import landscape
 from ..robot_log.io import load_robot_log
@@ -32,10 +34,14 @@ def plot_arguments(wb: Workbook) -> dict[str, Callable[[], tuple[Any, ...]]]:
         runs = wb.read_table(name)
         return runs, screening.select_configs(runs)
 
+    def optional(name: str) -> pd.DataFrame | None:
+        return wb.read_table(name) if (wb.paths.data / f"{name}.csv").is_file() else None
+
     return {
         "tour_rollout": lambda: (read_csv_table(wb.paths.data / ex.TOUR_ROLLOUT),),
         "fig3_ablation": lambda: (wb.fig3_runs(),),
-        "fig3_ablation_v1": lambda: (wb.read_table("fig3_v1_runs"),),
+        "fig3_ablation_v1": lambda: (wb.read_table("fig3_v1_runs"),
+                                     optional(ex.V0_SELECTION_TABLE)),
         "ucb_landscape": lambda: (landscape.load_grids(wb.paths.data / ex.LANDSCAPE_GRIDS),),
         "fig4_steering": lambda: (ex.read_fig4(wb), wb.fig3_runs()),
         "fig4_steering_v1": lambda: (ex.read_fig4(wb, "v1"), wb.read_table("fig3_v1_runs")),

@@ -40,7 +40,13 @@ from ..workbook.session import Workbook
 from ..workbook.sweep import run_sweeps
 from ..workbook.sweep_spec import SweepSpec, expand
 from .common import summarise_runs
-from .fig3 import design_specs, fig3_specs
+from .fig3 import (
+    V0_SELECTION_TABLE,
+    design_specs,
+    fig3_specs,
+    summarise_v0_selection,
+    v0_selection_specs,
+)
 from .fig4 import fig4_specs
 from .robot import robot_abort_specs, summarise_robot_abort
 
@@ -50,7 +56,8 @@ __all__ = ["TIME_COLUMNS", "Sampled", "VerifyConfig", "compare", "sample",
 FIGURES = {"fig3_runs": "Fig. 3", "fig4_runs": "Fig. 4", "fig3_design": "C9/C10",
            "robot_abort_runs": "robot (C11)", "fig3_v1_runs": "Fig. 3 v1",
            "fig4_v1_runs": "Fig. 4 v1", "fig3_design_v1": "C9/C10 v1",
-           "robot_abort_runs_v1": "robot (C11) v1"}
+           "robot_abort_runs_v1": "robot (C11) v1",
+           V0_SELECTION_TABLE: "Fig. 3 v1 (the v0 selection)"}
 """The tables verify samples from (their exploration runs), with the figure each draws."""
 TIME_COLUMNS = frozenset({"wall_s", "sim_s", "update_s", "plan_s", "act_s", "health_s"})
 """Measured times: they differ on every run and are not compared."""
@@ -105,6 +112,7 @@ def _tables(wb: Workbook) -> Iterator[tuple[str, list[SweepSpec], Summarise]]:
         fig3_v1 = wb.read_table("fig3_v1_runs")
         build |= {
             "fig3_v1_runs": (lambda: fig3_specs(wb, "v1"), summarise_runs),
+            V0_SELECTION_TABLE: (lambda: v0_selection_specs(wb), summarise_v0_selection),
             "fig4_v1_runs": (lambda: fig4_specs(wb, fig3_v1, "v1"), summarise_runs),
             "fig3_design_v1": (lambda: design_specs(wb, fig3_v1, "v1"), summarise_runs),
             "robot_abort_runs_v1": (lambda: robot_abort_specs(wb, "v1"),

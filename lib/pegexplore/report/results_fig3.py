@@ -41,7 +41,22 @@ def fig3_table(ctx: ResultsContext) -> str:
                 {ex.SELECTED: ", selected learner", ex.LITERAL: ", literal equations"}[preset]
                 if len(presets) > 1 else "")
             lines.append(_fig3_row(fig3, ctx.best_runs, tasks, m, preset, label))
-    return head + "\n".join(lines) + "\n"
+    return head + "\n".join(lines + _v0_selection_rows(ctx, tasks)) + "\n"
+
+
+def _v0_selection_rows(ctx: ResultsContext, tasks: list[str]) -> list[str]:
+    """On v1, where the v1 screening chose another selection: a row per method of its runs
+    at the v0 screening's selection (:data:`~pegexplore.experiments.V0_SELECTION_TABLE`),
+    the rows made before that screening; none elsewhere."""
+    path = ctx.wb.paths.data / f"{ex.V0_SELECTION_TABLE}.csv"
+    if ctx.version != "v1" or not path.is_file():
+        return []
+    table = ex.with_preset(ctx.wb.read_table(ex.V0_SELECTION_TABLE))
+    best = ex.BestRuns(table)
+    return [_fig3_row(table, best, tasks, m, ex.SELECTED,
+                      f"{METHOD_LABELS.get(m, m)}, the v0 screening's selection (run before "
+                      "the v1 screening chose another)")
+            for m in ordered(list(table.method.unique()), ex.PAPER_METHODS)]
 
 
 def _fig3_row(fig3: pd.DataFrame, best_runs: ex.BestRuns, tasks: list[str], m: str,

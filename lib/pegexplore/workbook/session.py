@@ -233,8 +233,12 @@ class Workbook:
         return df
 
     def save_partial(self, name: str, specs: Sequence[SweepSpec],
-                     summarise: Callable[[list[Path]], pd.DataFrame]) -> Path | None:
-        """Save the rows of the finished runs of ``specs`` (with those saved earlier) into
+                     summarise: Callable[[list[Path]], pd.DataFrame],
+                     reuse: Sequence[str] = (),
+                     relabel: Callable[[pd.DataFrame], pd.DataFrame] | None = None
+                     ) -> Path | None:
+        """Save the rows of the finished runs of ``specs`` (with those saved earlier, and
+        those of the ``reuse`` tables, as :meth:`table` takes them) into
         ``data/<name>.partial.csv``, so that another machine, without this one's run
         directories, runs only the rest; None when nothing is finished."""
         pairs = [(spec.kind, c) for spec in specs for c in expand(spec)]
@@ -242,7 +246,7 @@ class Workbook:
         done = [p for p in paths if is_complete(p)]
         fresh = summarise(done) if done else pd.DataFrame({"hash": []})
         hashes = {c.hash() for _, c in pairs} - set(fresh["hash"])
-        known = self._known_rows(name, hashes, (), None)
+        known = self._known_rows(name, hashes, reuse, relabel)
         df = pd.concat([fresh, known], ignore_index=True) if len(known) else fresh
         if not len(df):
             return None
