@@ -248,6 +248,32 @@ def test_table_runs_only_what_no_partial_or_reused_row_holds(tmp_path) -> None:
     assert not (wb.paths.data / "toy.partial.csv").exists()
 
 
+def test_partial_rows_keep_their_integers_when_no_run_is_here(tmp_path) -> None:
+    """A partial saved again on a machine without the run directories (every row known, no
+    fresh one) writes the rows as they were: integer columns stay integers (``100``, not
+    ``100.0``), so the committed partial does not churn and the final table's bytes do not
+    depend on which machine ran which row."""
+    import shutil
+
+    from pegexplore.workbook.sweep_spec import SweepSpec
+
+    wb = Workbook.open("smoke", workers=1, root=tmp_path)
+    wb.progress = False
+    base = {"task": "A", "method": "random", "episodes": 2, "random_episodes": 1}
+    spec = SweepSpec("toy", "explore", base, {}, [0, 1])
+
+    def summarise(paths):
+        return pd.DataFrame({"hash": [run_hash(p) for p in paths], "sweep": "toy",
+                             "episodes": 100, "successes": 3})
+
+    wb.run([SweepSpec("toy", "explore", base, {}, [0])])
+    path = wb.save_partial("toy", [spec], summarise)
+    first = path.read_bytes()
+    assert b",100,3" in first
+    shutil.rmtree(wb.paths.runs)  # the machine that ran it is gone
+    assert wb.save_partial("toy", [spec], summarise).read_bytes() == first
+
+
 def test_partial_command_checks_its_profile_and_saves_nothing_unrun(tmp_path, capsys) -> None:
     assert main(["partial", "--set", "profile=nope"]) == 2
     assert "profile" in capsys.readouterr().err

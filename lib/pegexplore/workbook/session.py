@@ -65,6 +65,15 @@ def gif_bytes(frames: Sequence[Any], fps: int = 8) -> bytes:
     return buf.getvalue()
 
 
+def _stack(fresh: pd.DataFrame, known: pd.DataFrame) -> pd.DataFrame:
+    """``fresh`` rows (summarised from run directories) above ``known`` ones (from tables);
+    either may be empty. An empty side is left out of the concatenation, which would
+    otherwise turn the other side's integer columns into floats (a reused row's ``100``
+    written back as ``100.0``)."""
+    parts = [df for df in (fresh, known) if len(df)]
+    return pd.concat(parts, ignore_index=True) if parts else fresh
+
+
 @dataclasses.dataclass
 class Workbook:
     """One notebook's session: its profile, folders and sweep settings."""
@@ -223,7 +232,7 @@ class Workbook:
             known = self._known_rows(name, set(order) - local, reuse, relabel)
         runs = self.run(specs, skip=set(known["hash"]))
         fresh = summarise([p for p in dict.fromkeys(runs) if is_complete(p)])
-        df = pd.concat([fresh, known], ignore_index=True) if len(known) else fresh
+        df = _stack(fresh, known)
         missing = set(order) - set(df["hash"])
         if missing:
             raise RuntimeError(f"{name}: {len(missing)} expected run(s) missing from the summary")
@@ -247,7 +256,7 @@ class Workbook:
         fresh = summarise(done) if done else pd.DataFrame({"hash": []})
         hashes = {c.hash() for _, c in pairs} - set(fresh["hash"])
         known = self._known_rows(name, hashes, reuse, relabel)
-        df = pd.concat([fresh, known], ignore_index=True) if len(known) else fresh
+        df = _stack(fresh, known)
         if not len(df):
             return None
         return self.write_table(f"{name}.partial", df)
