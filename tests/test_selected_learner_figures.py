@@ -95,6 +95,10 @@ def test_the_health_plots_draw_from_a_hand_made_table() -> None:
     assert np.allclose(literal.get_ydata(), 3.0) and literal.get_xdata()[0] == 5
     qnet_dead = axes[1]  # qnet's selection is its literal configuration: one line
     assert any("literal = selection" in line.get_label() for line in qnet_dead.get_lines())
+    measures = [ax.get_ylabel() for ax in axes[::2]]
+    scales = {m: axes[2 * i].get_yscale() for i, m in enumerate(measures)}
+    assert scales["novelty_ratio"] == "log" and scales["ucb_range"] == "symlog"
+    assert scales["dead_heads"] == "linear"
     fig2 = screening_plot.plot_screening(runs)
     assert len(fig2.axes) == 4
 

@@ -87,7 +87,8 @@ def plot_learner_health(runs: pd.DataFrame, selection: pd.DataFrame | None = Non
     """The health measures over episodes (rows) for ours, qnet and ucb-greedy (columns):
     mean +- s.e. over seeds of the literal configuration (dashed, lighter) and the selected one
     (solid), from the ``health_series`` column of the screening's table only; the selection
-    rule's thresholds dotted. A ``version`` other than v0 is named in a title."""
+    rule's thresholds dotted; ranges and bonuses on a symlog axis, the novelty ratio on a log
+    axis. A ``version`` other than v0 is named in a title."""
     import matplotlib.pyplot as plt
 
     from ..plotting import COLORS, LABELS, rc_context
@@ -125,6 +126,8 @@ def plot_learner_health(runs: pd.DataFrame, selection: pd.DataFrame | None = Non
                 if measure in ("ucb_range", "ucb_spread", "mean_range"):
                     ax.set_yscale("symlog", linthresh=1e-2)
                     ax.set_ylim(bottom=0)  # ranges and bonuses are >= 0
+                elif measure == "novelty_ratio":  # > 0 and heavy-tailed: a bonus near 0 on
+                    ax.set_yscale("log")  # the close states gives ratios of 1e9
                 ax.set_ylabel(measure)
                 if i == 0:
                     ax.set_title(LABELS.get(method, method))
