@@ -101,6 +101,7 @@ def test_the_health_plots_draw_from_a_hand_made_table() -> None:
     assert scales["dead_heads"] == "linear"
     fig2 = screening_plot.plot_screening(runs)
     assert len(fig2.axes) == 4
+    assert fig2.axes[2].get_yscale() == "symlog" and fig2.axes[2].get_ylim()[0] == 0
 
 
 def test_the_health_plot_draws_the_smoke_screening_table() -> None:

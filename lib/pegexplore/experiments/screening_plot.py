@@ -161,7 +161,7 @@ def plot_screening(runs: pd.DataFrame, version: str = "v0") -> Any:
     table = screening_table(runs)
     selection = select_configs(runs)
     chosen = set(zip(selection["method"], selection["point"], strict=True))
-    panels = [("mean_successes", "successful episodes (mean ± s.e.)"),
+    panels = [("mean_successes", "successes (mean ± s.e.)"),
               ("dead_heads", "dead heads (median)"), ("ucb_range", "UCB range (median)"),
               ("novelty_ratio", "novelty ratio (median)")]
     x = np.arange(len(table))
@@ -185,6 +185,8 @@ def plot_screening(runs: pd.DataFrame, version: str = "v0") -> Any:
                             fontsize=7)
             if col == "ucb_range":
                 ax.set_yscale("symlog", linthresh=1e-2)
+                top = float(np.nanmax(table[col])) if table[col].notna().any() else 1.0
+                ax.set_ylim(0, max(2.0 * top, 1.0))  # >= 0; room for the top marker
             ax.set_ylabel(title, fontsize=8)
         on = "" if version == "v0" else f" on {version}"
         axes[0].set_title(f"Screening{on}: filled = healthy, hollow = not, star = selection")
