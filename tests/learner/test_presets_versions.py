@@ -195,6 +195,8 @@ def test_the_v0_selection_rows_move_to_their_own_table_once_v1_selects_another(
     monkeypatch.setattr(wb, "run", run)
     saved = ex.save_partial_tables(wb)  # before the v1 partial drops the rows
     assert ex.V0_SELECTION_TABLE in saved
+    tables = ex.partial_tables(wb)  # only the v0-selection table takes rows of another
+    assert {n for n, t in tables.items() if t.reuse} == {ex.V0_SELECTION_TABLE}
     (wb.paths.data / "fig3_v1_runs.partial.csv").unlink()
     table = ex.run_fig3_v0_selection(wb)  # from its own partial now
     assert list(table.hash) == old
